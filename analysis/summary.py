@@ -1,0 +1,95 @@
+"""The per-run summary row, computed from the per-step series (pure pandas, no SUMO)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import pandas as pd
+
+SUMMARY_COLUMNS: tuple[str, ...] = (
+    "run_id", "speed_mph", "strategy", "latency_s", "latency_distribution", "loss_probability", "seed",
+    "detected_time_s", "first_ttc_s", "detected_source", "first_info_time_s", "sensor_detected_time_s",
+    "v2v_first_arrival_s", "strike_time_s", "ped_walk_time_s", "collision", "collision_time_s",
+    "footprint_contact_time_s", "impact_speed_mps", "min_ttc_s", "min_distance_m", "min_gap_m",
+    "max_decel_mps2", "max_pressure_bar", "max_applied_pressure_bar", "final_speed_mps", "stop_gap_m",
+    "messages_sent", "messages_delivered", "messages_lost", "steps", "end_time_s", "error",
+)  # fmt: skip
+
+
+def _first(series: pd.DataFrame, mask: pd.Series, column: str) -> float:
+    hits = series.loc[mask, column]
+    return float(hits.iloc[0]) if len(hits) else math.nan
+
+
+def summarise(
+    series: pd.DataFrame,
+    *,
+    run_id: str,
+    config: Any,
+    timeline: Any,
+    sumo_contact_time_s: float | None,
+    sumo_contact_speed_mps: float,
+    channel_stats: Any,
+    no_ttc_s: float,
+    info_none: str,
+) -> dict[str, Any]:
+    """One summary row (SUMMARY_COLUMNS) for a finished run.
+
+    - detected_time_s / first_ttc_s: the first step at which the AV has pedestrian information that
+      gives a valid TTC (< 10000 s), and that TTC: the paper's "detected time" and "TTC" of Table 2.
+    - first_info_time_s: the first step with any pedestrian information (it may give no valid TTC,
+      e.g. a pedestrian still waiting at the kerb).
+    - collision: SUMO reported AV-pedestrian contact; impact_speed_mps is the AV's speed then.
+    - min_gap_m: the smallest footprint clearance; min_distance_m: the smallest distance between the
+      AV's sphere centre and the pedestrian's centre.
+    - stop_gap_m: if the AV ended at rest without contact, its front bumper's distance to the
+      pedestrian's path (the crossing centreline) minus half the pedestrian's body; else NaN.
+    """
+    valid = series["ttc_s"] < no_ttc_s
+    has_info = series["info_source"] != info_none
+    footprint = series["gap_m"] <= 0.0
+    detected_time = _first(series, valid, "t_s")
+    detected_source = str(series.loc[valid, "info_source"].iloc[0]) if valid.any() else info_none
+    collision = sumo_contact_time_s is not None
+    footprint_time = _first(series, footprint, "t_s")
+    impact = sumo_contact_speed_mps if collision else _first(series, footprint, "av_speed_mps")
+    final_speed = float(series["av_speed_mps"].iloc[-1])
+    stop_gap = math.nan
+    if not collision and math.isnan(footprint_time) and final_speed <= 1e-6:
+        stop_gap = float(timeline.ped_x_m - series["av_x_m"].iloc[-1] - config.scene.ped_length_m / 2.0)
+    return {
+        "run_id": run_id,
+        "speed_mph": config.scene.av_speed_mph,
+        "strategy": config.run.strategy,
+        "latency_s": config.v2v.latency_s,
+        "latency_distribution": config.v2v.latency_distribution,
+        "loss_probability": config.v2v.loss_probability,
+        "seed": config.run.seed,
+        "detected_time_s": detected_time,
+        "first_ttc_s": _first(series, valid, "ttc_s"),
+        "detected_source": detected_source,
+        "first_info_time_s": _first(series, has_info, "t_s"),
+        "sensor_detected_time_s": _first(series, series["av_sensor_detects"], "t_s"),
+        "v2v_first_arrival_s": _first(series, series["v2v_messages"] > 0, "t_s"),
+        "strike_time_s": timeline.strike_time_s,
+        "ped_walk_time_s": timeline.ped_walk_time_s,
+        "collision": collision,
+        "collision_time_s": sumo_contact_time_s if collision else math.nan,
+        "footprint_contact_time_s": footprint_time,
+        "impact_speed_mps": impact,
+        "min_ttc_s": float(series["ttc_s"].min()),
+        "min_distance_m": float(series["distance_m"].min()),
+        "min_gap_m": float(series["gap_m"].min()),
+        "max_decel_mps2": max(0.0, float(-series["av_accel_mps2"].min())),
+        "max_pressure_bar": float(series["pressure_bar"].max()),
+        "max_applied_pressure_bar": float(series["applied_pressure_bar"].max()),
+        "final_speed_mps": final_speed,
+        "stop_gap_m": stop_gap,
+        "messages_sent": channel_stats.sent,
+        "messages_delivered": channel_stats.delivered,
+        "messages_lost": channel_stats.lost,
+        "steps": len(series),
+        "end_time_s": float(series["t_s"].iloc[-1]),
+        "error": "",
+    }

@@ -1,0 +1,198 @@
+"""The run configuration: frozen, validated dataclasses, loaded from TOML with units in the key names.
+
+Tables: [run], [scene], [road], [sensor], [v2v], [braking], [ttc]. Any key left out keeps its
+default; an unknown table or key, a wrong type or an out-of-range value raises ConfigError naming
+the dotted key and the value.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sumo_net.spec import FT_TO_M, RoadSpec
+from v2v_controller.braking import BrakingConfig
+from v2v_controller.channel import ChannelConfig
+from v2v_controller.controller import TTCConfig
+from v2v_controller.sensor import SensorConfig
+from v2v_controller.strategy import STRATEGIES
+from v2v_controller.ttc import AV_RADIUS_M
+from v2v_controller.validation import (
+    ConfigError,
+    require_choice,
+    require_finite,
+    require_int,
+    require_non_negative,
+    require_positive,
+)
+
+MPH_TO_MPS = 0.44704
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """The paper's case study. Defaults and their sources:
+
+    - av_speed_mph = 45: the speed of the paper's Figure 7; sweeps set 10-70 mph.
+    - av_start_distance_m = 500: the AV's front bumper this far before the crossing's centreline at
+      t = 0 (the paper's AV travels ~170-280 m before it meets the pedestrian; 500 m leaves room for
+      the transmitter's placement at 70 mph).
+    - AV = Mazda RX8: length 4.45 m (twice the paper's 7.3 ft sphere radius), width 1.77 m.
+    - Transmitter = Audi A8 (D4): 5.14 m x 1.95 m; drives at transmitter_speed_factor x the AV's speed
+      (1: both lanes flow alike) and brakes, by SUMO's own model, at up to transmitter_decel_mps2
+      (4.5 m/s^2, SUMO's default car decel).
+    - Pedestrian: 4 ft/s = 1.2192 m/s (paper); body 0.215 m x 0.478 m (SUMO's person defaults).
+    - ped_wait_inset_m = 0.05: the pedestrian waits in the outside lane with its whole body inside the
+      line of the transmitter's right side (this far in), i.e. in front of where the transmitter stops.
+      There SUMO's cars yield to it (measured: they ignore a pedestrian standing on the kerb line), and
+      the stopped transmitter hides it from the lane behind at any distance. Waiting nearer the kerb,
+      it would be seen along the transmitter's right side from far behind (from 83 m and more in this
+      geometry), which is not the paper's fully occluded case.
+    - strike_lateral_m = 0: where the pedestrian's centre is, measured from the AV's right side towards
+      its left, when an unbraked AV's front bumper reaches the crossing's centreline. 0 puts half the
+      pedestrian's body in the AV's path: the latest entry that still gives a strike (the worst case).
+    - transmitter_settle_s = 1: the transmitter is at rest this long before the pedestrian walks.
+    - ped_notice_s = 1: the pedestrian stands at the kerb this long before the transmitter has to
+      start braking for it.
+    """
+
+    av_speed_mph: float = 45.0
+    av_start_distance_m: float = 500.0
+    av_length_m: float = 2.0 * AV_RADIUS_M
+    av_width_m: float = 1.77
+    transmitter_length_m: float = 5.14
+    transmitter_width_m: float = 1.95
+    transmitter_speed_factor: float = 1.0
+    transmitter_decel_mps2: float = 4.5
+    ped_speed_mps: float = 4.0 * FT_TO_M
+    ped_length_m: float = 0.215
+    ped_width_m: float = 0.478
+    ped_wait_inset_m: float = 0.05
+    strike_lateral_m: float = 0.0
+    transmitter_settle_s: float = 1.0
+    ped_notice_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        require_positive("scene.av_speed_mph", self.av_speed_mph)
+        for name in (
+            "av_start_distance_m", "av_length_m", "av_width_m", "transmitter_length_m",
+            "transmitter_width_m", "transmitter_speed_factor", "transmitter_decel_mps2", "ped_speed_mps",
+            "ped_length_m", "ped_width_m",
+        ):  # fmt: skip
+            require_positive(f"scene.{name}", getattr(self, name))
+        require_non_negative("scene.ped_wait_inset_m", self.ped_wait_inset_m)
+        require_finite("scene.strike_lateral_m", self.strike_lateral_m)
+        require_non_negative("scene.transmitter_settle_s", self.transmitter_settle_s)
+        require_non_negative("scene.ped_notice_s", self.ped_notice_s)
+
+    @property
+    def av_speed_mps(self) -> float:
+        """The AV's cruise speed in m/s."""
+        return self.av_speed_mph * MPH_TO_MPS
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """[run]: strategy, seed and the simulation step (the paper's 0.02 s)."""
+
+    strategy: str = "v2v"
+    seed: int = 0
+    step_length_s: float = 0.02
+    max_duration_s: float = 300.0
+
+    def __post_init__(self) -> None:
+        require_choice("run.strategy", self.strategy, STRATEGIES)
+        require_int("run.seed", self.seed, 0)
+        require_positive("run.step_length_s", self.step_length_s)
+        require_positive("run.max_duration_s", self.max_duration_s)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything one run depends on."""
+
+    run: RunSettings = field(default_factory=RunSettings)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    road: RoadSpec = field(default_factory=RoadSpec)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    v2v: ChannelConfig = field(default_factory=ChannelConfig)
+    braking: BrakingConfig = field(default_factory=BrakingConfig)
+    ttc: TTCConfig = field(default_factory=TTCConfig)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Plain nested dict (TOML tables) of every value."""
+        return {name: dataclasses.asdict(getattr(self, name)) for name in TABLES}
+
+    def digest(self) -> str:
+        """A stable hash of the fully resolved configuration."""
+        canonical = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(canonical.encode()).hexdigest()[:12]
+
+    def run_id(self) -> str:
+        """A readable, unique name: speed, strategy and the configuration's digest."""
+        return f"{self.scene.av_speed_mph:g}mph_{self.run.strategy}_{self.digest()[:8]}"
+
+
+TABLES: dict[str, type] = {
+    "run": RunSettings,
+    "scene": SceneConfig,
+    "road": RoadSpec,
+    "sensor": SensorConfig,
+    "v2v": ChannelConfig,
+    "braking": BrakingConfig,
+    "ttc": TTCConfig,
+}
+
+
+def _coerce(table: str, key: str, value: Any, annotation: Any) -> Any:
+    # TOML writes 45 for 45.0: accept an integer where a float is expected, so digests agree.
+    if annotation in (float, "float") and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def apply_overrides(base: RunConfig, data: dict[str, Any], source: str = "config") -> RunConfig:
+    """A copy of `base` with the tables of `data` applied. Raises ConfigError on unknown keys."""
+    if not isinstance(data, dict):
+        raise ConfigError(source, data, "must be a table")
+    updates: dict[str, Any] = {}
+    for table, values in data.items():
+        if table not in TABLES:
+            raise ConfigError(table, values, "unknown table; expected one of " + ", ".join(TABLES))
+        if not isinstance(values, dict):
+            raise ConfigError(table, values, "must be a table")
+        cls = TABLES[table]
+        hints = typing.get_type_hints(cls)
+        names = {f.name for f in dataclasses.fields(cls) if f.init}
+        current = getattr(base, table)
+        changes = {}
+        for key, value in values.items():
+            if key not in names:
+                raise ConfigError(f"{table}.{key}", value, "unknown key")
+            changes[key] = _coerce(table, key, value, hints.get(key))
+        try:
+            updates[table] = dataclasses.replace(current, **changes)
+        except TypeError as error:  # pragma: no cover - replace() only raises this on bad names
+            raise ConfigError(table, values, str(error)) from error
+    return dataclasses.replace(base, **updates)
+
+
+def load_config(path: Path, base: RunConfig | None = None) -> RunConfig:
+    """Read a TOML file into a RunConfig (on top of `base`, defaults if None)."""
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError("--config", str(path), "file not found") from None
+    except OSError as error:
+        raise ConfigError("--config", str(path), error.strerror or "cannot be read") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError("--config", str(path), f"malformed TOML: {error}") from None
+    return apply_overrides(base or RunConfig(), data, str(path))

@@ -1,0 +1,187 @@
+"""The V2V channel: perceived-object messages with latency, loss and a communication range.
+
+A sender broadcasts what its sensor detected. For each receiver within range at send time the
+channel draws whether the message is lost and, if not, its latency; the message arrives at
+send time + latency. Receivers take their messages in order of arrival (ties in order of sending).
+All randomness comes from the run's numpy Generator, split into two child streams (loss, latency)
+drawn for every sender-receiver pair, lost or not: a change of loss probability leaves the latency
+of every delivered message unchanged, and the same seed gives the same messages.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+
+from v2v_controller.sensor import Detection
+from v2v_controller.validation import (
+    ConfigError,
+    require_bool,
+    require_choice,
+    require_in_range,
+    require_non_negative,
+    require_positive,
+)
+from v2v_controller.world import VehicleState
+
+LatencyDistribution = Literal["fixed", "uniform", "gamma"]
+LATENCY_DISTRIBUTIONS: tuple[LatencyDistribution, ...] = ("fixed", "uniform", "gamma")
+
+
+@dataclass(frozen=True)
+class ChannelConfig:
+    """The V2V link. Defaults and their sources (the paper's PreScan V2X link gives no values):
+
+    - latency_s = 0.1 s, fixed: the maximum end-to-end latency 3GPP TS 22.185 requires of V2X
+      safety messages (100 ms); a conservative choice for DSRC or C-V2X, which measure lower.
+    - latency_distribution: "fixed" (every message latency_s), "uniform" (latency_s +- latency_jitter_s)
+      or "gamma" (mean latency_s, shape gamma_shape, as MOSAIC's fitted delay model).
+    - loss_probability = 0: the paper assumes working communication.
+    - range_m = 300 m: a typical DSRC / C-V2X communication range.
+    - interval_s = 0.02 s: one broadcast per simulation step, as in the paper.
+    - max_age_s = 1.0 s: information measured longer ago is not used; 1 s is the longest generation
+      interval of ETSI collective perception messages (TS 103 324).
+    - extrapolate = false: use the received state as is; true moves it forward by its age at its
+      reported velocity (latency compensation).
+    """
+
+    latency_s: float = 0.1
+    latency_distribution: LatencyDistribution = "fixed"
+    latency_jitter_s: float = 0.0
+    gamma_shape: float = 2.0
+    loss_probability: float = 0.0
+    range_m: float = 300.0
+    interval_s: float = 0.02
+    max_age_s: float = 1.0
+    extrapolate: bool = False
+
+    def __post_init__(self) -> None:
+        require_non_negative("v2v.latency_s", self.latency_s)
+        require_choice("v2v.latency_distribution", self.latency_distribution, LATENCY_DISTRIBUTIONS)
+        require_non_negative("v2v.latency_jitter_s", self.latency_jitter_s)
+        if self.latency_distribution == "uniform" and self.latency_jitter_s > self.latency_s:
+            raise ConfigError(
+                "v2v.latency_jitter_s", self.latency_jitter_s, "must be <= v2v.latency_s (no negative latency)"
+            )
+        require_positive("v2v.gamma_shape", self.gamma_shape)
+        require_in_range("v2v.loss_probability", self.loss_probability, 0.0, 1.0)
+        require_positive("v2v.range_m", self.range_m)
+        require_positive("v2v.interval_s", self.interval_s)
+        require_positive("v2v.max_age_s", self.max_age_s)
+        require_bool("v2v.extrapolate", self.extrapolate)
+
+
+@dataclass(frozen=True, slots=True)
+class PerceivedObjectMessage:
+    """A perceived-object entry as sent over V2V (after ETSI's collective perception message)."""
+
+    sender_id: str
+    receiver_id: str
+    object_id: str
+    object_class: str
+    x_m: float
+    y_m: float
+    vx_mps: float
+    vy_mps: float
+    measurement_time_s: float
+    send_time_s: float
+    arrival_time_s: float
+
+
+def draw_latency_s(config: ChannelConfig, rng: np.random.Generator) -> float:
+    """One latency (s) from the configured distribution."""
+    if config.latency_distribution == "fixed":
+        return config.latency_s
+    if config.latency_distribution == "uniform":
+        return config.latency_s + (2.0 * float(rng.random()) - 1.0) * config.latency_jitter_s
+    if config.latency_s == 0.0:
+        return 0.0
+    return float(rng.gamma(config.gamma_shape, config.latency_s / config.gamma_shape))
+
+
+@dataclass
+class ChannelStats:
+    """Counters over a run: messages offered to the channel, out of range, lost, delivered."""
+
+    sent: int = 0
+    out_of_range: int = 0
+    lost: int = 0
+    delivered: int = 0
+
+
+class V2VChannel:
+    """Holds messages in flight; `deliver` hands each receiver what has arrived by a given time."""
+
+    def __init__(self, config: ChannelConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self._loss_rng, self._latency_rng = rng.spawn(2)
+        self._in_flight: dict[str, list[tuple[float, int, PerceivedObjectMessage]]] = {}
+        self._sequence = 0
+        self.stats = ChannelStats()
+
+    def broadcast(
+        self,
+        sender: VehicleState,
+        detections: list[Detection],
+        receivers: list[VehicleState],
+        time_s: float,
+    ) -> None:
+        """Send every detection from `sender` to every other receiver at `time_s` (s)."""
+        config = self.config
+        for detection in detections:
+            for receiver in receivers:
+                if receiver.vehicle_id == sender.vehicle_id:
+                    continue
+                lost = float(self._loss_rng.random()) < config.loss_probability
+                latency_s = draw_latency_s(config, self._latency_rng)
+                self.stats.sent += 1
+                distance_m = math.hypot(receiver.x_m - sender.x_m, receiver.y_m - sender.y_m)
+                if distance_m > config.range_m:
+                    self.stats.out_of_range += 1
+                    continue
+                if lost:
+                    self.stats.lost += 1
+                    continue
+                message = PerceivedObjectMessage(
+                    sender_id=sender.vehicle_id,
+                    receiver_id=receiver.vehicle_id,
+                    object_id=detection.object_id,
+                    object_class=detection.object_class,
+                    x_m=detection.x_m,
+                    y_m=detection.y_m,
+                    vx_mps=detection.vx_mps,
+                    vy_mps=detection.vy_mps,
+                    measurement_time_s=detection.measurement_time_s,
+                    send_time_s=time_s,
+                    arrival_time_s=time_s + latency_s,
+                )
+                queue = self._in_flight.setdefault(receiver.vehicle_id, [])
+                heapq.heappush(queue, (message.arrival_time_s, self._sequence, message))
+                self._sequence += 1
+
+    def deliver(self, receiver_id: str, time_s: float) -> list[PerceivedObjectMessage]:
+        """Messages for `receiver_id` that have arrived by `time_s`, in order of arrival."""
+        queue = self._in_flight.get(receiver_id)
+        delivered: list[PerceivedObjectMessage] = []
+        while queue and queue[0][0] <= time_s + 1e-9:
+            delivered.append(heapq.heappop(queue)[2])
+        self.stats.delivered += len(delivered)
+        return delivered
+
+
+def usable_state(
+    message: PerceivedObjectMessage, time_s: float, config: ChannelConfig
+) -> PerceivedObjectMessage | None:
+    """The message's object state as usable at `time_s`: None if older than max_age_s, moved forward
+    by its age at its velocity when `extrapolate` is on, else unchanged.
+    """
+    age_s = time_s - message.measurement_time_s
+    if age_s > config.max_age_s + 1e-9:
+        return None
+    if not config.extrapolate or age_s <= 0.0:
+        return message
+    return replace(message, x_m=message.x_m + message.vx_mps * age_s, y_m=message.y_m + message.vy_mps * age_s)

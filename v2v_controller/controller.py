@@ -1,0 +1,183 @@
+"""The AV's collision-avoidance controller: fuse what it knows, compute TTC, brake (eqs. 1-18).
+
+Each step the controller keeps the latest own detection and the latest V2V message per pedestrian,
+uses for each pedestrian whichever of the two was measured most recently (own sensor on a tie), takes
+the smallest TTC over pedestrians, turns it into a brake pressure (eq. 17-18), passes that through
+the brake actuator and returns the acceleration and speed to command for the next step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from v2v_controller.braking import BrakeActuator, BrakingConfig, brake_pressure_bar, pressure_to_decel_mps2
+from v2v_controller.channel import ChannelConfig, PerceivedObjectMessage, usable_state
+from v2v_controller.sensor import Detection, SensorConfig
+from v2v_controller.strategy import Strategy
+from v2v_controller.ttc import (
+    AV_RADIUS_M,
+    NO_TTC_S,
+    OVERLAP_RULES,
+    PEDESTRIAN_RADIUS_M,
+    OverlapRule,
+    time_to_collision,
+)
+from v2v_controller.validation import require_choice, require_positive
+from v2v_controller.world import WorldSnapshot
+
+INFO_NONE, INFO_V2V, INFO_SENSOR = "none", "v2v", "sensor"
+
+
+@dataclass(frozen=True)
+class TTCConfig:
+    """Sphere radii (paper: AV 7.3 ft = half the RX8's length; pedestrian 5 ft) and the eq. 14 rule."""
+
+    av_radius_m: float = AV_RADIUS_M
+    ped_radius_m: float = PEDESTRIAN_RADIUS_M
+    overlap: OverlapRule = "tau_plus"
+
+    def __post_init__(self) -> None:
+        require_positive("ttc.av_radius_m", self.av_radius_m)
+        require_positive("ttc.ped_radius_m", self.ped_radius_m)
+        require_choice("ttc.overlap", self.overlap, OVERLAP_RULES)
+
+
+@dataclass(frozen=True, slots=True)
+class AVDecision:
+    """One step of the controller, all in SI units. `pressure_bar` is eq. 18's command (0 when there
+    is no brake decision); `applied_pressure_bar` what the brake actuator delivers now.
+    """
+
+    time_s: float
+    ttc_s: float
+    info_source: str
+    target_id: str
+    info_x_m: float
+    info_y_m: float
+    info_age_s: float
+    brake_decision: bool
+    pressure_bar: float
+    applied_pressure_bar: float
+    cmd_accel_mps2: float
+    cmd_speed_mps: float
+
+
+@dataclass(frozen=True, slots=True)
+class _Known:
+    """A pedestrian state the AV holds: where from, where, how fast, measured when."""
+
+    source: str
+    object_id: str
+    x_m: float
+    y_m: float
+    vx_mps: float
+    vy_mps: float
+    measurement_time_s: float
+
+
+class AVController:
+    """The subject AV's controller. Holds its knowledge and brake state; the vehicle is elsewhere."""
+
+    def __init__(
+        self,
+        av_id: str,
+        strategy: Strategy,
+        braking: BrakingConfig,
+        ttc: TTCConfig,
+        channel: ChannelConfig,
+        sensor: SensorConfig,
+        cruise_speed_mps: float,
+        step_length_s: float,
+    ) -> None:
+        self.av_id = av_id
+        self.strategy = strategy
+        self.braking = braking
+        self.ttc = ttc
+        self.channel = channel
+        self.sensor = sensor
+        self.cruise_speed_mps = cruise_speed_mps
+        self.step_length_s = step_length_s
+        self._actuator = BrakeActuator(braking)
+        self._own: dict[str, Detection] = {}
+        self._v2v: dict[str, PerceivedObjectMessage] = {}
+
+    def _remember(self, own: list[Detection] | None, messages: list[PerceivedObjectMessage]) -> None:
+        if own is not None:
+            # A sensor update replaces the own picture: what it no longer sees is gone.
+            self._own = {d.object_id: d for d in own}
+        for message in messages:
+            held = self._v2v.get(message.object_id)
+            if held is None or message.measurement_time_s >= held.measurement_time_s:
+                self._v2v[message.object_id] = message
+
+    def _usable(self, time_s: float) -> dict[str, _Known]:
+        known: dict[str, _Known] = {}
+        if self.strategy.use_v2v:
+            for object_id, message in self._v2v.items():
+                state = usable_state(message, time_s, self.channel)
+                if state is not None:
+                    known[object_id] = _Known(
+                        INFO_V2V, object_id, state.x_m, state.y_m, state.vx_mps, state.vy_mps,
+                        state.measurement_time_s,
+                    )  # fmt: skip
+        for object_id, detection in self._own.items():
+            # Own tracks are valid until the next sensor update replaces them.
+            if time_s - detection.measurement_time_s > self.sensor.update_period_s + 1e-9:
+                continue
+            held = known.get(object_id)
+            if held is None or detection.measurement_time_s >= held.measurement_time_s:
+                known[object_id] = _Known(
+                    INFO_SENSOR, object_id, detection.x_m, detection.y_m, detection.vx_mps, detection.vy_mps,
+                    detection.measurement_time_s,
+                )  # fmt: skip
+        return known
+
+    def decide(
+        self,
+        snapshot: WorldSnapshot,
+        own: list[Detection] | None,
+        messages: list[PerceivedObjectMessage],
+    ) -> AVDecision | None:
+        """The decision for this step, or None if the AV is not in the simulation."""
+        av = snapshot.vehicle(self.av_id)
+        if av is None:
+            return None
+        time_s = snapshot.time_s
+        self._remember(own, messages)
+        known = self._usable(time_s)
+        best: _Known | None = None
+        best_ttc = NO_TTC_S
+        centre, velocity = av.centre, av.velocity
+        for item in sorted(known.values(), key=lambda k: k.object_id):
+            ttc = time_to_collision(
+                centre, velocity, (item.x_m, item.y_m), (item.vx_mps, item.vy_mps),
+                self.ttc.av_radius_m, self.ttc.ped_radius_m, self.ttc.overlap,
+            )  # fmt: skip
+            if best is None or ttc < best_ttc:
+                best, best_ttc = item, ttc
+        commanded = brake_pressure_bar(best_ttc, self.braking.ttc_max_s, self.braking.p_max_bar)
+        decision = commanded is not None
+        pressure = commanded if commanded is not None else 0.0
+        applied = self._actuator.update(time_s, pressure if self.braking.enabled else 0.0)
+        dt = self.step_length_s
+        if applied > 0.0:
+            accel = -pressure_to_decel_mps2(applied, self.braking)
+        elif self.braking.no_brake_policy == "resume" and av.speed_mps < self.cruise_speed_mps:
+            accel = min(self.braking.resume_accel_mps2, (self.cruise_speed_mps - av.speed_mps) / dt)
+        else:
+            accel = 0.0  # eq. 17: keep the current speed
+        speed = max(0.0, av.speed_mps + accel * dt)
+        return AVDecision(
+            time_s=time_s,
+            ttc_s=best_ttc,
+            info_source=best.source if best is not None else INFO_NONE,
+            target_id=best.object_id if best is not None else "",
+            info_x_m=best.x_m if best is not None else float("nan"),
+            info_y_m=best.y_m if best is not None else float("nan"),
+            info_age_s=time_s - best.measurement_time_s if best is not None else float("nan"),
+            brake_decision=decision,
+            pressure_bar=pressure,
+            applied_pressure_bar=applied,
+            cmd_accel_mps2=(speed - av.speed_mps) / dt,
+            cmd_speed_mps=speed,
+        )

@@ -1,0 +1,93 @@
+"""One co-simulation step of the controller side: every sensor senses, every transmitter sends,
+every AV receives and decides. Pure: it reads a WorldSnapshot and returns decisions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from v2v_controller.braking import BrakingConfig
+from v2v_controller.channel import ChannelConfig, PerceivedObjectMessage, V2VChannel
+from v2v_controller.controller import AVController, AVDecision, TTCConfig
+from v2v_controller.sensor import Detection, PedestrianSensor, SensorConfig
+from v2v_controller.strategy import Strategy
+from v2v_controller.world import WorldSnapshot
+
+# Times are sums of 0.02 s steps; compare them with this tolerance (s).
+_TIME_EPS_S = 1e-9
+
+
+@dataclass(frozen=True)
+class ControllerSetup:
+    """Who does what: AVs run the controller, equipped vehicles sense, transmitters broadcast."""
+
+    av_ids: tuple[str, ...]
+    sensor_ids: tuple[str, ...]
+    transmitter_ids: tuple[str, ...]
+    cruise_speeds_mps: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """What the controller side produced in one step."""
+
+    decisions: dict[str, AVDecision]
+    detections: dict[str, list[Detection]]
+    delivered: dict[str, list[PerceivedObjectMessage]]
+
+
+class CoSimulation:
+    """The controller side of the co-simulation for one run."""
+
+    def __init__(
+        self,
+        setup: ControllerSetup,
+        strategy: Strategy,
+        sensor: SensorConfig,
+        channel: ChannelConfig,
+        braking: BrakingConfig,
+        ttc: TTCConfig,
+        step_length_s: float,
+        rng: np.random.Generator,
+    ) -> None:
+        self.setup = setup
+        self.channel = V2VChannel(channel, rng)
+        self.sensors = {vid: PedestrianSensor(vid, sensor) for vid in setup.sensor_ids}
+        self.controllers = {
+            av: AVController(
+                av, strategy, braking, ttc, channel, sensor, setup.cruise_speeds_mps.get(av, 0.0), step_length_s
+            )
+            for av in setup.av_ids
+        }
+        self._latest: dict[str, list[Detection]] = {}
+        self._next_broadcast_s: dict[str, float] = {}
+
+    def step(self, snapshot: WorldSnapshot) -> StepOutcome:
+        """Sense, broadcast, deliver, decide: all at `snapshot.time_s`."""
+        time_s = snapshot.time_s
+        fresh: dict[str, list[Detection]] = {}
+        for vid, sensor in self.sensors.items():
+            detections = sensor.observe(snapshot)
+            if detections is not None:
+                fresh[vid] = detections
+                self._latest[vid] = detections
+        receivers = [v for v in snapshot.vehicles if v.vehicle_id in self.controllers]
+        for vid in self.setup.transmitter_ids:
+            sender = snapshot.vehicle(vid)
+            if sender is None or time_s + _TIME_EPS_S < self._next_broadcast_s.get(vid, -np.inf):
+                continue
+            self._next_broadcast_s[vid] = time_s + self.channel.config.interval_s
+            latest = self._latest.get(vid)
+            if latest:
+                self.channel.broadcast(sender, latest, receivers, time_s)
+        decisions: dict[str, AVDecision] = {}
+        delivered: dict[str, list[PerceivedObjectMessage]] = {}
+        for av_id, controller in self.controllers.items():
+            messages = self.channel.deliver(av_id, time_s)
+            delivered[av_id] = messages
+            decision = controller.decide(snapshot, fresh.get(av_id), messages)
+            if decision is not None:
+                decisions[av_id] = decision
+        return StepOutcome(decisions=decisions, detections=fresh, delivered=delivered)

@@ -1,0 +1,148 @@
+"""Planar geometry on oriented rectangles (vehicle and pedestrian footprints), vectorised with numpy.
+
+Rectangles are given as arrays: centre (R, 2), unit axis along the length (R, 2), half-length (R,)
+and half-width (R,). Segments are (S, 2) start and end points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from v2v_controller.world import PedestrianState, VehicleState, heading_unit
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+_EPS = 1e-12
+
+
+def vehicle_box(vehicle: VehicleState) -> tuple[FloatArray, FloatArray, float, float]:
+    """A vehicle's footprint as (centre, axis, half_length, half_width)."""
+    cx, cy = vehicle.centre
+    return (
+        np.array([cx, cy]),
+        np.array(vehicle.unit),
+        vehicle.length_m / 2.0,
+        vehicle.width_m / 2.0,
+    )
+
+
+def pedestrian_box(ped: PedestrianState) -> tuple[FloatArray, FloatArray, float, float]:
+    """A pedestrian's body as (centre, axis, half_length, half_width)."""
+    return (
+        np.array([ped.x_m, ped.y_m]),
+        np.array(heading_unit(ped.heading_deg)),
+        ped.length_m / 2.0,
+        ped.width_m / 2.0,
+    )
+
+
+def box_corners(centre: FloatArray, axis: FloatArray, half_length: float, half_width: float) -> FloatArray:
+    """The 4 corners (4, 2) of one oriented rectangle, counter-clockwise from front-left."""
+    normal = np.array([-axis[1], axis[0]])
+    along = axis * half_length
+    across = normal * half_width
+    return np.array(
+        [centre + along + across, centre - along + across, centre - along - across, centre + along - across]
+    )
+
+
+def outline_points(
+    centre: FloatArray, axis: FloatArray, half_length: float, half_width: float, count: int
+) -> FloatArray:
+    """`count` points spread evenly along the perimeter of one rectangle (count, 2), corners first.
+
+    With count = 8 these are the 4 corners and the 4 edge midpoints.
+    """
+    corners = box_corners(centre, axis, half_length, half_width)
+    closed = np.vstack([corners, corners[:1]])
+    edge_lengths = np.linalg.norm(np.diff(closed, axis=0), axis=1)
+    perimeter = float(edge_lengths.sum())
+    cumulative = np.concatenate([[0.0], np.cumsum(edge_lengths)])
+    distances = np.arange(count) * perimeter / count
+    if count >= 4 and count % 4 == 0:
+        # Put the corners exactly on samples: sample each edge evenly.
+        per_edge = count // 4
+        fractions = np.arange(per_edge) / per_edge
+        points = [corners[i] + f * (closed[i + 1] - corners[i]) for i in range(4) for f in fractions]
+        return np.array(points)
+    index = np.searchsorted(cumulative, distances, side="right") - 1
+    fraction = (distances - cumulative[index]) / edge_lengths[index]
+    return closed[index] + fraction[:, None] * (closed[index + 1] - closed[index])
+
+
+def segments_blocked(
+    starts: FloatArray,
+    ends: FloatArray,
+    centres: FloatArray,
+    axes: FloatArray,
+    half_lengths: FloatArray,
+    half_widths: FloatArray,
+) -> BoolArray:
+    """For each segment, whether it crosses (or touches) any of the rectangles. Shape (S,).
+
+    Each segment is transformed into every rectangle's frame and clipped against its slab
+    (Liang-Barsky): exact, and vectorised over segments x rectangles.
+    """
+    if len(centres) == 0 or len(starts) == 0:
+        return np.zeros(len(starts), dtype=bool)
+    normals = np.stack([-axes[:, 1], axes[:, 0]], axis=1)  # (R, 2)
+    rel_start = starts[:, None, :] - centres[None, :, :]  # (S, R, 2)
+    direction = (ends - starts)[:, None, :]  # (S, 1, 2)
+    p_u = np.einsum("srk,rk->sr", rel_start, axes)
+    p_v = np.einsum("srk,rk->sr", rel_start, normals)
+    d_u = np.einsum("sok,rk->sr", direction, axes)
+    d_v = np.einsum("sok,rk->sr", direction, normals)
+    t_low = np.zeros_like(p_u)
+    t_high = np.ones_like(p_u)
+    inside = np.ones_like(p_u, dtype=bool)
+    for p, d, half in ((p_u, d_u, half_lengths[None, :]), (p_v, d_v, half_widths[None, :])):
+        parallel = np.abs(d) < _EPS
+        inside &= ~(parallel & (np.abs(p) > half))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = (-half - p) / d
+            t2 = (half - p) / d
+        entry = np.where(parallel, -np.inf, np.minimum(t1, t2))
+        exit_ = np.where(parallel, np.inf, np.maximum(t1, t2))
+        t_low = np.maximum(t_low, entry)
+        t_high = np.minimum(t_high, exit_)
+    hit = inside & (t_low <= t_high)
+    return np.asarray(hit.any(axis=1))
+
+
+def _project(corners: FloatArray, axis: FloatArray) -> tuple[float, float]:
+    values = corners @ axis
+    return float(values.min()), float(values.max())
+
+
+def boxes_overlap(corners_a: FloatArray, corners_b: FloatArray) -> bool:
+    """Separating-axis test for two convex quadrilaterals (4, 2): True if they touch or overlap."""
+    for corners in (corners_a, corners_b):
+        for i in range(4):
+            edge = corners[(i + 1) % 4] - corners[i]
+            axis = np.array([-edge[1], edge[0]])
+            lo_a, hi_a = _project(corners_a, axis)
+            lo_b, hi_b = _project(corners_b, axis)
+            if hi_a < lo_b or hi_b < lo_a:
+                return False
+    return True
+
+
+def _point_segment_distance(point: FloatArray, a: FloatArray, b: FloatArray) -> float:
+    ab = b - a
+    denom = float(ab @ ab)
+    t = 0.0 if denom <= _EPS else float(np.clip((point - a) @ ab / denom, 0.0, 1.0))
+    return float(np.linalg.norm(point - (a + t * ab)))
+
+
+def box_clearance(corners_a: FloatArray, corners_b: FloatArray) -> float:
+    """Shortest distance between two convex quadrilaterals (m); 0 when they touch or overlap."""
+    if boxes_overlap(corners_a, corners_b):
+        return 0.0
+    best = np.inf
+    for points, edges in ((corners_a, corners_b), (corners_b, corners_a)):
+        for point in points:
+            for i in range(4):
+                best = min(best, _point_segment_distance(point, edges[i], edges[(i + 1) % 4]))
+    return float(best)

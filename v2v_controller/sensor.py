@@ -1,0 +1,217 @@
+"""Emulation of the paper's TIS (a camera-radar sensor that detects and tracks pedestrians).
+
+A pedestrian is visible to a sensor through the points of its body outline that lie within range,
+within the horizontal field of view and on a clear line of sight, i.e. the segment from the sensor
+to the point crosses no other vehicle's footprint. A detection needs the visible share of the
+outline to stay at or above a threshold for a confirmation time (the detection latency a real
+tracker needs); afterwards every sensor update that still sees the pedestrian reports its position,
+velocity and the measurement time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from v2v_controller.geometry import FloatArray, outline_points, pedestrian_box, segments_blocked
+from v2v_controller.validation import (
+    require_finite,
+    require_in_range,
+    require_int,
+    require_non_negative,
+    require_positive,
+)
+from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
+
+# Times are sums of 0.02 s steps; compare them with this tolerance (s).
+_TIME_EPS_S = 1e-9
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """The sensor. Defaults and their sources (the paper names PreScan's TIS but gives no values):
+
+    - range_m = 150: the class of a long-range automotive radar / camera fusion set (150-250 m).
+    - fov_deg = 90: total horizontal opening; wide enough to keep the adjacent lanes ahead in view
+      at short range, so that occlusion, not the field of view, decides what is seen.
+    - mount_forward_m = 0, mount_lateral_m = 0: at the centre of the front bumper (left is +).
+    - update_period_s = 0.02: one sensor update per simulation step, as the paper computes TTC every
+      0.02 s.
+    - visible_share = 0.5: half of the pedestrian's outline must be in view. Pedestrian detectors
+      degrade sharply for heavily occluded people (benchmarks such as CityPersons' "reasonable" set
+      keep people at least 65 % visible); half is a lenient middle.
+    - outline_points = 8: the 4 corners and 4 edge midpoints of the body (as Artery tests corners).
+    - detection_latency_s = 0.1: the time a camera-radar tracker needs to confirm a new object
+      (a few frames); the paper assumes ideal sensors, which is 0. The same for every vehicle.
+    """
+
+    range_m: float = 150.0
+    fov_deg: float = 90.0
+    mount_forward_m: float = 0.0
+    mount_lateral_m: float = 0.0
+    update_period_s: float = 0.02
+    visible_share: float = 0.5
+    outline_points: int = 8
+    detection_latency_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        require_positive("sensor.range_m", self.range_m)
+        fov = require_in_range("sensor.fov_deg", self.fov_deg, 0.0, 360.0)
+        if fov == 0.0:
+            require_positive("sensor.fov_deg", self.fov_deg)
+        require_finite("sensor.mount_forward_m", self.mount_forward_m)
+        require_finite("sensor.mount_lateral_m", self.mount_lateral_m)
+        require_positive("sensor.update_period_s", self.update_period_s)
+        share = require_in_range("sensor.visible_share", self.visible_share, 0.0, 1.0)
+        if share == 0.0:
+            require_positive("sensor.visible_share", self.visible_share)
+        require_int("sensor.outline_points", self.outline_points, 1)
+        require_non_negative("sensor.detection_latency_s", self.detection_latency_s)
+
+
+@dataclass(frozen=True, slots=True)
+class Detection:
+    """One sensed pedestrian: who saw it, its state (m, m/s) and when it was measured (s)."""
+
+    observer_id: str
+    object_id: str
+    object_class: str
+    x_m: float
+    y_m: float
+    vx_mps: float
+    vy_mps: float
+    measurement_time_s: float
+    visible_share: float
+
+
+def sensor_origin(observer: VehicleState, config: SensorConfig) -> tuple[float, float]:
+    """Mount point in world coordinates (m): front bumper plus the configured offsets."""
+    ux, uy = observer.unit
+    # Left of the heading is the heading rotated +90 degrees counter-clockwise: (-uy, ux).
+    return (
+        observer.x_m + ux * config.mount_forward_m - uy * config.mount_lateral_m,
+        observer.y_m + uy * config.mount_forward_m + ux * config.mount_lateral_m,
+    )
+
+
+def occluder_arrays(
+    vehicles: tuple[VehicleState, ...] | list[VehicleState],
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Footprints of vehicles as (centres, axes, half_lengths, half_widths) arrays."""
+    count = len(vehicles)
+    centres = np.empty((count, 2))
+    axes = np.empty((count, 2))
+    half_lengths = np.empty(count)
+    half_widths = np.empty(count)
+    for i, vehicle in enumerate(vehicles):
+        centres[i] = vehicle.centre
+        axes[i] = vehicle.unit
+        half_lengths[i] = vehicle.length_m / 2.0
+        half_widths[i] = vehicle.width_m / 2.0
+    return centres, axes, half_lengths, half_widths
+
+
+def visible_points(
+    observer: VehicleState,
+    ped: PedestrianState,
+    occluders: tuple[VehicleState, ...] | list[VehicleState],
+    config: SensorConfig,
+) -> np.ndarray:
+    """Boolean mask (outline_points,) of the pedestrian's outline points the observer sees.
+
+    `occluders` are the vehicles that may block the view; the observer itself is skipped.
+    """
+    origin = np.array(sensor_origin(observer, config))
+    points = outline_points(*pedestrian_box(ped), config.outline_points)
+    offsets = points - origin
+    distances = np.hypot(offsets[:, 0], offsets[:, 1])
+    in_range = distances <= config.range_m
+    ux, uy = observer.unit
+    cos_angle = (offsets[:, 0] * ux + offsets[:, 1] * uy) / np.maximum(distances, 1e-9)
+    in_view = in_range & (cos_angle >= math.cos(math.radians(config.fov_deg / 2.0)) - 1e-12)
+    if not in_view.any():
+        return in_view
+    others = [v for v in occluders if v.vehicle_id != observer.vehicle_id]
+    if not others:
+        return in_view
+    # Cull: only vehicles that can reach within range of the sensor can block it.
+    reach = config.range_m + np.array([math.hypot(v.length_m, v.width_m) for v in others])
+    centres, axes, half_lengths, half_widths = occluder_arrays(others)
+    near = np.hypot(centres[:, 0] - origin[0], centres[:, 1] - origin[1]) <= reach
+    if not near.any():
+        return in_view
+    blocked = segments_blocked(
+        np.repeat(origin[None, :], int(in_view.sum()), axis=0),
+        points[in_view],
+        centres[near],
+        axes[near],
+        half_lengths[near],
+        half_widths[near],
+    )
+    visible = in_view.copy()
+    visible[np.flatnonzero(in_view)[blocked]] = False
+    return visible
+
+
+def visible_share(
+    observer: VehicleState,
+    ped: PedestrianState,
+    occluders: tuple[VehicleState, ...] | list[VehicleState],
+    config: SensorConfig,
+) -> float:
+    """Share (0-1) of the pedestrian's outline points the observer sees."""
+    mask = visible_points(observer, ped, occluders, config)
+    return float(mask.mean())
+
+
+class PedestrianSensor:
+    """One vehicle's sensor with its tracker state (when each pedestrian became visible)."""
+
+    def __init__(self, observer_id: str, config: SensorConfig) -> None:
+        self.observer_id = observer_id
+        self.config = config
+        self._visible_since_s: dict[str, float] = {}
+        self._next_update_s: float | None = None
+        self.last_shares: dict[str, float] = {}
+        """Visible share of each pedestrian at the last update (for recording)."""
+
+    def due(self, time_s: float) -> bool:
+        """Whether the sensor updates at `time_s`."""
+        return self._next_update_s is None or time_s + _TIME_EPS_S >= self._next_update_s
+
+    def observe(self, snapshot: WorldSnapshot) -> list[Detection] | None:
+        """Run one update if due: the confirmed detections now, or None if the sensor did not update
+        (between update instants, or the observer has left the simulation).
+        """
+        observer = snapshot.vehicle(self.observer_id)
+        if observer is None or not self.due(snapshot.time_s):
+            return None
+        time_s = snapshot.time_s
+        self._next_update_s = time_s + self.config.update_period_s
+        detections: list[Detection] = []
+        self.last_shares = {}
+        for ped in snapshot.pedestrians:
+            share = visible_share(observer, ped, snapshot.vehicles, self.config)
+            self.last_shares[ped.ped_id] = share
+            if share + 1e-12 < self.config.visible_share:
+                self._visible_since_s.pop(ped.ped_id, None)
+                continue
+            since = self._visible_since_s.setdefault(ped.ped_id, time_s)
+            if time_s - since + _TIME_EPS_S < self.config.detection_latency_s:
+                continue
+            detections.append(
+                Detection(
+                    observer_id=self.observer_id,
+                    object_id=ped.ped_id,
+                    object_class="pedestrian",
+                    x_m=ped.x_m,
+                    y_m=ped.y_m,
+                    vx_mps=ped.vx_mps,
+                    vy_mps=ped.vy_mps,
+                    measurement_time_s=time_s,
+                    visible_share=share,
+                )
+            )
+        return detections

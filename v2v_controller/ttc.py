@@ -1,0 +1,113 @@
+"""Time-to-collision between two spheres (the paper's equations 1-15).
+
+Both bodies are spheres (circles in the plane) moving at constant velocity. With relative position
+X = x_ped - x_av (eq. 1), relative velocity v = v_ped - v_av (eq. 2) and R_r = r_av + r_ped (eq. 3),
+they touch when |X + v tau| = R_r (eq. 4), i.e. a tau^2 + 2 b tau + c = 0 (eq. 5) with a = v.v,
+b = X.v, c = X.X - R_r^2 and D = b^2 - a c (eqs. 6-9); tau = (-b +- sqrt(D)) / a (eq. 10).
+
+Which root is the TTC (eqs. 11-15):
+- a = 0 (no relative motion) or D < 0 (they never touch): no valid TTC (eq. 11);
+- both roots < 0 (contact only in the past): no valid TTC (eq. 12);
+- a root is 0 (touching now): TTC = 0 (eq. 13);
+- tau- < 0 < tau+ (the spheres overlap now): TTC = tau+ (eq. 14, as the paper says), or 0 with
+  `overlap="zero"`;
+- both roots > 0: TTC = tau- (eq. 15).
+"No valid TTC" is NO_TTC_S = 10000 s, the paper's stand-in for infinity.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+NO_TTC_S = 10000.0
+"""The paper's "infinite" TTC: no pedestrian known, or no collision course."""
+
+FT_TO_M = 0.3048
+AV_RADIUS_M = 7.3 * FT_TO_M
+"""Paper: the Mazda RX8's sphere radius, half its body length (7.3 ft = 2.225 m)."""
+PEDESTRIAN_RADIUS_M = 5.0 * FT_TO_M
+"""Paper: the pedestrian's sphere radius, head centre to outstretched fingertip (5 ft = 1.524 m)."""
+
+OverlapRule = Literal["tau_plus", "zero"]
+OVERLAP_RULES: tuple[OverlapRule, ...] = ("tau_plus", "zero")
+
+# Roots within this many seconds of 0 count as "0" (eq. 13): one nanosecond, far below a 0.02 s step.
+_ZERO_S = 1e-9
+
+
+def _pick_root(tau_minus: float, tau_plus: float, overlap: OverlapRule) -> float:
+    if abs(tau_minus) <= _ZERO_S or abs(tau_plus) <= _ZERO_S:
+        return 0.0  # eq. 13
+    if tau_minus > 0.0:
+        return tau_minus  # eq. 15 (tau+ >= tau- > 0)
+    if tau_plus > 0.0:
+        return tau_plus if overlap == "tau_plus" else 0.0  # eq. 14
+    return NO_TTC_S  # eq. 12
+
+
+def time_to_collision(
+    x_av: Sequence[float],
+    v_av: Sequence[float],
+    x_ped: Sequence[float],
+    v_ped: Sequence[float],
+    r_av: float = AV_RADIUS_M,
+    r_ped: float = PEDESTRIAN_RADIUS_M,
+    overlap: OverlapRule = "tau_plus",
+) -> float:
+    """TTC (s) between the AV's sphere and the pedestrian's, or NO_TTC_S if there is none.
+
+    Positions in m and velocities in m/s, each a 2-sequence (east, north); radii in m.
+    The AV's position is the centre of its sphere (the middle of its body, not its front bumper).
+    """
+    rx, ry = x_ped[0] - x_av[0], x_ped[1] - x_av[1]  # eq. 1
+    vx, vy = v_ped[0] - v_av[0], v_ped[1] - v_av[1]  # eq. 2
+    r_r = r_av + r_ped  # eq. 3
+    a = vx * vx + vy * vy  # eq. 6
+    if a == 0.0:
+        return NO_TTC_S  # no relative motion: the distance never changes
+    b = rx * vx + ry * vy  # eq. 7
+    c = rx * rx + ry * ry - r_r * r_r  # eq. 8
+    discriminant = b * b - a * c  # eq. 9
+    if discriminant < 0.0:
+        return NO_TTC_S  # eq. 11
+    root = math.sqrt(discriminant)
+    return _pick_root((-b - root) / a, (-b + root) / a, overlap)  # eq. 10
+
+
+def time_to_collision_many(
+    x_av: npt.ArrayLike,
+    v_av: npt.ArrayLike,
+    x_ped: npt.ArrayLike,
+    v_ped: npt.ArrayLike,
+    r_av: npt.ArrayLike = AV_RADIUS_M,
+    r_ped: npt.ArrayLike = PEDESTRIAN_RADIUS_M,
+    overlap: OverlapRule = "tau_plus",
+) -> npt.NDArray[np.float64]:
+    """Vectorised time_to_collision for N pairs: positions/velocities of shape (N, 2) (or (2,),
+    broadcast), radii scalars or (N,). Returns (N,) seconds, NO_TTC_S where there is no valid TTC.
+    """
+    rel_x = np.asarray(x_ped, dtype=float) - np.asarray(x_av, dtype=float)
+    rel_v = np.asarray(v_ped, dtype=float) - np.asarray(v_av, dtype=float)
+    rel_x, rel_v = np.broadcast_arrays(np.atleast_2d(rel_x), np.atleast_2d(rel_v))
+    r_r = np.asarray(r_av, dtype=float) + np.asarray(r_ped, dtype=float)
+    a = np.einsum("ij,ij->i", rel_v, rel_v)
+    b = np.einsum("ij,ij->i", rel_x, rel_v)
+    c = np.einsum("ij,ij->i", rel_x, rel_x) - r_r * r_r
+    discriminant = b * b - a * c
+    valid = (a > 0.0) & (discriminant >= 0.0)
+    safe_a = np.where(valid, a, 1.0)
+    root = np.sqrt(np.where(valid, discriminant, 0.0))
+    tau_minus = (-b - root) / safe_a
+    tau_plus = (-b + root) / safe_a
+    overlap_value = tau_plus if overlap == "tau_plus" else np.zeros_like(tau_plus)
+    ttc = np.full(a.shape, NO_TTC_S)
+    ttc = np.where(valid & (tau_plus > 0.0), overlap_value, ttc)  # eq. 14
+    ttc = np.where(valid & (tau_minus > 0.0), tau_minus, ttc)  # eq. 15
+    zero = valid & ((np.abs(tau_minus) <= _ZERO_S) | (np.abs(tau_plus) <= _ZERO_S))
+    ttc = np.where(zero, 0.0, ttc)  # eq. 13
+    return np.asarray(ttc, dtype=np.float64)

@@ -1,0 +1,78 @@
+"""Validation helpers shared by every configuration dataclass.
+
+A configuration error names the field and the offending value in one line, so the CLI can print it
+and exit with code 2 without a traceback.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """An invalid configuration value: `field` is the dotted key, `value` what was given."""
+
+    def __init__(self, field: str, value: Any, reason: str) -> None:
+        self.field = field
+        self.value = value
+        self.reason = reason
+        super().__init__(f"{field}: invalid value {value!r} ({reason})")
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def require_finite(field: str, value: Any) -> float:
+    """Return `value` as float if it is a finite real number, else raise ConfigError."""
+    if not _is_real(value) or not math.isfinite(value):
+        raise ConfigError(field, value, "must be a finite number")
+    return float(value)
+
+
+def require_positive(field: str, value: Any) -> float:
+    """A finite number > 0."""
+    number = require_finite(field, value)
+    if number <= 0.0:
+        raise ConfigError(field, value, "must be > 0")
+    return number
+
+
+def require_non_negative(field: str, value: Any) -> float:
+    """A finite number >= 0."""
+    number = require_finite(field, value)
+    if number < 0.0:
+        raise ConfigError(field, value, "must be >= 0")
+    return number
+
+
+def require_in_range(field: str, value: Any, low: float, high: float) -> float:
+    """A finite number in the closed interval [low, high]."""
+    number = require_finite(field, value)
+    if not low <= number <= high:
+        raise ConfigError(field, value, f"must be in [{low:g}, {high:g}]")
+    return number
+
+
+def require_int(field: str, value: Any, minimum: int) -> int:
+    """An integer >= minimum (bools are rejected)."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(field, value, f"must be an integer >= {minimum}")
+    return value
+
+
+def require_choice(field: str, value: Any, choices: Iterable[str]) -> str:
+    """One of `choices` (a string)."""
+    options = tuple(choices)
+    if value not in options:
+        raise ConfigError(field, value, "must be one of " + ", ".join(options))
+    return str(value)
+
+
+def require_bool(field: str, value: Any) -> bool:
+    """A real boolean (TOML true/false), not a truthy string or number."""
+    if not isinstance(value, bool):
+        raise ConfigError(field, value, "must be true or false")
+    return value

@@ -1,0 +1,83 @@
+"""Immutable snapshots of the world, as the controller sees it at one instant.
+
+Conventions (SUMO's): x east, y north, metres. A vehicle's position is the centre of its FRONT
+bumper; its body extends `length_m` backwards along its heading. Headings are degrees clockwise from
+north (eastbound = 90). A pedestrian's position is the centre of its body.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+
+def heading_unit(heading_deg: float) -> tuple[float, float]:
+    """Unit vector (east, north) of a SUMO heading in degrees clockwise from north."""
+    rad = math.radians(heading_deg)
+    return math.sin(rad), math.cos(rad)
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """A vehicle at one instant: front-bumper centre (m), heading (deg), speed (m/s), size (m)."""
+
+    vehicle_id: str
+    x_m: float
+    y_m: float
+    heading_deg: float
+    speed_mps: float
+    accel_mps2: float
+    length_m: float
+    width_m: float
+
+    @property
+    def unit(self) -> tuple[float, float]:
+        """Heading unit vector."""
+        return heading_unit(self.heading_deg)
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        """Centre of the body: half a length behind the front bumper (m)."""
+        ux, uy = self.unit
+        return self.x_m - ux * self.length_m / 2.0, self.y_m - uy * self.length_m / 2.0
+
+    @property
+    def velocity(self) -> tuple[float, float]:
+        """Velocity vector (m/s), along the heading."""
+        ux, uy = self.unit
+        return ux * self.speed_mps, uy * self.speed_mps
+
+
+@dataclass(frozen=True, slots=True)
+class PedestrianState:
+    """A pedestrian at one instant: body centre (m), velocity (m/s), heading (deg), body size (m).
+
+    `length_m` is the body's extent along the heading and `width_m` across it (SUMO's person
+    defaults are 0.215 m and 0.478 m).
+    """
+
+    ped_id: str
+    x_m: float
+    y_m: float
+    vx_mps: float
+    vy_mps: float
+    heading_deg: float
+    length_m: float
+    width_m: float
+
+
+@dataclass(frozen=True)
+class WorldSnapshot:
+    """Everything the controller may look at for one step, at simulation time `time_s`."""
+
+    time_s: float
+    vehicles: tuple[VehicleState, ...]
+    pedestrians: tuple[PedestrianState, ...]
+    _vehicle_index: dict[str, VehicleState] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_vehicle_index", {v.vehicle_id: v for v in self.vehicles})
+
+    def vehicle(self, vehicle_id: str) -> VehicleState | None:
+        """The vehicle with this id, or None if it is not (or no longer) in the simulation."""
+        return self._vehicle_index.get(vehicle_id)
