@@ -1,0 +1,232 @@
+"""`v2v-sim`: run one scenario, sweep speeds, rebuild reports.
+
+Every invalid input exits with code 2 and one line naming the field and the value. A run that fails
+inside SUMO is reported with its error; a sweep finishes its other runs and exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from v2v_controller.strategy import STRATEGIES
+from v2v_controller.validation import ConfigError
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2) instead of a usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+def _number(field: str) -> Any:
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{field}: invalid value {text!r} (must be a number)") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{field}: invalid value {text!r} (must be a finite number)")
+        return value
+
+    return parse
+
+
+def _positive_int(field: str) -> Any:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{field}: invalid value {text!r} (must be an integer)") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{field}: invalid value {text!r} (must be >= 1)")
+        return value
+
+    return parse
+
+
+def parse_speeds(text: str) -> list[float]:
+    """'10:70:5' (start:stop:step, inclusive) or '10,25,45' -> speeds in mph."""
+    field = "--speeds"
+    try:
+        if ":" in text:
+            parts = [float(p) for p in text.split(":")]
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, step = parts
+            if step <= 0 or stop < start:
+                raise ConfigError(field, text, "needs start <= stop and step > 0")
+            count = int(math.floor((stop - start) / step + 1e-9)) + 1
+            speeds = [round(start + i * step, 9) for i in range(count)]
+        else:
+            speeds = [float(p) for p in text.split(",") if p.strip()]
+    except ValueError:
+        raise ConfigError(field, text, "must be start:stop:step or a comma-separated list of mph") from None
+    if not speeds or any(not math.isfinite(s) or s <= 0 for s in speeds):
+        raise ConfigError(field, text, "speeds must be positive numbers")
+    return speeds
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="v2v-sim", description=__doc__.splitlines()[0] if __doc__ else None)
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def common(sub: argparse.ArgumentParser) -> None:
+        sub.add_argument("--config", type=Path, help="TOML file with [run], [scene], [v2v], ... tables")
+        sub.add_argument("--latency-s", type=_number("--latency-s"), help="V2V latency (s)")
+        sub.add_argument("--loss", type=_number("--loss"), help="V2V message loss probability [0, 1]")
+        sub.add_argument("--seed", type=_number("--seed"), help="seed of the run's random generator")
+        sub.add_argument("--out", type=Path, required=True, help="output folder")
+        sub.add_argument("--quiet", action="store_true", help="no progress lines")
+
+    run = commands.add_parser("run", help="run one scenario")
+    run.add_argument("--speed-mph", type=_number("--speed-mph"), required=True, help="AV speed (mph)")
+    run.add_argument("--strategy", required=True, help="one of: " + ", ".join(STRATEGIES))
+    common(run)
+
+    sweep = commands.add_parser("sweep", help="run a named sweep (paper: 13 speeds x 2 strategies)")
+    sweep.add_argument("name", help="sweep name: paper")
+    sweep.add_argument("--speeds", help="speeds in mph: start:stop:step (inclusive) or a list, e.g. 10:70:5")
+    sweep.add_argument("--jobs", type=_positive_int("--jobs"), help="worker processes (default: cores)")
+    common(sweep)
+
+    report = commands.add_parser("report", help="rebuild table2.md and the figures from saved results")
+    report.add_argument("dir", type=Path, help="an output folder of run or sweep")
+    return parser
+
+
+def _config_from(args: argparse.Namespace) -> Any:
+    from scenarios.config import RunConfig, apply_overrides, load_config
+
+    config = load_config(args.config) if args.config is not None else RunConfig()
+    overrides: dict[str, dict[str, Any]] = {}
+    if args.latency_s is not None:
+        overrides.setdefault("v2v", {})["latency_s"] = args.latency_s
+    if args.loss is not None:
+        overrides.setdefault("v2v", {})["loss_probability"] = args.loss
+    if args.seed is not None:
+        if not float(args.seed).is_integer():
+            raise ConfigError("--seed", args.seed, "must be an integer >= 0")
+        overrides.setdefault("run", {})["seed"] = int(args.seed)
+    if getattr(args, "speed_mph", None) is not None:
+        overrides.setdefault("scene", {})["av_speed_mph"] = args.speed_mph
+    if getattr(args, "strategy", None) is not None:
+        overrides.setdefault("run", {})["strategy"] = args.strategy
+    return apply_overrides(config, overrides, "command line")
+
+
+def _run(args: argparse.Namespace) -> int:
+    from analysis.io import write_manifest, write_summary
+    from scenarios.sweep import execute_run
+
+    config = _config_from(args)
+    # Validate the scene before starting SUMO, so a bad combination is a usage error.
+    _check_scene(config)
+    started = time.perf_counter()
+    row = execute_run(config, args.out)
+    write_summary(args.out, [row])
+    write_manifest(args.out, {"command": "run", "seed": config.run.seed, "runs": {row["run_id"]: config.to_dict()}})
+    if row.get("error"):
+        print(f"v2v-sim: run {row['run_id']} failed: {row['error']}", file=sys.stderr)
+        return EXIT_FAILED
+    if not args.quiet:
+        print(
+            f"{row['run_id']}: detected {row['detected_time_s']:.2f} s ({row['detected_source']}), "
+            f"first TTC {row['first_ttc_s']:.3f} s, collision {'YES' if row['collision'] else 'NO'}, "
+            f"peak pressure {row['max_pressure_bar']:.1f} bar ({time.perf_counter() - started:.1f} s)"
+        )
+        print(f"wrote {args.out}")
+    return EXIT_OK
+
+
+def _check_scene(config: Any) -> None:
+    from scenarios.paper import paper_timeline
+    from sumo_net import build_network, read_geometry
+
+    paper_timeline(config, read_geometry(build_network(config.road)))
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from analysis.io import write_manifest, write_summary
+    from analysis.report import build_report
+    from scenarios.sweep import SWEEPS, default_jobs, print_progress, run_many, sweep_configs
+
+    if args.name not in SWEEPS:
+        raise ConfigError("sweep", args.name, "unknown sweep; expected one of " + ", ".join(SWEEPS))
+    definition = SWEEPS[args.name]
+    base = _config_from(args)
+    speeds = parse_speeds(args.speeds) if args.speeds else list(definition.speeds_mph)
+    configs = sweep_configs(base, speeds, definition.strategies)
+    for config in configs:
+        _check_scene(config)
+    jobs = args.jobs or default_jobs()
+    started = time.perf_counter()
+    if not args.quiet:
+        print(f"sweep {definition.name}: {len(configs)} runs on {jobs} processes -> {args.out}", file=sys.stderr)
+    rows = run_many(configs, args.out, jobs, progress=None if args.quiet else print_progress)
+    write_summary(args.out, rows)
+    write_manifest(
+        args.out,
+        {
+            "command": "sweep",
+            "sweep": definition.name,
+            "speeds_mph": speeds,
+            "strategies": list(definition.strategies),
+            "seed": base.run.seed,
+            "base_config": base.to_dict(),
+            "runs": {config.run_id(): config.to_dict() for config in configs},
+        },
+    )
+    written = build_report(args.out)
+    failed = [row for row in rows if row.get("error")]
+    if not args.quiet:
+        print(f"{len(rows) - len(failed)} runs done, {len(failed)} failed in {time.perf_counter() - started:.1f} s")
+        for path in written:
+            print(f"wrote {path}")
+    for row in failed:
+        print(f"v2v-sim: run {row['run_id']} failed: {row['error']}", file=sys.stderr)
+    return EXIT_FAILED if failed else EXIT_OK
+
+
+def _report(args: argparse.Namespace) -> int:
+    from analysis.report import build_report
+
+    if not (args.dir / "summary.csv").is_file():
+        raise ConfigError("dir", str(args.dir), "holds no summary.csv")
+    for path in build_report(args.dir):
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the `v2v-sim` console script; returns the exit code."""
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_:
+        return int(exit_.code) if isinstance(exit_.code, int) else EXIT_USAGE
+    handlers = {"run": _run, "sweep": _sweep, "report": _report}
+    try:
+        return handlers[args.command](args)
+    except ConfigError as error:
+        print(f"v2v-sim: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("v2v-sim: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:  # a last guard: one line, never a traceback
+        print(f"v2v-sim: failed: {type(error).__name__}: {error}", file=sys.stderr)
+        return EXIT_FAILED
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
