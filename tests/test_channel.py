@@ -1,0 +1,326 @@
+"""The V2V channel: latency, loss, range, ordering, reproducibility, message ageing, config checks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from v2v_controller.channel import (
+    ChannelConfig,
+    PerceivedObjectMessage,
+    V2VChannel,
+    draw_latency_s,
+    usable_state,
+)
+from v2v_controller.sensor import Detection
+from v2v_controller.validation import ConfigError
+from v2v_controller.world import VehicleState
+
+
+def vehicle(vehicle_id: str, x: float, y: float = 0.0) -> VehicleState:
+    return VehicleState(vehicle_id, x, y, 90.0, 10.0, 0.0, 5.0, 2.0)
+
+
+def detection(object_id: str = "p0", t: float = 1.0, x: float = 600.0, y: float = -6.0) -> Detection:
+    return Detection("tx", object_id, "pedestrian", x, y, 0.0, 1.2, t, 1.0)
+
+
+TX = vehicle("tx", 0.0)
+AV = vehicle("av", -50.0)
+
+
+def channel(seed: int = 0, **kwargs) -> V2VChannel:
+    return V2VChannel(ChannelConfig(**kwargs), np.random.default_rng(seed))
+
+
+def send_many(ch: V2VChannel, count: int, receivers=(AV,), step_s: float = 0.02) -> None:
+    for k in range(count):
+        ch.broadcast(TX, [detection(f"p{k}", k * step_s)], list(receivers), k * step_s)
+
+
+# --------------------------------------------------------------------------------------------------
+# Latency
+
+
+def test_fixed_latency_delivers_exactly_at_arrival() -> None:
+    ch = channel(latency_s=0.1)
+    ch.broadcast(TX, [detection()], [TX, AV], 1.0)
+    assert ch.deliver("av", 1.0) == []
+    assert ch.deliver("av", 1.08) == []
+    got = ch.deliver("av", 1.10)
+    assert len(got) == 1
+    message = got[0]
+    assert message.arrival_time_s == pytest.approx(1.1)
+    assert message.send_time_s == 1.0
+    assert (message.sender_id, message.receiver_id, message.object_id) == ("tx", "av", "p0")
+    assert (message.x_m, message.y_m, message.vx_mps, message.vy_mps) == (600.0, -6.0, 0.0, 1.2)
+    assert message.measurement_time_s == 1.0
+    assert message.object_class == "pedestrian"
+    assert ch.deliver("av", 2.0) == []  # taken once
+    assert ch.stats.delivered == 1
+
+
+def test_fixed_latency_on_an_accumulated_time_grid() -> None:
+    ch = channel(latency_s=0.1)
+    t = 0.0
+    for _ in range(50):
+        t += 0.02
+    ch.broadcast(TX, [detection()], [AV], t)
+    for _ in range(4):
+        t += 0.02
+        assert ch.deliver("av", t) == []
+    t += 0.02
+    assert len(ch.deliver("av", t)) == 1
+
+
+def test_zero_latency_delivers_at_send_time() -> None:
+    ch = channel(latency_s=0.0)
+    ch.broadcast(TX, [detection()], [AV], 3.0)
+    got = ch.deliver("av", 3.0)
+    assert len(got) == 1 and got[0].arrival_time_s == 3.0
+
+
+def test_sender_never_receives_its_own_message() -> None:
+    ch = channel(latency_s=0.0)
+    ch.broadcast(TX, [detection()], [TX, AV], 0.0)
+    assert ch.deliver("tx", 10.0) == []
+    assert ch.stats.sent == 1  # only the tx -> av pair was offered
+
+
+def test_every_detection_to_every_receiver() -> None:
+    ch = channel(latency_s=0.0)
+    others = [vehicle("r1", 10.0), vehicle("r2", 20.0)]
+    ch.broadcast(TX, [detection("p0"), detection("p1")], [TX, *others], 0.0)
+    assert ch.stats.sent == 4
+    for r in others:
+        assert [m.object_id for m in ch.deliver(r.vehicle_id, 0.0)] == ["p0", "p1"]
+
+
+def test_uniform_latency_stays_within_jitter() -> None:
+    ch = channel(seed=3, latency_s=0.1, latency_distribution="uniform", latency_jitter_s=0.05)
+    send_many(ch, 500)
+    latencies = np.array([m.arrival_time_s - m.send_time_s for m in ch.deliver("av", 100.0)])
+    assert len(latencies) == 500
+    assert latencies.min() >= 0.05 - 1e-12
+    assert latencies.max() <= 0.15 + 1e-12
+    assert latencies.std() > 0.01  # it really varies
+    assert latencies.mean() == pytest.approx(0.1, abs=0.005)
+
+
+def test_gamma_latency_mean() -> None:
+    config = ChannelConfig(latency_s=0.1, latency_distribution="gamma", gamma_shape=2.0)
+    rng = np.random.default_rng(11)
+    draws = np.array([draw_latency_s(config, rng) for _ in range(4000)])
+    assert (draws >= 0.0).all()
+    # sd of the mean: 0.1 / sqrt(2) / sqrt(4000) = 0.0011
+    assert draws.mean() == pytest.approx(0.1, abs=0.006)
+    assert draws.var() == pytest.approx(0.1**2 / 2.0, rel=0.2)  # gamma: mean^2 / shape
+
+
+def test_gamma_latency_in_channel_mean() -> None:
+    ch = channel(seed=5, latency_s=0.1, latency_distribution="gamma")
+    send_many(ch, 2000)
+    latencies = np.array([m.arrival_time_s - m.send_time_s for m in ch.deliver("av", 1e6)])
+    assert len(latencies) == 2000
+    assert latencies.mean() == pytest.approx(0.1, abs=0.008)
+
+
+def test_gamma_with_zero_latency_is_zero() -> None:
+    config = ChannelConfig(latency_s=0.0, latency_distribution="gamma")
+    assert draw_latency_s(config, np.random.default_rng(0)) == 0.0
+
+
+# --------------------------------------------------------------------------------------------------
+# Loss and range
+
+
+def test_total_loss_delivers_nothing() -> None:
+    ch = channel(loss_probability=1.0)
+    send_many(ch, 100)
+    assert ch.deliver("av", 1e6) == []
+    assert ch.stats.lost == 100
+    assert ch.stats.sent == 100
+    assert ch.stats.delivered == 0
+
+
+def test_partial_loss_share() -> None:
+    count = 3000
+    ch = channel(seed=1, loss_probability=0.3)
+    send_many(ch, count)
+    delivered = len(ch.deliver("av", 1e6))
+    # Binomial(3000, 0.7): sd = sqrt(3000 * 0.21) = 25 messages; allow 5 sd.
+    assert abs(delivered - 0.7 * count) <= 5 * math.sqrt(count * 0.21)
+    assert ch.stats.lost + delivered == count
+    assert ch.stats.delivered == delivered
+
+
+def test_out_of_range_is_not_delivered() -> None:
+    ch = channel(range_m=100.0, latency_s=0.0)
+    far = vehicle("far", 150.0)
+    near = vehicle("near", 99.0)
+    ch.broadcast(TX, [detection()], [far, near], 0.0)
+    assert ch.deliver("far", 10.0) == []
+    assert len(ch.deliver("near", 10.0)) == 1
+    assert ch.stats.out_of_range == 1
+    assert ch.stats.sent == 2
+
+
+def test_range_is_euclidean() -> None:
+    ch = channel(range_m=100.0, latency_s=0.0)
+    diagonal = vehicle("diag", 80.0, 61.0)  # 100.6 m away
+    ch.broadcast(TX, [detection()], [diagonal], 0.0)
+    assert ch.deliver("diag", 1.0) == []
+    assert ch.stats.out_of_range == 1
+
+
+# --------------------------------------------------------------------------------------------------
+# Reproducibility and stream independence
+
+
+def _arrivals(seed: int, **kwargs) -> dict[str, float]:
+    ch = channel(seed=seed, **kwargs)
+    send_many(ch, 200)
+    return {m.object_id: m.arrival_time_s for m in ch.deliver("av", 1e6)}
+
+
+RANDOM = {"latency_s": 0.1, "latency_distribution": "uniform", "latency_jitter_s": 0.08, "loss_probability": 0.2}
+
+
+def test_same_seed_same_messages() -> None:
+    assert _arrivals(42, **RANDOM) == _arrivals(42, **RANDOM)
+
+
+def test_different_seed_different_messages() -> None:
+    assert _arrivals(42, **RANDOM) != _arrivals(43, **RANDOM)
+
+
+def test_loss_probability_does_not_change_latencies() -> None:
+    base = dict(RANDOM, loss_probability=0.0)
+    lossy = dict(RANDOM, loss_probability=0.5)
+    all_msgs = _arrivals(9, **base)
+    some_msgs = _arrivals(9, **lossy)
+    assert len(all_msgs) == 200
+    assert 0 < len(some_msgs) < 200
+    common = set(all_msgs) & set(some_msgs)
+    assert common == set(some_msgs)
+    for object_id in common:
+        assert some_msgs[object_id] == all_msgs[object_id], object_id
+
+
+def test_range_does_not_change_other_latencies() -> None:
+    # Draws are made for every pair, in range or not: an extra far receiver shifts nothing for others.
+    def run(receivers):
+        ch = channel(seed=4, range_m=100.0, **RANDOM)
+        send_many(ch, 100, receivers=receivers)
+        return {m.object_id: m.arrival_time_s for m in ch.deliver("av", 1e6)}
+
+    assert run([vehicle("far", 500.0), AV]) == run([vehicle("far", 50.0), AV])
+
+
+# --------------------------------------------------------------------------------------------------
+# Ordering
+
+
+def test_messages_arrive_in_order_of_arrival() -> None:
+    ch = channel(seed=2, latency_s=0.1, latency_distribution="uniform", latency_jitter_s=0.09)
+    send_many(ch, 100, step_s=0.01)
+    got = ch.deliver("av", 100.0)
+    assert len(got) == 100
+    arrivals = [m.arrival_time_s for m in got]
+    assert arrivals == sorted(arrivals)
+    sends = [m.send_time_s for m in got]
+    assert sends != sorted(sends)  # the random latencies did reorder some messages
+
+
+def test_partial_delivery_only_what_has_arrived() -> None:
+    ch = channel(seed=2, latency_s=0.1, latency_distribution="uniform", latency_jitter_s=0.09)
+    send_many(ch, 100, step_s=0.01)
+    early = ch.deliver("av", 0.5)
+    assert early and all(m.arrival_time_s <= 0.5 + 1e-9 for m in early)
+    rest = ch.deliver("av", 100.0)
+    assert all(m.arrival_time_s > 0.5 for m in rest)
+    assert len(early) + len(rest) == 100
+
+
+def test_ties_arrive_in_order_of_sending() -> None:
+    ch = channel(latency_s=0.1)
+    ch.broadcast(TX, [detection("first"), detection("second")], [AV], 0.0)
+    ch.broadcast(TX, [detection("third")], [AV], 0.0)
+    assert [m.object_id for m in ch.deliver("av", 1.0)] == ["first", "second", "third"]
+
+
+# --------------------------------------------------------------------------------------------------
+# usable_state
+
+
+def _message(measured_s: float = 1.0) -> PerceivedObjectMessage:
+    return PerceivedObjectMessage("tx", "av", "p0", "pedestrian", 600.0, -6.0, 2.0, -1.0, measured_s, measured_s, measured_s + 0.1)
+
+
+def test_usable_state_too_old_is_none() -> None:
+    config = ChannelConfig(max_age_s=1.0)
+    assert usable_state(_message(1.0), 2.2, config) is None
+    assert usable_state(_message(1.0), 2.0, config) is not None  # exactly max_age is still usable
+
+
+def test_usable_state_without_extrapolation_is_unchanged() -> None:
+    message = _message(1.0)
+    assert usable_state(message, 1.5, ChannelConfig(extrapolate=False)) == message
+
+
+def test_usable_state_with_extrapolation_moves_by_velocity_times_age() -> None:
+    message = _message(1.0)
+    moved = usable_state(message, 1.5, ChannelConfig(extrapolate=True))
+    assert moved is not None
+    assert moved.x_m == pytest.approx(600.0 + 2.0 * 0.5)
+    assert moved.y_m == pytest.approx(-6.0 - 1.0 * 0.5)
+    assert (moved.vx_mps, moved.vy_mps) == (2.0, -1.0)
+    assert moved.measurement_time_s == 1.0  # the timestamp says what was measured when
+
+
+def test_usable_state_extrapolation_at_zero_age() -> None:
+    message = _message(1.0)
+    assert usable_state(message, 1.0, ChannelConfig(extrapolate=True)) == message
+
+
+# --------------------------------------------------------------------------------------------------
+# Config validation
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        pytest.param({"loss_probability": 1.5}, "v2v.loss_probability", id="loss-above-1"),
+        pytest.param({"loss_probability": -0.1}, "v2v.loss_probability", id="loss-negative"),
+        pytest.param({"latency_s": -0.1}, "v2v.latency_s", id="negative-latency"),
+        pytest.param({"latency_s": float("nan")}, "v2v.latency_s", id="nan-latency"),
+        pytest.param({"latency_s": float("inf")}, "v2v.latency_s", id="inf-latency"),
+        pytest.param({"latency_distribution": "normal"}, "v2v.latency_distribution", id="unknown-distribution"),
+        pytest.param(
+            {"latency_distribution": "uniform", "latency_s": 0.05, "latency_jitter_s": 0.1},
+            "v2v.latency_jitter_s",
+            id="uniform-jitter-above-latency",
+        ),
+        pytest.param({"latency_jitter_s": -0.01}, "v2v.latency_jitter_s", id="negative-jitter"),
+        pytest.param({"gamma_shape": 0.0}, "v2v.gamma_shape", id="zero-gamma-shape"),
+        pytest.param({"range_m": 0.0}, "v2v.range_m", id="zero-range"),
+        pytest.param({"max_age_s": -1.0}, "v2v.max_age_s", id="negative-max-age"),
+        pytest.param({"extrapolate": 1}, "v2v.extrapolate", id="non-bool-extrapolate"),
+    ],
+)
+def test_channel_config_rejects(kwargs, field) -> None:
+    with pytest.raises(ConfigError) as info:
+        ChannelConfig(**kwargs)
+    assert info.value.field == field
+    assert field in str(info.value)
+
+
+def test_channel_config_accepts_edges() -> None:
+    ChannelConfig(loss_probability=0.0)
+    ChannelConfig(loss_probability=1.0)
+    ChannelConfig(latency_s=0.0)
+    ChannelConfig(latency_distribution="uniform", latency_s=0.1, latency_jitter_s=0.1)
+    # Jitter above the latency is only a problem for the uniform distribution.
+    assert ChannelConfig(latency_distribution="fixed", latency_s=0.05, latency_jitter_s=0.1).latency_jitter_s == 0.1

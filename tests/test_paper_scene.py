@@ -1,0 +1,133 @@
+"""The paper's case study on real libsumo: the scene, the physics, the controller, the records."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from scenarios.config import RunConfig, apply_overrides
+from scenarios.runner import RunResult, run_paper_scene
+from v2v_controller.ttc import NO_TTC_S
+
+
+def _config(speed_mph: float, strategy: str, **tables: dict) -> RunConfig:
+    data = {"scene": {"av_speed_mph": speed_mph}, "run": {"strategy": strategy}}
+    for table, values in tables.items():
+        data.setdefault(table, {}).update(values)
+    return apply_overrides(RunConfig(), data)
+
+
+@pytest.fixture(scope="module")
+def runs() -> dict[str, RunResult]:
+    return {
+        "v2v": run_paper_scene(_config(45, "v2v")),
+        "no_v2v": run_paper_scene(_config(45, "no_v2v")),
+        "no_v2v_70": run_paper_scene(_config(70, "no_v2v")),
+        "no_v2v_10": run_paper_scene(_config(10, "no_v2v")),
+    }
+
+
+def test_transmitter_stops_before_the_crossing_by_sumos_own_logic(runs) -> None:
+    series = runs["no_v2v"].series
+    walking = series[series["ped_vy_mps"] > 0]
+    assert not walking.empty
+    # At rest, before the stop line, for the whole walk through its lane.
+    in_outside_lane = walking[walking["ped_y_m"] < -3.66]
+    assert (in_outside_lane["tx_speed_mps"] < 1e-6).all()
+    assert (in_outside_lane["tx_x_m"] < 598.0).all()
+    # And it was moving at the AV's speed at the start.
+    assert series["tx_speed_mps"].iloc[0] == pytest.approx(series["av_speed_mps"].iloc[0])
+
+
+def test_av_sensor_sees_the_pedestrian_only_in_the_last_moments(runs) -> None:
+    for key in ("no_v2v_10", "no_v2v", "no_v2v_70"):
+        result = runs[key]
+        series = result.series
+        seen = series[series["av_sensor_detects"]]
+        assert not seen.empty
+        first = seen.iloc[0]
+        # Never while the pedestrian waits in front of the transmitter...
+        assert first["t_s"] > result.summary["ped_walk_time_s"]
+        # ...and only in the last moments before an unbraked AV would strike it.
+        warning_s = result.summary["strike_time_s"] - first["t_s"]
+        assert 0.0 < warning_s < 2.5
+        # The transmitter itself has seen the pedestrian for far longer.
+        tx_seen = series[series["tx_sensor_detects"]]
+        assert tx_seen["t_s"].iloc[0] < first["t_s"] - 3.0
+    # At 45 mph and above the AV first sees it as it steps out past the transmitter's left side
+    # (y = -5.49 + 1.95 / 2 = -4.515 m): within its last 0.2 m before that line.
+    for key in ("no_v2v", "no_v2v_70"):
+        series = runs[key].series
+        first = series[series["av_sensor_detects"]].iloc[0]
+        assert first["ped_y_m"] + 0.478 / 2 > -4.515 - 0.2
+
+
+@pytest.mark.parametrize("speed_mph", [float(s) for s in range(10, 75, 5)])
+def test_without_braking_the_av_strikes_the_pedestrian(speed_mph: float) -> None:
+    config = _config(speed_mph, "no_v2v", braking={"enabled": False})
+    result = run_paper_scene(config)
+    summary = result.summary
+    assert summary["collision"]
+    assert summary["impact_speed_mps"] == pytest.approx(config.scene.av_speed_mps, rel=1e-9)
+    # SUMO's collision report and the project's footprint check agree: within one step, or within
+    # 0.25 m of AV travel (SUMO's own pedestrian outline on a crossing is not exactly our 0.215 x
+    # 0.478 m box; at 10 mph the two differ by two steps, 0.18 m).
+    tolerance_s = max(0.02, 0.25 / config.scene.av_speed_mps) + 1e-9
+    assert abs(summary["collision_time_s"] - summary["footprint_contact_time_s"]) <= tolerance_s
+
+
+def test_v2v_avoids_the_collision_and_detects_earlier(runs) -> None:
+    v2v, base = runs["v2v"].summary, runs["no_v2v"].summary
+    assert not v2v["collision"]
+    assert v2v["detected_source"] == "v2v"
+    assert v2v["detected_time_s"] < base["detected_time_s"]
+    assert v2v["first_ttc_s"] > base["first_ttc_s"]
+    assert v2v["max_pressure_bar"] < 200.0
+    assert runs["no_v2v_70"].summary["collision"]
+
+
+def test_every_step_obeys_equations_17_and_18(runs) -> None:
+    for result in runs.values():
+        series = result.series
+        decide = series["ttc_s"] <= 10.0
+        assert not series.loc[~decide, "brake_decision"].any()
+        assert (series.loc[~decide, "pressure_bar"] == 0.0).all()
+        assert series.loc[decide, "brake_decision"].all()
+        expected = (10.0 - series.loc[decide, "ttc_s"].clip(lower=0.0)) / 10.0 * 200.0
+        np.testing.assert_allclose(series.loc[decide, "pressure_bar"], expected, rtol=0, atol=1e-9)
+        assert ((series["ttc_s"] >= 0.0) & ((series["ttc_s"] < NO_TTC_S) | (series["ttc_s"] == NO_TTC_S))).all()
+
+
+def test_sumo_speed_follows_the_commanded_deceleration_exactly(runs) -> None:
+    for key in ("v2v", "no_v2v"):
+        series = runs[key].series
+        commanded = series["cmd_accel_mps2"].to_numpy()[:-1]
+        realised = series["av_accel_mps2"].to_numpy()[1:]
+        braking = commanded < 0
+        assert braking.sum() > 50
+        np.testing.assert_allclose(realised, commanded, rtol=0, atol=1e-6)
+        # And the deceleration is the pressure mapped linearly: 200 bar -> 9 m/s^2.
+        pressure = series["applied_pressure_bar"].to_numpy()[:-1][braking]
+        np.testing.assert_allclose(-commanded[braking], pressure / 200.0 * 9.0, atol=1e-6)
+
+
+def test_per_step_series_has_the_documented_columns(runs) -> None:
+    series = runs["v2v"].series
+    for column in ("t_s", "av_speed_mps", "av_accel_mps2", "ttc_s", "pressure_bar", "info_source",
+                   "av_x_m", "ped_x_m", "ped_y_m", "distance_m", "gap_m"):  # fmt: skip
+        assert column in series.columns
+    np.testing.assert_allclose(np.diff(series["t_s"]), 0.02, atol=1e-9)
+    assert set(series["info_source"]) <= {"none", "v2v", "sensor"}
+    assert {"v2v", "none"} <= set(series["info_source"])
+
+
+def test_same_seed_gives_identical_results() -> None:
+    config = _config(30, "v2v", v2v={"latency_distribution": "gamma", "loss_probability": 0.3})
+    first, second = run_paper_scene(config), run_paper_scene(config)
+    pd.testing.assert_frame_equal(first.series, second.series)
+    assert first.summary == pytest.approx(second.summary, nan_ok=True)
+    other = run_paper_scene(dataclasses.replace(config, run=dataclasses.replace(config.run, seed=7)))
+    assert other.summary["messages_delivered"] != first.summary["messages_delivered"]
