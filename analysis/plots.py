@@ -45,7 +45,9 @@ def figure7(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float, path:
         series = series_by_strategy.get(strategy)
         if series is None:
             continue
-        top.plot(series["t_s"], series["ttc_s"], STYLES[strategy], color=COLOURS[strategy], label=LABELS[strategy])
+        top.plot(
+            series["t_s"], series["ttc_s"], STYLES[strategy], color=COLOURS[strategy], label=LABELS[strategy]
+        )
     top.set_xlabel("time (s)")
     top.set_ylabel("TTC (s)")
     top.set_title(f"TTC over time at {speed_mph:g} mph (10000 s = no valid TTC)")
@@ -58,7 +60,9 @@ def figure7(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float, path:
             axis.text(0.5, 0.5, "no valid TTC", ha="center", va="center", transform=axis.transAxes)
         else:
             finite = zoom["ttc_s"].where(zoom["ttc_s"] < NO_TTC_S)
-            axis.plot(zoom["t_s"], finite, STYLES[strategy], color=COLOURS[strategy], marker=".", markersize=3)
+            axis.plot(
+                zoom["t_s"], finite, STYLES[strategy], color=COLOURS[strategy], marker=".", markersize=3
+            )
             first = zoom.iloc[0]
             axis.annotate(
                 f"first: {first['ttc_s']:.3f} s at {first['t_s']:.2f} s",
@@ -83,7 +87,13 @@ def speed_pressure(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float
         valid = series[series["ttc_s"] < NO_TTC_S]
         if not valid.empty:
             start = min(start, float(valid["t_s"].iloc[0]) - 3.0)
-        axes[0].plot(series["t_s"], series["av_speed_mps"], STYLES[strategy], color=COLOURS[strategy], label=LABELS[strategy])
+        axes[0].plot(
+            series["t_s"],
+            series["av_speed_mps"],
+            STYLES[strategy],
+            color=COLOURS[strategy],
+            label=LABELS[strategy],
+        )
         axes[1].plot(series["t_s"], series["pressure_bar"], STYLES[strategy], color=COLOURS[strategy])
         axes[2].plot(series["t_s"], -series["av_accel_mps2"], STYLES[strategy], color=COLOURS[strategy])
         contact = series[series["sumo_contact"]]

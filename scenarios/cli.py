@@ -46,7 +46,9 @@ def _positive_int(field: str) -> Any:
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{field}: invalid value {text!r} (must be an integer)") from None
+            raise argparse.ArgumentTypeError(
+                f"{field}: invalid value {text!r} (must be an integer)"
+            ) from None
         if value < 1:
             raise argparse.ArgumentTypeError(f"{field}: invalid value {text!r} (must be >= 1)")
         return value
@@ -65,7 +67,7 @@ def parse_speeds(text: str) -> list[float]:
             start, stop, step = parts
             if step <= 0 or stop < start:
                 raise ConfigError(field, text, "needs start <= stop and step > 0")
-            count = int(math.floor((stop - start) / step + 1e-9)) + 1
+            count = math.floor((stop - start) / step + 1e-9) + 1
             speeds = [round(start + i * step, 9) for i in range(count)]
         else:
             speeds = [float(p) for p in text.split(",") if p.strip()]
@@ -134,7 +136,9 @@ def _run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     row = execute_run(config, args.out)
     write_summary(args.out, [row])
-    write_manifest(args.out, {"command": "run", "seed": config.run.seed, "runs": {row["run_id"]: config.to_dict()}})
+    write_manifest(
+        args.out, {"command": "run", "seed": config.run.seed, "runs": {row["run_id"]: config.to_dict()}}
+    )
     if row.get("error"):
         print(f"v2v-sim: run {row['run_id']} failed: {row['error']}", file=sys.stderr)
         return EXIT_FAILED
@@ -171,7 +175,9 @@ def _sweep(args: argparse.Namespace) -> int:
     jobs = args.jobs or default_jobs()
     started = time.perf_counter()
     if not args.quiet:
-        print(f"sweep {definition.name}: {len(configs)} runs on {jobs} processes -> {args.out}", file=sys.stderr)
+        print(
+            f"sweep {definition.name}: {len(configs)} runs on {jobs} processes -> {args.out}", file=sys.stderr
+        )
     rows = run_many(configs, args.out, jobs, progress=None if args.quiet else print_progress)
     write_summary(args.out, rows)
     write_manifest(
@@ -189,7 +195,10 @@ def _sweep(args: argparse.Namespace) -> int:
     written = build_report(args.out)
     failed = [row for row in rows if row.get("error")]
     if not args.quiet:
-        print(f"{len(rows) - len(failed)} runs done, {len(failed)} failed in {time.perf_counter() - started:.1f} s")
+        print(
+            f"{len(rows) - len(failed)} runs done, {len(failed)} failed"
+            f" in {time.perf_counter() - started:.1f} s"
+        )
         for path in written:
             print(f"wrote {path}")
     for row in failed:

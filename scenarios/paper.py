@@ -92,7 +92,12 @@ def paper_timeline(config: RunConfig, geometry: RoadGeometry) -> PaperTimeline:
             "scene.av_start_distance_m", scene.av_start_distance_m, "puts the AV before the start of the road"
         )
     # The pedestrian walks north (+y) from the south (right) kerb of the eastbound carriageway.
-    wait_y = outside.centre_y_m - scene.transmitter_width_m / 2.0 + scene.ped_width_m / 2.0 + scene.ped_wait_inset_m
+    wait_y = (
+        outside.centre_y_m
+        - scene.transmitter_width_m / 2.0
+        + scene.ped_width_m / 2.0
+        + scene.ped_wait_inset_m
+    )
     strike_y = inside.centre_y_m - scene.av_width_m / 2.0 + scene.strike_lateral_m
     if strike_y <= wait_y:
         raise ConfigError("scene.strike_lateral_m", scene.strike_lateral_m, "puts the strike behind the kerb")
@@ -113,7 +118,7 @@ def paper_timeline(config: RunConfig, geometry: RoadGeometry) -> PaperTimeline:
         raise ConfigError(
             "scene.av_start_distance_m",
             scene.av_start_distance_m,
-            f"too short at {scene.av_speed_mph:g} mph: the transmitter cannot stop for the pedestrian in time",
+            f"too short at {scene.av_speed_mph:g} mph: the transmitter cannot stop for the pedestrian",
         )
     if tx_start_x - scene.transmitter_length_m <= av_start_x:
         raise ConfigError(
@@ -167,7 +172,8 @@ def paper_routes_xml(config: RunConfig, geometry: RoadGeometry, timeline: PaperT
          speedDev="0"/>
   <route id="eastbound" edges={quoteattr(route)}/>
   <vehicle id="{TRANSMITTER_ID}" type="transmitter_type" route="eastbound" depart="0"
-           departLane="{timeline.transmitter_lane_index}" departPos="{timeline.transmitter_start_x_m - start:.4f}"
+           departLane="{timeline.transmitter_lane_index}"
+           departPos="{timeline.transmitter_start_x_m - start:.4f}"
            departSpeed="{timeline.transmitter_speed_mps:.4f}"/>
   <vehicle id="{AV_ID}" type="av_type" route="eastbound" depart="0" departLane="{timeline.av_lane_index}"
            departPos="{timeline.av_start_x_m - start:.4f}" departSpeed="{timeline.av_speed_mps:.4f}"/>

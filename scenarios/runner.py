@@ -71,7 +71,9 @@ def run_paper_scene(config: RunConfig, cache_dir: Path | None = None) -> RunResu
     sumo_contact_speed = math.nan
     stop_time = timeline.strike_time_s + config.run.max_duration_s
     scene = config.scene
-    with SumoSession(net_path, paper_routes_xml(config, geometry, timeline), SumoOptions(step_s, config.run.seed)) as sim:
+    with SumoSession(
+        net_path, paper_routes_xml(config, geometry, timeline), SumoOptions(step_s, config.run.seed)
+    ) as sim:
         first = True
         while True:
             time_s = sim.step()
@@ -142,11 +144,18 @@ def run_paper_scene(config: RunConfig, cache_dir: Path | None = None) -> RunResu
                         "ped_type", (scene.ped_length_m, scene.ped_width_m),
                     )  # fmt: skip
                     ped_added = True
-                sim.place_pedestrian(PED_ID, geometry.crossing_edge_id, state[0], state[1], heading_of(0.0, 1.0))
+                sim.place_pedestrian(
+                    PED_ID, geometry.crossing_edge_id, state[0], state[1], heading_of(0.0, 1.0)
+                )
 
             crossed = time_s >= timeline.ped_done_time_s
-            av_settled = av.speed_mps <= 1e-6 or av.x_m - av.length_m > geometry.crossing_x_m + geometry.crossing_width_m
-            if (crossed and av_settled and time_s >= timeline.ped_done_time_s + _END_MARGIN_S) or time_s >= stop_time:
+            av_settled = (
+                av.speed_mps <= 1e-6
+                or av.x_m - av.length_m > geometry.crossing_x_m + geometry.crossing_width_m
+            )
+            if (
+                crossed and av_settled and time_s >= timeline.ped_done_time_s + _END_MARGIN_S
+            ) or time_s >= stop_time:
                 break
     series = pd.DataFrame(columns)
     summary = summarise(

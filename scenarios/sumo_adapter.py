@@ -204,7 +204,9 @@ class SumoSession:
         self._sumo.person.appendWalkingStage(ped_id, list(edges), arrivalPos=1.0)
         self._ped_sizes[ped_id] = size_m
 
-    def place_pedestrian(self, ped_id: str, lane_edge_id: str, x_m: float, y_m: float, heading_deg: float) -> None:
+    def place_pedestrian(
+        self, ped_id: str, lane_edge_id: str, x_m: float, y_m: float, heading_deg: float
+    ) -> None:
         """Put the pedestrian at (x, y) on `lane_edge_id` for the end of the next step."""
         self._sumo.person.moveToXY(ped_id, lane_edge_id, x_m, y_m, heading_deg, keepRoute=2)
         self._placed.add(ped_id)

@@ -102,8 +102,10 @@ ProgressCallback = Callable[[int, int, dict[str, Any], float], None]
 
 def print_progress(done: int, total: int, row: dict[str, Any], elapsed_s: float) -> None:
     """One line per finished run on stderr, with the rate and an ETA."""
-    status = "FAILED " + str(row["error"]) if row.get("error") else (
-        f"collision={'yes' if row['collision'] else 'no'} first_ttc={row['first_ttc_s']:.3f}s"
+    status = (
+        "FAILED " + str(row["error"])
+        if row.get("error")
+        else (f"collision={'yes' if row['collision'] else 'no'} first_ttc={row['first_ttc_s']:.3f}s")
     )
     rate = done / elapsed_s if elapsed_s > 0 else 0.0
     eta = (total - done) / rate if rate > 0 else 0.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -146,7 +147,7 @@ def test_actuator_rise_time_limits_the_rate() -> None:
     max_step_bar = 200.0 / 0.2 * STEP_S  # 20 bar per step
     outputs = [actuator.update(0.0, 0.0)]
     outputs += [actuator.update(k * STEP_S, 200.0) for k in range(1, 16)]
-    for before, after in zip(outputs, outputs[1:], strict=False):
+    for before, after in itertools.pairwise(outputs):
         assert after - before <= max_step_bar + 1e-9
         assert after >= before
     assert outputs[1] == pytest.approx(20.0)
@@ -210,7 +211,12 @@ def test_braking_config_rejects(kwargs, field) -> None:
 
 def test_braking_config_defaults() -> None:
     config = BrakingConfig()
-    assert (config.ttc_max_s, config.p_max_bar, config.dead_time_s, config.rise_time_s) == (10.0, 200.0, 0.0, 0.0)
+    assert (config.ttc_max_s, config.p_max_bar, config.dead_time_s, config.rise_time_s) == (
+        10.0,
+        200.0,
+        0.0,
+        0.0,
+    )
     assert config.no_brake_policy == "hold"
     assert config.enabled is True
     assert BrakingConfig(no_brake_policy="resume").no_brake_policy == "resume"

@@ -185,7 +185,12 @@ def _arrivals(seed: int, **kwargs) -> dict[str, float]:
     return {m.object_id: m.arrival_time_s for m in ch.deliver("av", 1e6)}
 
 
-RANDOM = {"latency_s": 0.1, "latency_distribution": "uniform", "latency_jitter_s": 0.08, "loss_probability": 0.2}
+RANDOM = {
+    "latency_s": 0.1,
+    "latency_distribution": "uniform",
+    "latency_jitter_s": 0.08,
+    "loss_probability": 0.2,
+}
 
 
 def test_same_seed_same_messages() -> None:
@@ -256,7 +261,9 @@ def test_ties_arrive_in_order_of_sending() -> None:
 
 
 def _message(measured_s: float = 1.0) -> PerceivedObjectMessage:
-    return PerceivedObjectMessage("tx", "av", "p0", "pedestrian", 600.0, -6.0, 2.0, -1.0, measured_s, measured_s, measured_s + 0.1)
+    return PerceivedObjectMessage(
+        "tx", "av", "p0", "pedestrian", 600.0, -6.0, 2.0, -1.0, measured_s, measured_s, measured_s + 0.1
+    )
 
 
 def test_usable_state_too_old_is_none() -> None:
@@ -297,7 +304,9 @@ def test_usable_state_extrapolation_at_zero_age() -> None:
         pytest.param({"latency_s": -0.1}, "v2v.latency_s", id="negative-latency"),
         pytest.param({"latency_s": float("nan")}, "v2v.latency_s", id="nan-latency"),
         pytest.param({"latency_s": float("inf")}, "v2v.latency_s", id="inf-latency"),
-        pytest.param({"latency_distribution": "normal"}, "v2v.latency_distribution", id="unknown-distribution"),
+        pytest.param(
+            {"latency_distribution": "normal"}, "v2v.latency_distribution", id="unknown-distribution"
+        ),
         pytest.param(
             {"latency_distribution": "uniform", "latency_s": 0.05, "latency_jitter_s": 0.1},
             "v2v.latency_jitter_s",
@@ -323,4 +332,7 @@ def test_channel_config_accepts_edges() -> None:
     ChannelConfig(latency_s=0.0)
     ChannelConfig(latency_distribution="uniform", latency_s=0.1, latency_jitter_s=0.1)
     # Jitter above the latency is only a problem for the uniform distribution.
-    assert ChannelConfig(latency_distribution="fixed", latency_s=0.05, latency_jitter_s=0.1).latency_jitter_s == 0.1
+    assert (
+        ChannelConfig(latency_distribution="fixed", latency_s=0.05, latency_jitter_s=0.1).latency_jitter_s
+        == 0.1
+    )

@@ -55,7 +55,7 @@ def test_networks_are_cached_by_spec_hash(tmp_path) -> None:
 
 
 def test_invalid_spec_names_the_field() -> None:
-    with pytest.raises(ConfigError, match="road.lane_width_m"):
+    with pytest.raises(ConfigError, match=r"road\.lane_width_m"):
         RoadSpec(lane_width_m=0.0)
-    with pytest.raises(ConfigError, match="road.crossing_x_m"):
+    with pytest.raises(ConfigError, match=r"road\.crossing_x_m"):
         RoadSpec(crossing_x_m=799.0)

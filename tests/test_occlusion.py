@@ -41,21 +41,41 @@ CASES = [
     pytest.param(OBSERVER, ped(30.0, 0.0), [car("c1", 20.0, 0.0)], SensorConfig(), 0.0, id="b-fully-hidden"),
     # Occluder's lower edge at y=0.05: it hides the pedestrian's upper row and leaves the lower row
     # and the two side midpoints (y=0) in view -> 5 of the 8 outline points.
-    pytest.param(OBSERVER, ped(30.0, 0.0), [car("c1", 20.0, 1.05)], SensorConfig(), "partial", id="c-partly-visible"),
+    pytest.param(
+        OBSERVER, ped(30.0, 0.0), [car("c1", 20.0, 1.05)], SensorConfig(), "partial", id="c-partly-visible"
+    ),
     pytest.param(OBSERVER, ped(60.0, 0.0), [], SensorConfig(range_m=50.0), 0.0, id="d-out-of-range"),
     pytest.param(OBSERVER, ped(40.0, 0.0), [], SensorConfig(range_m=50.0), 1.0, id="d-within-range"),
     pytest.param(OBSERVER, ped(-30.0, 0.0), [], SensorConfig(), 0.0, id="e-behind"),
     pytest.param(OBSERVER, ped(*OFF_AXIS_80), [], SensorConfig(fov_deg=90.0), 0.0, id="e-80deg-off-axis"),
     pytest.param(OBSERVER, ped(*OFF_AXIS_80), [], SensorConfig(fov_deg=180.0), 1.0, id="e-80deg-wide-fov"),
-    pytest.param(OBSERVER, ped(30.0, 0.0), [car("c1", 20.0, LANE_M)], SensorConfig(), 1.0, id="f-adjacent-lane-left"),
-    pytest.param(OBSERVER, ped(30.0, 0.0), [car("c1", 20.0, -LANE_M)], SensorConfig(), 1.0, id="f-adjacent-lane-right"),
+    pytest.param(
+        OBSERVER, ped(30.0, 0.0), [car("c1", 20.0, LANE_M)], SensorConfig(), 1.0, id="f-adjacent-lane-left"
+    ),
+    pytest.param(
+        OBSERVER, ped(30.0, 0.0), [car("c1", 20.0, -LANE_M)], SensorConfig(), 1.0, id="f-adjacent-lane-right"
+    ),
     # Sensor mounted 1 m inside the observer's own body: its footprint would block every ray if used.
-    pytest.param(OBSERVER, ped(30.0, 0.0), [OBSERVER], SensorConfig(mount_forward_m=-1.0), 1.0, id="g-own-footprint"),
-    pytest.param(OBSERVER, ped(30.0, 0.0), [car("c1", 45.0, 0.0)], SensorConfig(), 1.0, id="h-occluder-beyond"),
-    pytest.param(OBSERVER, ped(30.0, 0.0), [car("c1", 20.0, 0.0, speed=10.0), car("c2", 20.0, LANE_M)],
-                 SensorConfig(), 0.0, id="b-hidden-among-several"),  # fmt: skip
-    pytest.param(PAPER_AV, ped(600.0, -6.18), [PAPER_AV, PAPER_TX], SensorConfig(), 0.0, id="i-paper-occluded"),
-    pytest.param(PAPER_AV, ped(600.0, -1.83), [PAPER_AV, PAPER_TX], SensorConfig(), 1.0, id="i-paper-in-av-lane"),
+    pytest.param(
+        OBSERVER, ped(30.0, 0.0), [OBSERVER], SensorConfig(mount_forward_m=-1.0), 1.0, id="g-own-footprint"
+    ),
+    pytest.param(
+        OBSERVER, ped(30.0, 0.0), [car("c1", 45.0, 0.0)], SensorConfig(), 1.0, id="h-occluder-beyond"
+    ),
+    pytest.param(
+        OBSERVER,
+        ped(30.0, 0.0),
+        [car("c1", 20.0, 0.0, speed=10.0), car("c2", 20.0, LANE_M)],
+        SensorConfig(),
+        0.0,
+        id="b-hidden-among-several",
+    ),
+    pytest.param(
+        PAPER_AV, ped(600.0, -6.18), [PAPER_AV, PAPER_TX], SensorConfig(), 0.0, id="i-paper-occluded"
+    ),
+    pytest.param(
+        PAPER_AV, ped(600.0, -1.83), [PAPER_AV, PAPER_TX], SensorConfig(), 1.0, id="i-paper-in-av-lane"
+    ),
 ]
 
 
@@ -210,7 +230,9 @@ def test_segments_blocked_many_segments_many_boxes() -> None:
 
 
 def test_segments_blocked_no_boxes() -> None:
-    got = segments_blocked(np.zeros((2, 2)), np.ones((2, 2)), np.empty((0, 2)), np.empty((0, 2)), np.empty(0), np.empty(0))
+    got = segments_blocked(
+        np.zeros((2, 2)), np.ones((2, 2)), np.empty((0, 2)), np.empty((0, 2)), np.empty(0), np.empty(0)
+    )
     assert got.tolist() == [False, False]
 
 

@@ -26,13 +26,13 @@ def test_no_ttc_is_the_papers_10000_s() -> None:
 
 
 def test_av_radius_is_7_3_ft() -> None:
-    assert AV_RADIUS_M == pytest.approx(7.3 * 0.3048, rel=0, abs=1e-12)
-    assert AV_RADIUS_M == pytest.approx(2.22504, abs=1e-9)
+    assert pytest.approx(7.3 * 0.3048, rel=0, abs=1e-12) == AV_RADIUS_M
+    assert pytest.approx(2.22504, abs=1e-9) == AV_RADIUS_M
 
 
 def test_pedestrian_radius_is_5_ft() -> None:
-    assert PEDESTRIAN_RADIUS_M == pytest.approx(5 * 0.3048, rel=0, abs=1e-12)
-    assert PEDESTRIAN_RADIUS_M == pytest.approx(1.524, abs=1e-9)
+    assert pytest.approx(5 * 0.3048, rel=0, abs=1e-12) == PEDESTRIAN_RADIUS_M
+    assert pytest.approx(1.524, abs=1e-9) == PEDESTRIAN_RADIUS_M
 
 
 # --------------------------------------------------------------------------------------------------
@@ -45,14 +45,20 @@ WORKED = [
     # Perpendicular crossing, centres would meet at (50, 0) at t=5: X=(50,-5), v=(-10,1):
     # a=101, b=-505, c=2516, D=909 -> tau- = (505 - sqrt(909)) / 101 (contact before the centres meet).
     pytest.param(
-        (0, 0), (10, 0), (50, -5), (0, 1),
-        (505 - math.sqrt(909)) / 101, (505 - math.sqrt(909)) / 101,
+        (0, 0),
+        (10, 0),
+        (50, -5),
+        (0, 1),
+        (505 - math.sqrt(909)) / 101,
+        (505 - math.sqrt(909)) / 101,
         id="perpendicular-crossing",
-    ),  # fmt: skip
+    ),
     # Miss: closest approach 10 m > R_r = 3: a=100, b=-500, c=2591, D=-9100 < 0 (eq. 11).
     pytest.param((0, 0), (10, 0), (50, 10), (0, 0), NO_TTC_S, NO_TTC_S, id="miss-negative-discriminant"),
     # Moving apart: X=(-50,0), v=(-10,0): b=+500, roots -5.3 and -4.7 (eq. 12).
-    pytest.param((0, 0), (10, 0), (-50, 0), (0, 0), NO_TTC_S, NO_TTC_S, id="moving-apart-both-roots-negative"),
+    pytest.param(
+        (0, 0), (10, 0), (-50, 0), (0, 0), NO_TTC_S, NO_TTC_S, id="moving-apart-both-roots-negative"
+    ),
     # Exactly touching (|X| = R_r, c = 0) and approaching: roots 0 and 0.6 (eq. 13).
     pytest.param((0, 0), (10, 0), (3, 0), (0, 0), 0.0, 0.0, id="touching-approaching"),
     # Exactly touching and separating: roots -0.6 and 0 -> still a root at 0 (eq. 13).
@@ -115,13 +121,17 @@ def test_grazing_contact_counts() -> None:
 
 def test_vectorised_broadcasts_one_av_against_many_pedestrians() -> None:
     peds = np.array([[50.0, 0.0], [50.0, 10.0], [-50.0, 0.0], [1.0, 0.0]])
-    got = time_to_collision_many((0.0, 0.0), (10.0, 0.0), peds, (0.0, 0.0), 2.0, np.array([1.0, 1.0, 1.0, 1.0]))
+    got = time_to_collision_many(
+        (0.0, 0.0), (10.0, 0.0), peds, (0.0, 0.0), 2.0, np.array([1.0, 1.0, 1.0, 1.0])
+    )
     np.testing.assert_allclose(got, [4.7, NO_TTC_S, NO_TTC_S, 0.4], rtol=1e-12)
 
 
 def test_vectorised_per_pair_radii() -> None:
     peds = np.array([[50.0, 0.0], [50.0, 0.0]])
-    got = time_to_collision_many(np.zeros((2, 2)), [[10.0, 0.0]] * 2, peds, np.zeros((2, 2)), [2.0, 4.0], [1.0, 1.0])
+    got = time_to_collision_many(
+        np.zeros((2, 2)), [[10.0, 0.0]] * 2, peds, np.zeros((2, 2)), [2.0, 4.0], [1.0, 1.0]
+    )
     np.testing.assert_allclose(got, [4.7, 4.5], rtol=1e-12)
 
 
@@ -215,7 +225,9 @@ def test_invariant_under_translation_and_rotation(scene, shift, angle, overlap) 
         q = _rotate(p, angle)
         return (q[0] + shift[0], q[1] + shift[1])
 
-    moved = time_to_collision(move(x_av), _rotate(v_av, angle), move(x_ped), _rotate(v_ped, angle), r_av, r_ped, overlap)
+    moved = time_to_collision(
+        move(x_av), _rotate(v_av, angle), move(x_ped), _rotate(v_ped, angle), r_av, r_ped, overlap
+    )
     assert _same_ttc(base, moved), (base, moved)
 
 
@@ -236,7 +248,7 @@ def test_scaling_velocities_divides_ttc(scene, k, overlap) -> None:
 @given(collision_scenes())
 def test_spheres_touch_at_the_ttc(scene) -> None:
     x_av, v_av, x_ped, v_ped, r_av, r_ped = scene
-    a, b, c, _ = _quadratic(x_av, v_av, x_ped, v_ped, r_av, r_ped)
+    c = _quadratic(x_av, v_av, x_ped, v_ped, r_av, r_ped)[2]
     assume(c > 1e-6)  # apart now
     ttc = time_to_collision(x_av, v_av, x_ped, v_ped, r_av, r_ped)
     assume(0.0 < ttc < NO_TTC_S)

@@ -65,7 +65,9 @@ class ChannelConfig:
         require_non_negative("v2v.latency_jitter_s", self.latency_jitter_s)
         if self.latency_distribution == "uniform" and self.latency_jitter_s > self.latency_s:
             raise ConfigError(
-                "v2v.latency_jitter_s", self.latency_jitter_s, "must be <= v2v.latency_s (no negative latency)"
+                "v2v.latency_jitter_s",
+                self.latency_jitter_s,
+                "must be <= v2v.latency_s (no negative latency)",
             )
         require_positive("v2v.gamma_shape", self.gamma_shape)
         require_in_range("v2v.loss_probability", self.loss_probability, 0.0, 1.0)
@@ -184,4 +186,6 @@ def usable_state(
         return None
     if not config.extrapolate or age_s <= 0.0:
         return message
-    return replace(message, x_m=message.x_m + message.vx_mps * age_s, y_m=message.y_m + message.vy_mps * age_s)
+    return replace(
+        message, x_m=message.x_m + message.vx_mps * age_s, y_m=message.y_m + message.vy_mps * age_s
+    )

@@ -57,7 +57,14 @@ class CoSimulation:
         self.sensors = {vid: PedestrianSensor(vid, sensor) for vid in setup.sensor_ids}
         self.controllers = {
             av: AVController(
-                av, strategy, braking, ttc, channel, sensor, setup.cruise_speeds_mps.get(av, 0.0), step_length_s
+                av,
+                strategy,
+                braking,
+                ttc,
+                channel,
+                sensor,
+                setup.cruise_speeds_mps.get(av, 0.0),
+                step_length_s,
             )
             for av in setup.av_ids
         }

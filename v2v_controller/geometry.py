@@ -69,7 +69,7 @@ def outline_points(
         return np.array(points)
     index = np.searchsorted(cumulative, distances, side="right") - 1
     fraction = (distances - cumulative[index]) / edge_lengths[index]
-    return closed[index] + fraction[:, None] * (closed[index + 1] - closed[index])
+    return np.asarray(closed[index] + fraction[:, None] * (closed[index + 1] - closed[index]), dtype=float)
 
 
 def segments_blocked(

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from v2v_controller.geometry import FloatArray, outline_points, pedestrian_box, segments_blocked
+from v2v_controller.geometry import BoolArray, FloatArray, outline_points, pedestrian_box, segments_blocked
 from v2v_controller.validation import (
     require_finite,
     require_in_range,
@@ -118,7 +118,7 @@ def visible_points(
     ped: PedestrianState,
     occluders: tuple[VehicleState, ...] | list[VehicleState],
     config: SensorConfig,
-) -> np.ndarray:
+) -> BoolArray:
     """Boolean mask (outline_points,) of the pedestrian's outline points the observer sees.
 
     `occluders` are the vehicles that may block the view; the observer itself is skipped.
@@ -130,7 +130,7 @@ def visible_points(
     in_range = distances <= config.range_m
     ux, uy = observer.unit
     cos_angle = (offsets[:, 0] * ux + offsets[:, 1] * uy) / np.maximum(distances, 1e-9)
-    in_view = in_range & (cos_angle >= math.cos(math.radians(config.fov_deg / 2.0)) - 1e-12)
+    in_view: BoolArray = in_range & (cos_angle >= math.cos(math.radians(config.fov_deg / 2.0)) - 1e-12)
     if not in_view.any():
         return in_view
     others = [v for v in occluders if v.vehicle_id != observer.vehicle_id]
@@ -150,7 +150,7 @@ def visible_points(
         half_lengths[near],
         half_widths[near],
     )
-    visible = in_view.copy()
+    visible: BoolArray = in_view.copy()
     visible[np.flatnonzero(in_view)[blocked]] = False
     return visible
 
@@ -192,6 +192,9 @@ class PedestrianSensor:
         self._next_update_s = time_s + self.config.update_period_s
         detections: list[Detection] = []
         self.last_shares = {}
+        present = {ped.ped_id for ped in snapshot.pedestrians}
+        # A pedestrian that left the snapshot must be confirmed afresh when it returns.
+        self._visible_since_s = {pid: t for pid, t in self._visible_since_s.items() if pid in present}
         for ped in snapshot.pedestrians:
             share = visible_share(observer, ped, snapshot.vehicles, self.config)
             self.last_shares[ped.ped_id] = share

@@ -1,0 +1,119 @@
+"""The command line: bad input exits 2 with one line; sweeps write their tables and figures."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from scenarios.cli import main, parse_speeds
+from scenarios.config import RunConfig, apply_overrides
+from scenarios.sweep import run_many, sweep_configs
+from v2v_controller.validation import ConfigError
+
+
+@pytest.mark.parametrize(
+    ("argv", "field"),
+    [
+        (["run", "--speed-mph", "abc", "--strategy", "v2v"], "--speed-mph"),
+        (["run", "--speed-mph", "-5", "--strategy", "v2v"], "scene.av_speed_mph"),
+        (["run", "--speed-mph", "0", "--strategy", "v2v"], "scene.av_speed_mph"),
+        (["run", "--speed-mph", "nan", "--strategy", "v2v"], "--speed-mph"),
+        (["run", "--speed-mph", "45", "--strategy", "v2v", "--latency-s", "-0.1"], "v2v.latency_s"),
+        (["run", "--speed-mph", "45", "--strategy", "v2v", "--latency-s", "nan"], "--latency-s"),
+        (["run", "--speed-mph", "45", "--strategy", "v2v", "--loss", "1.5"], "v2v.loss_probability"),
+        (["run", "--speed-mph", "45", "--strategy", "fast"], "run.strategy"),
+        (["run", "--speed-mph", "45", "--strategy", "v2v", "--config", "/nonexistent.toml"], "--config"),
+        (["sweep", "nope"], "sweep"),
+        (["sweep", "paper", "--speeds", "70:10:5"], "--speeds"),
+        (["sweep", "paper", "--jobs", "0"], "--jobs"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(argv, field, tmp_path, capsys) -> None:
+    code = main([*argv, "--out", str(tmp_path / "out")])
+    captured = capsys.readouterr()
+    assert code == 2
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert field in lines[0]
+    assert "Traceback" not in captured.err
+    assert not (tmp_path / "out" / "summary.csv").exists()
+
+
+@pytest.mark.parametrize(
+    ("content", "field"),
+    [
+        ("[scene]\nav_speed_mph = 'fast'\n", "scene.av_speed_mph"),
+        ("[scene]\nunknown_key_m = 3\n", "scene.unknown_key_m"),
+        ("[nosuchtable]\nx = 1\n", "nosuchtable"),
+        ("[scene\nav_speed_mph = 3\n", "--config"),
+        ("[v2v]\nlatency_distribution = 'normal'\n", "v2v.latency_distribution"),
+    ],
+)
+def test_bad_config_file_exits_2(content, field, tmp_path, capsys) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(content)
+    code = main(
+        ["run", "--speed-mph", "45", "--strategy", "v2v", "--config", str(path), "--out", str(tmp_path)]
+    )
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and field in lines[0]
+
+
+def test_parse_speeds() -> None:
+    assert parse_speeds("10:70:5") == [float(s) for s in range(10, 75, 5)]
+    assert parse_speeds("10,25.5") == [10.0, 25.5]
+    with pytest.raises(ConfigError):
+        parse_speeds("a:b")
+
+
+def test_a_run_sumo_rejects_is_isolated(tmp_path) -> None:
+    # A road limit below the cars' departure speed: SUMO refuses to insert the transmitter.
+    bad = apply_overrides(RunConfig(), {"road": {"speed_limit_mps": 10.0}, "scene": {"av_speed_mph": 45}})
+    good = sweep_configs(RunConfig(), [40.0], ["v2v"])
+    rows = run_many([bad, *good], tmp_path, jobs=1)
+    assert "Departure speed" in rows[0]["error"]
+    assert rows[1]["error"] == "" and rows[1]["collision"] is False
+
+
+def _sweep(out: Path, jobs: int) -> subprocess.CompletedProcess[str]:
+    command = [sys.executable, "-m", "scenarios.cli", "sweep", "paper", "--speeds", "40:50:5",
+               "--jobs", str(jobs), "--out", str(out)]  # fmt: skip
+    return subprocess.run(command, capture_output=True, text=True, check=False, timeout=300)
+
+
+def test_sweep_end_to_end_is_deterministic_and_rebuilds(tmp_path) -> None:
+    first, second = tmp_path / "a", tmp_path / "b"
+    result = _sweep(first, jobs=2)
+    assert result.returncode == 0, result.stderr
+    assert "[6/6]" in result.stderr  # progress lines
+    for name in ("summary.csv", "table2.md", "fig7.png", "speed_pressure.png", "manifest.json"):
+        assert (first / name).is_file(), name
+    summary = pd.read_csv(first / "summary.csv")
+    assert len(summary) == 6
+    assert not summary.loc[summary["strategy"] == "v2v", "collision"].any()
+    assert (summary["error"].isna()).all()
+    table = (first / "table2.md").read_text()
+    assert "| 45 |" in table and "7.82" in table  # ours beside the paper's
+    assert _sweep(second, jobs=1).returncode == 0
+    assert (first / "summary.csv").read_bytes() == (second / "summary.csv").read_bytes()
+    (first / "fig7.png").unlink()
+    assert main(["report", str(first)]) == 0
+    assert (first / "fig7.png").stat().st_size > 10_000
+
+
+def test_run_command_writes_series_summary_manifest(tmp_path, capsys) -> None:
+    code = main(
+        ["run", "--speed-mph", "30", "--strategy", "no_v2v", "--latency-s", "0.05", "--out", str(tmp_path)]
+    )
+    assert code == 0
+    summary = pd.read_csv(tmp_path / "summary.csv")
+    assert summary["latency_s"].iloc[0] == 0.05 and summary["strategy"].iloc[0] == "no_v2v"
+    run_id = summary["run_id"].iloc[0]
+    series = pd.read_parquet(tmp_path / "runs" / f"{run_id}.parquet")
+    assert len(series) == summary["steps"].iloc[0]
+    assert "package_versions" in (tmp_path / "manifest.json").read_text()
+    assert run_id in capsys.readouterr().out

@@ -1,0 +1,289 @@
+"""Run configuration: defaults, overrides, coercion, digests, TOML loading and error messages."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from scenarios.config import MPH_TO_MPS, RunConfig, apply_overrides, load_config
+from v2v_controller.ttc import AV_RADIUS_M
+from v2v_controller.validation import ConfigError
+
+# --------------------------------------------------------------------------------------------------
+# Defaults, digest, run id
+
+
+def test_defaults() -> None:
+    config = RunConfig()
+    assert config.run.strategy == "v2v"
+    assert config.run.seed == 0
+    assert config.run.step_length_s == 0.02
+    assert config.scene.av_speed_mph == 45.0
+    assert config.scene.av_speed_mps == pytest.approx(45.0 * 0.44704)
+    assert MPH_TO_MPS == 0.44704
+    assert config.scene.av_length_m == pytest.approx(2.0 * AV_RADIUS_M)
+    assert config.road.lanes_per_direction == 2
+    assert config.road.lane_width_m == pytest.approx(3.6576)
+    assert config.braking.ttc_max_s == 10.0
+    assert config.braking.p_max_bar == 200.0
+    assert config.v2v.latency_s == 0.1
+    assert config.v2v.loss_probability == 0.0
+    assert config.ttc.overlap == "tau_plus"
+    assert config.sensor.detection_latency_s == 0.1
+
+
+def test_to_dict_has_every_table() -> None:
+    tables = RunConfig().to_dict()
+    assert set(tables) == {"run", "scene", "road", "sensor", "v2v", "braking", "ttc"}
+    assert tables["scene"]["av_speed_mph"] == 45.0
+
+
+def test_digest_is_stable_and_short() -> None:
+    assert RunConfig().digest() == RunConfig().digest()
+    assert re.fullmatch(r"[0-9a-f]{12}", RunConfig().digest())
+
+
+def test_run_id_format() -> None:
+    config = RunConfig()
+    assert config.run_id() == f"45mph_v2v_{config.digest()[:8]}"
+
+
+def test_override_changes_speed_digest_and_run_id() -> None:
+    base = RunConfig()
+    changed = apply_overrides(base, {"scene": {"av_speed_mph": 30}})
+    assert changed.scene.av_speed_mph == 30.0
+    assert changed.digest() != base.digest()
+    assert changed.run_id() != base.run_id()
+    assert changed.run_id().startswith("30mph_v2v_")
+    assert base.scene.av_speed_mph == 45.0  # the base is untouched
+    # Other values of the table are kept.
+    assert changed.scene.av_start_distance_m == base.scene.av_start_distance_m
+
+
+def test_int_is_coerced_to_float() -> None:
+    as_int = apply_overrides(RunConfig(), {"scene": {"av_speed_mph": 30}})
+    as_float = apply_overrides(RunConfig(), {"scene": {"av_speed_mph": 30.0}})
+    assert isinstance(as_int.scene.av_speed_mph, float)
+    assert as_int.digest() == as_float.digest()
+    assert as_int.run_id() == as_float.run_id()
+
+
+@pytest.mark.parametrize(
+    ("table", "key", "value"),
+    [
+        ("v2v", "latency_s", 0),
+        ("braking", "dead_time_s", 0),
+        ("road", "lane_width_m", 4),
+        ("sensor", "range_m", 200),
+    ],
+)
+def test_int_coercion_in_other_tables(table, key, value) -> None:
+    a = apply_overrides(RunConfig(), {table: {key: value}})
+    b = apply_overrides(RunConfig(), {table: {key: float(value)}})
+    assert isinstance(getattr(getattr(a, table), key), float)
+    assert a.digest() == b.digest()
+
+
+def test_int_fields_stay_int() -> None:
+    config = apply_overrides(RunConfig(), {"run": {"seed": 7}, "road": {"lanes_per_direction": 3}})
+    assert config.run.seed == 7 and isinstance(config.run.seed, int)
+    assert config.road.lanes_per_direction == 3
+
+
+def test_override_equal_to_default_keeps_digest() -> None:
+    assert apply_overrides(RunConfig(), {"scene": {"av_speed_mph": 45}}).digest() == RunConfig().digest()
+    assert apply_overrides(RunConfig(), {}).digest() == RunConfig().digest()
+
+
+def test_strategy_override() -> None:
+    config = apply_overrides(RunConfig(), {"run": {"strategy": "no_v2v"}})
+    assert config.run.strategy == "no_v2v"
+    assert config.run_id().startswith("45mph_no_v2v_")
+
+
+# --------------------------------------------------------------------------------------------------
+# Errors
+
+
+def test_unknown_table() -> None:
+    with pytest.raises(ConfigError) as info:
+        apply_overrides(RunConfig(), {"bogus": {"x": 1}})
+    assert info.value.field == "bogus"
+
+
+def test_unknown_key() -> None:
+    with pytest.raises(ConfigError) as info:
+        apply_overrides(RunConfig(), {"scene": {"foo": 1}})
+    assert info.value.field == "scene.foo"
+    assert info.value.value == 1
+
+
+def test_table_must_be_a_table() -> None:
+    with pytest.raises(ConfigError) as info:
+        apply_overrides(RunConfig(), {"scene": 5})
+    assert info.value.field == "scene"
+
+
+@pytest.mark.parametrize(
+    "value",
+    [
+        pytest.param(0, id="zero"),
+        pytest.param(-5, id="negative"),
+        pytest.param("fast", id="string"),
+        pytest.param(float("nan"), id="nan"),
+        pytest.param(float("inf"), id="inf"),
+        pytest.param(True, id="bool"),
+    ],
+)
+def test_bad_speed(value) -> None:
+    with pytest.raises(ConfigError) as info:
+        apply_overrides(RunConfig(), {"scene": {"av_speed_mph": value}})
+    assert info.value.field == "scene.av_speed_mph"
+
+
+@pytest.mark.parametrize("strategy", ["V2V", "both", "", 1])
+def test_strategy_must_be_known(strategy) -> None:
+    with pytest.raises(ConfigError) as info:
+        apply_overrides(RunConfig(), {"run": {"strategy": strategy}})
+    assert info.value.field == "run.strategy"
+
+
+@pytest.mark.parametrize("strategy", ["v2v", "no_v2v"])
+def test_known_strategies(strategy) -> None:
+    assert apply_overrides(RunConfig(), {"run": {"strategy": strategy}}).run.strategy == strategy
+
+
+@pytest.mark.parametrize(
+    ("data", "field"),
+    [
+        ({"run": {"seed": -1}}, "run.seed"),
+        ({"run": {"seed": 1.0}}, "run.seed"),
+        ({"v2v": {"loss_probability": 1.5}}, "v2v.loss_probability"),
+        ({"braking": {"no_brake_policy": "stop"}}, "braking.no_brake_policy"),
+        ({"ttc": {"overlap": "half"}}, "ttc.overlap"),
+        ({"road": {"crossing_x_m": 5.0}}, "road.crossing_x_m"),
+        ({"sensor": {"fov_deg": 400}}, "sensor.fov_deg"),
+    ],
+)
+def test_bad_values_in_other_tables(data, field) -> None:
+    with pytest.raises(ConfigError) as info:
+        apply_overrides(RunConfig(), data)
+    assert info.value.field == field
+
+
+@pytest.mark.parametrize(
+    ("data", "field", "value_text"),
+    [
+        ({"scene": {"av_speed_mph": -5}}, "scene.av_speed_mph", "-5"),
+        ({"scene": {"av_speed_mph": "fast"}}, "scene.av_speed_mph", "'fast'"),
+        ({"scene": {"foo": 3}}, "scene.foo", "3"),
+        ({"run": {"strategy": "both"}}, "run.strategy", "'both'"),
+        ({"bogus": {"a": 1, "b": 2}}, "bogus", "{'a': 1, 'b': 2}"),
+    ],
+)
+def test_error_message_is_one_line_with_field_and_value(data, field, value_text) -> None:
+    with pytest.raises(ConfigError) as info:
+        apply_overrides(RunConfig(), data)
+    text = str(info.value)
+    assert "\n" not in text
+    assert field in text
+    assert value_text in text
+    assert text.startswith(field + ":")
+
+
+# --------------------------------------------------------------------------------------------------
+# TOML
+
+
+def test_load_config(tmp_path: Path) -> None:
+    path = tmp_path / "run.toml"
+    path.write_text(
+        '[run]\nstrategy = "no_v2v"\nseed = 3\n\n[scene]\nav_speed_mph = 30\n\n[v2v]\nlatency_s = 0\n'
+    )
+    config = load_config(path)
+    assert config.run.strategy == "no_v2v"
+    assert config.run.seed == 3
+    assert config.scene.av_speed_mph == 30.0
+    assert config.v2v.latency_s == 0.0
+    expected = apply_overrides(
+        RunConfig(),
+        {
+            "run": {"strategy": "no_v2v", "seed": 3},
+            "scene": {"av_speed_mph": 30.0},
+            "v2v": {"latency_s": 0.0},
+        },
+    )
+    assert config.digest() == expected.digest()
+
+
+def test_load_config_on_a_base(tmp_path: Path) -> None:
+    path = tmp_path / "run.toml"
+    path.write_text("[scene]\nav_speed_mph = 60\n")
+    base = apply_overrides(RunConfig(), {"run": {"seed": 9}})
+    config = load_config(path, base)
+    assert config.run.seed == 9
+    assert config.scene.av_speed_mph == 60.0
+
+
+def test_load_empty_file_gives_defaults(tmp_path: Path) -> None:
+    path = tmp_path / "empty.toml"
+    path.write_text("")
+    assert load_config(path).digest() == RunConfig().digest()
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    path = tmp_path / "nope.toml"
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert info.value.field == "--config"
+    assert str(path) in str(info.value)
+
+
+def test_directory_instead_of_file(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError) as info:
+        load_config(tmp_path)
+    assert info.value.field == "--config"
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        pytest.param("[scene\nav_speed_mph = 30\n", id="unclosed-table"),
+        pytest.param("[scene]\nav_speed_mph = \n", id="missing-value"),
+        pytest.param("[scene]\nav_speed_mph = 30\nav_speed_mph = 40\n", id="duplicate-key"),
+    ],
+)
+def test_malformed_toml(tmp_path: Path, text: str) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert info.value.field == "--config"
+    assert "malformed TOML" in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_toml_nan_speed_rejected(tmp_path: Path) -> None:
+    path = tmp_path / "nan.toml"
+    path.write_text("[scene]\nav_speed_mph = nan\n")
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert info.value.field == "scene.av_speed_mph"
+
+
+def test_toml_unknown_key_rejected(tmp_path: Path) -> None:
+    path = tmp_path / "typo.toml"
+    path.write_text("[braking]\ndead_time = 0.1\n")
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert info.value.field == "braking.dead_time"
+
+
+def test_toml_top_level_key_is_an_unknown_table(tmp_path: Path) -> None:
+    path = tmp_path / "flat.toml"
+    path.write_text("seed = 1\n")
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert info.value.field == "seed"
