@@ -98,9 +98,7 @@ def test_every_step_obeys_equations_17_and_18(runs) -> None:
         assert series.loc[decide, "brake_decision"].all()
         expected = (10.0 - series.loc[decide, "ttc_s"].clip(lower=0.0)) / 10.0 * 200.0
         np.testing.assert_allclose(series.loc[decide, "pressure_bar"], expected, rtol=0, atol=1e-9)
-        assert (
-            (series["ttc_s"] >= 0.0) & ((series["ttc_s"] < NO_TTC_S) | (series["ttc_s"] == NO_TTC_S))
-        ).all()
+        assert ((series["ttc_s"] >= 0.0) & (series["ttc_s"] <= NO_TTC_S)).all()
 
 
 def test_sumo_speed_follows_the_commanded_deceleration_exactly(runs) -> None:

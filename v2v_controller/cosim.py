@@ -11,12 +11,9 @@ import numpy as np
 from v2v_controller.braking import BrakingConfig
 from v2v_controller.channel import ChannelConfig, PerceivedObjectMessage, V2VChannel
 from v2v_controller.controller import AVController, AVDecision, TTCConfig
-from v2v_controller.sensor import Detection, PedestrianSensor, SensorConfig
+from v2v_controller.sensor import TIME_EPS_S, Detection, PedestrianSensor, SensorConfig
 from v2v_controller.strategy import Strategy
 from v2v_controller.world import WorldSnapshot
-
-# Times are sums of 0.02 s steps; compare them with this tolerance (s).
-_TIME_EPS_S = 1e-9
 
 
 @dataclass(frozen=True)
@@ -83,7 +80,7 @@ class CoSimulation:
         receivers = [v for v in snapshot.vehicles if v.vehicle_id in self.controllers]
         for vid in self.setup.transmitter_ids:
             sender = snapshot.vehicle(vid)
-            if sender is None or time_s + _TIME_EPS_S < self._next_broadcast_s.get(vid, -np.inf):
+            if sender is None or time_s + TIME_EPS_S < self._next_broadcast_s.get(vid, -np.inf):
                 continue
             self._next_broadcast_s[vid] = time_s + self.channel.config.interval_s
             latest = self._latest.get(vid)

@@ -26,7 +26,7 @@ from v2v_controller.validation import (
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 
 # Times are sums of 0.02 s steps; compare them with this tolerance (s).
-_TIME_EPS_S = 1e-9
+TIME_EPS_S = 1e-9
 
 
 @dataclass(frozen=True)
@@ -179,7 +179,7 @@ class PedestrianSensor:
 
     def due(self, time_s: float) -> bool:
         """Whether the sensor updates at `time_s`."""
-        return self._next_update_s is None or time_s + _TIME_EPS_S >= self._next_update_s
+        return self._next_update_s is None or time_s + TIME_EPS_S >= self._next_update_s
 
     def observe(self, snapshot: WorldSnapshot) -> list[Detection] | None:
         """Run one update if due: the confirmed detections now, or None if the sensor did not update
@@ -202,7 +202,7 @@ class PedestrianSensor:
                 self._visible_since_s.pop(ped.ped_id, None)
                 continue
             since = self._visible_since_s.setdefault(ped.ped_id, time_s)
-            if time_s - since + _TIME_EPS_S < self.config.detection_latency_s:
+            if time_s - since + TIME_EPS_S < self.config.detection_latency_s:
                 continue
             detections.append(
                 Detection(
