@@ -156,6 +156,13 @@ def _check_scene(config: Any) -> None:
     from scenarios.paper import paper_timeline
     from sumo_net import build_network, read_geometry
 
+    fastest_mps = config.scene.av_speed_mps * max(1.0, config.scene.transmitter_speed_factor)
+    if fastest_mps > config.road.speed_limit_mps + 1e-9:
+        raise ConfigError(
+            "scene.av_speed_mph",
+            config.scene.av_speed_mph,
+            f"cars would exceed road.speed_limit_mps = {config.road.speed_limit_mps:g}; SUMO refuses",
+        )
     paper_timeline(config, read_geometry(build_network(config.road)))
 
 

@@ -27,6 +27,7 @@ from v2v_controller.validation import ConfigError
         (["run", "--speed-mph", "45", "--strategy", "v2v", "--loss", "1.5"], "v2v.loss_probability"),
         (["run", "--speed-mph", "45", "--strategy", "fast"], "run.strategy"),
         (["run", "--speed-mph", "45", "--strategy", "v2v", "--config", "/nonexistent.toml"], "--config"),
+        (["run", "--speed-mph", "80", "--strategy", "v2v"], "scene.av_speed_mph"),
         (["sweep", "nope"], "sweep"),
         (["sweep", "paper", "--speeds", "70:10:5"], "--speeds"),
         (["sweep", "paper", "--jobs", "0"], "--jobs"),
