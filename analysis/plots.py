@@ -12,8 +12,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from analysis.io import atomic_write
+from v2v_controller.ttc import NO_TTC_S
 
-NO_TTC_S = 10000.0
 COLOURS = {"v2v": "tab:blue", "no_v2v": "tab:orange"}
 STYLES = {"v2v": "-", "no_v2v": "--"}
 LABELS = {"v2v": "with V2V", "no_v2v": "without V2V"}

@@ -7,6 +7,9 @@ from typing import Any
 
 import pandas as pd
 
+from v2v_controller.controller import INFO_NONE
+from v2v_controller.ttc import NO_TTC_S
+
 SUMMARY_COLUMNS: tuple[str, ...] = (
     "run_id", "speed_mph", "strategy", "latency_s", "latency_distribution", "loss_probability", "seed",
     "detected_time_s", "first_ttc_s", "detected_source", "first_info_time_s", "sensor_detected_time_s",
@@ -31,8 +34,6 @@ def summarise(
     sumo_contact_time_s: float | None,
     sumo_contact_speed_mps: float,
     channel_stats: Any,
-    no_ttc_s: float,
-    info_none: str,
 ) -> dict[str, Any]:
     """One summary row (SUMMARY_COLUMNS) for a finished run.
 
@@ -46,11 +47,11 @@ def summarise(
     - stop_gap_m: if the AV ended at rest without contact, its front bumper's distance to the
       pedestrian's path (the crossing centreline) minus half the pedestrian's body; else NaN.
     """
-    valid = series["ttc_s"] < no_ttc_s
-    has_info = series["info_source"] != info_none
+    valid = series["ttc_s"] < NO_TTC_S
+    has_info = series["info_source"] != INFO_NONE
     footprint = series["gap_m"] <= 0.0
     detected_time = _first(series, valid, "t_s")
-    detected_source = str(series.loc[valid, "info_source"].iloc[0]) if valid.any() else info_none
+    detected_source = str(series.loc[valid, "info_source"].iloc[0]) if valid.any() else INFO_NONE
     collision = sumo_contact_time_s is not None
     footprint_time = _first(series, footprint, "t_s")
     impact = sumo_contact_speed_mps if collision else _first(series, footprint, "av_speed_mps")

@@ -150,7 +150,7 @@ TABLES: dict[str, type] = {
 }
 
 
-def _coerce(table: str, key: str, value: Any, annotation: Any) -> Any:
+def _coerce(value: Any, annotation: Any) -> Any:
     # TOML writes 45 for 45.0: accept an integer where a float is expected, so digests agree.
     if annotation in (float, "float") and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
@@ -175,11 +175,8 @@ def apply_overrides(base: RunConfig, data: dict[str, Any], source: str = "config
         for key, value in values.items():
             if key not in names:
                 raise ConfigError(f"{table}.{key}", value, "unknown key")
-            changes[key] = _coerce(table, key, value, hints.get(key))
-        try:
-            updates[table] = dataclasses.replace(current, **changes)
-        except TypeError as error:  # pragma: no cover - replace() only raises this on bad names
-            raise ConfigError(table, values, str(error)) from error
+            changes[key] = _coerce(value, hints.get(key))
+        updates[table] = dataclasses.replace(current, **changes)
     return dataclasses.replace(base, **updates)
 
 

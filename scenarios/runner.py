@@ -21,10 +21,8 @@ from scenarios.paper import AV_ID, PED_ID, TRANSMITTER_ID, paper_routes_xml, pap
 from scenarios.sumo_adapter import SumoOptions, SumoSession, heading_of
 from sumo_net import build_network, read_geometry
 from v2v_controller.collision import footprint_clearance_m
-from v2v_controller.controller import INFO_NONE
 from v2v_controller.cosim import ControllerSetup, CoSimulation
 from v2v_controller.strategy import get_strategy
-from v2v_controller.ttc import NO_TTC_S
 
 # After the pedestrian has crossed and the AV has stopped or passed, run this much longer (s).
 _END_MARGIN_S = 0.5
@@ -145,7 +143,7 @@ def run_paper_scene(config: RunConfig, cache_dir: Path | None = None) -> RunResu
                     )  # fmt: skip
                     ped_added = True
                 sim.place_pedestrian(
-                    PED_ID, geometry.crossing_edge_id, state[0], state[1], heading_of(0.0, 1.0)
+                    PED_ID, geometry.crossing_edge_id, state[0], state[1], heading_of(state[2], state[3])
                 )
 
             crossed = time_s >= timeline.ped_done_time_s
@@ -166,8 +164,6 @@ def run_paper_scene(config: RunConfig, cache_dir: Path | None = None) -> RunResu
         sumo_contact_time_s=sumo_contact_time,
         sumo_contact_speed_mps=sumo_contact_speed,
         channel_stats=cosim.channel.stats,
-        no_ttc_s=NO_TTC_S,
-        info_none=INFO_NONE,
     )
     return RunResult(run_id=config.run_id(), config=config, series=series, summary=summary)
 

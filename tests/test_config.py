@@ -265,25 +265,19 @@ def test_malformed_toml(tmp_path: Path, text: str) -> None:
     assert "\n" not in str(info.value)
 
 
-def test_toml_nan_speed_rejected(tmp_path: Path) -> None:
-    path = tmp_path / "nan.toml"
-    path.write_text("[scene]\nav_speed_mph = nan\n")
+@pytest.mark.parametrize(
+    ("name", "text", "field"),
+    [
+        ("nan.toml", "[scene]\nav_speed_mph = nan\n", "scene.av_speed_mph"),
+        ("typo.toml", "[braking]\ndead_time = 0.1\n", "braking.dead_time"),
+        # A top-level key is an unknown table.
+        ("flat.toml", "seed = 1\n", "seed"),
+    ],
+    ids=["nan_speed", "unknown_key", "top_level_key"],
+)
+def test_toml_rejected_with_field(tmp_path: Path, name: str, text: str, field: str) -> None:
+    path = tmp_path / name
+    path.write_text(text)
     with pytest.raises(ConfigError) as info:
         load_config(path)
-    assert info.value.field == "scene.av_speed_mph"
-
-
-def test_toml_unknown_key_rejected(tmp_path: Path) -> None:
-    path = tmp_path / "typo.toml"
-    path.write_text("[braking]\ndead_time = 0.1\n")
-    with pytest.raises(ConfigError) as info:
-        load_config(path)
-    assert info.value.field == "braking.dead_time"
-
-
-def test_toml_top_level_key_is_an_unknown_table(tmp_path: Path) -> None:
-    path = tmp_path / "flat.toml"
-    path.write_text("seed = 1\n")
-    with pytest.raises(ConfigError) as info:
-        load_config(path)
-    assert info.value.field == "seed"
+    assert info.value.field == field

@@ -18,6 +18,7 @@ from v2v_controller.validation import (
     require_non_negative,
     require_positive,
 )
+from v2v_controller.world import TIME_EPS_S
 
 NoBrakePolicy = Literal["hold", "resume"]
 NO_BRAKE_POLICIES: tuple[NoBrakePolicy, ...] = ("hold", "resume")
@@ -97,15 +98,12 @@ class BrakeActuator:
         """Feed the command at `time_s` (s, non-decreasing); return the pressure acting now (bar)."""
         config = self._config
         self._pending.append((time_s + config.dead_time_s, commanded_bar))
-        # 1e-9 s tolerance: times are sums of 0.02 s steps and must compare equal to the delay grid.
-        while self._pending and self._pending[0][0] <= time_s + 1e-9:
+        while self._pending and self._pending[0][0] <= time_s + TIME_EPS_S:
             self._delayed_bar = self._pending.popleft()[1]
         target = self._delayed_bar
-        if config.rise_time_s > 0.0 and target > self._pressure_bar and self._last_time_s is not None:
-            max_rise = config.p_max_bar / config.rise_time_s * (time_s - self._last_time_s)
-            target = min(target, self._pressure_bar + max_rise)
-        elif config.rise_time_s > 0.0 and self._last_time_s is None:
-            target = 0.0
+        if config.rise_time_s > 0.0 and target > self._pressure_bar:
+            elapsed_s = 0.0 if self._last_time_s is None else time_s - self._last_time_s
+            target = min(target, self._pressure_bar + config.p_max_bar / config.rise_time_s * elapsed_s)
         self._pressure_bar = target
         self._last_time_s = time_s
         return target

@@ -26,7 +26,7 @@ from v2v_controller.validation import (
     require_non_negative,
     require_positive,
 )
-from v2v_controller.world import VehicleState
+from v2v_controller.world import TIME_EPS_S, VehicleState
 
 LatencyDistribution = Literal["fixed", "uniform", "gamma"]
 LATENCY_DISTRIBUTIONS: tuple[LatencyDistribution, ...] = ("fixed", "uniform", "gamma")
@@ -169,7 +169,7 @@ class V2VChannel:
         """Messages for `receiver_id` that have arrived by `time_s`, in order of arrival."""
         queue = self._in_flight.get(receiver_id)
         delivered: list[PerceivedObjectMessage] = []
-        while queue and queue[0][0] <= time_s + 1e-9:
+        while queue and queue[0][0] <= time_s + TIME_EPS_S:
             delivered.append(heapq.heappop(queue)[2])
         self.stats.delivered += len(delivered)
         return delivered
@@ -182,7 +182,7 @@ def usable_state(
     by its age at its velocity when `extrapolate` is on, else unchanged.
     """
     age_s = time_s - message.measurement_time_s
-    if age_s > config.max_age_s + 1e-9:
+    if age_s > config.max_age_s + TIME_EPS_S:
         return None
     if not config.extrapolate or age_s <= 0.0:
         return message

@@ -23,7 +23,7 @@ from v2v_controller.ttc import (
     time_to_collision,
 )
 from v2v_controller.validation import require_choice, require_positive
-from v2v_controller.world import WorldSnapshot
+from v2v_controller.world import TIME_EPS_S, WorldSnapshot
 
 INFO_NONE, INFO_V2V, INFO_SENSOR = "none", "v2v", "sensor"
 
@@ -122,7 +122,7 @@ class AVController:
                     )  # fmt: skip
         for object_id, detection in self._own.items():
             # Own tracks are valid until the next sensor update replaces them.
-            if time_s - detection.measurement_time_s > self.sensor.update_period_s + 1e-9:
+            if time_s - detection.measurement_time_s > self.sensor.update_period_s + TIME_EPS_S:
                 continue
             held = known.get(object_id)
             if held is None or detection.measurement_time_s >= held.measurement_time_s:

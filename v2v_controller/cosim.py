@@ -11,9 +11,9 @@ import numpy as np
 from v2v_controller.braking import BrakingConfig
 from v2v_controller.channel import ChannelConfig, PerceivedObjectMessage, V2VChannel
 from v2v_controller.controller import AVController, AVDecision, TTCConfig
-from v2v_controller.sensor import TIME_EPS_S, Detection, PedestrianSensor, SensorConfig
+from v2v_controller.sensor import Detection, PedestrianSensor, SensorConfig
 from v2v_controller.strategy import Strategy
-from v2v_controller.world import WorldSnapshot
+from v2v_controller.world import TIME_EPS_S, WorldSnapshot
 
 
 @dataclass(frozen=True)

@@ -23,10 +23,7 @@ from v2v_controller.validation import (
     require_non_negative,
     require_positive,
 )
-from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
-
-# Times are sums of 0.02 s steps; compare them with this tolerance (s).
-TIME_EPS_S = 1e-9
+from v2v_controller.world import TIME_EPS_S, PedestrianState, VehicleState, WorldSnapshot
 
 
 @dataclass(frozen=True)

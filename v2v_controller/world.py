@@ -10,6 +10,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+TIME_EPS_S = 1e-9
+"""Tolerance (s) for comparing simulation times, which are sums of 0.02 s steps."""
+
 
 def heading_unit(heading_deg: float) -> tuple[float, float]:
     """Unit vector (east, north) of a SUMO heading in degrees clockwise from north."""
