@@ -89,10 +89,22 @@ def _parser() -> argparse.ArgumentParser:
         sub.add_argument("--seed", type=_number("--seed"), help="seed of the run's random generator")
         sub.add_argument("--out", type=Path, required=True, help="output folder")
         sub.add_argument("--quiet", action="store_true", help="no progress lines")
+        sub.add_argument(
+            "--backend",
+            choices=("libsumo", "traci"),
+            default="libsumo",
+            help="libsumo (default: SUMO in this process) or traci (SUMO over a socket); same results",
+        )
 
     run = commands.add_parser("run", help="run one scenario")
     run.add_argument("--speed-mph", type=_number("--speed-mph"), required=True, help="AV speed (mph)")
     run.add_argument("--strategy", required=True, help="one of: " + ", ".join(STRATEGIES))
+    run.add_argument(
+        "--gui", action="store_true", help="watch the run in sumo-gui (TraCI) with what the AV knows drawn"
+    )
+    run.add_argument(
+        "--gui-delay-ms", type=_number("--gui-delay-ms"), default=20.0, help="sumo-gui delay per step (ms)"
+    )
     common(run)
 
     sweep = commands.add_parser("sweep", help="run a named sweep (paper: 13 speeds x 2 strategies)")
@@ -133,8 +145,11 @@ def _run(args: argparse.Namespace) -> int:
     config = _config_from(args)
     # Validate the scene before starting SUMO, so a bad combination is a usage error.
     _check_scene(config)
+    run_options: dict[str, Any] = {"backend": args.backend}
+    if args.gui:
+        run_options.update(_gui_options(args))
     started = time.perf_counter()
-    row = execute_run(config, args.out)
+    row = execute_run(config, args.out, **run_options)
     write_summary(args.out, [row])
     write_manifest(
         args.out, {"command": "run", "seed": config.run.seed, "runs": {row["run_id"]: config.to_dict()}}
@@ -150,6 +165,18 @@ def _run(args: argparse.Namespace) -> int:
         )
         print(f"wrote {args.out}")
     return EXIT_OK
+
+
+def _gui_options(args: argparse.Namespace) -> dict[str, Any]:
+    """Backend, sumo-gui settings and the overlay that draws what the AV knows."""
+    from scenarios.gui_overlay import GuiOverlay
+    from scenarios.sumo_adapter import GuiOptions, has_display
+
+    if not has_display():
+        raise ConfigError("--gui", "DISPLAY", "no display found: set DISPLAY or run under xvfb-run")
+    if args.gui_delay_ms < 0:
+        raise ConfigError("--gui-delay-ms", args.gui_delay_ms, "must be >= 0")
+    return {"backend": "traci", "gui": GuiOptions(delay_ms=args.gui_delay_ms), "observer": GuiOverlay()}
 
 
 def _check_scene(config: Any) -> None:
@@ -185,7 +212,9 @@ def _sweep(args: argparse.Namespace) -> int:
         print(
             f"sweep {definition.name}: {len(configs)} runs on {jobs} processes -> {args.out}", file=sys.stderr
         )
-    rows = run_many(configs, args.out, jobs, progress=None if args.quiet else print_progress)
+    rows = run_many(
+        configs, args.out, jobs, progress=None if args.quiet else print_progress, backend=args.backend
+    )
     write_summary(args.out, rows)
     write_manifest(
         args.out,

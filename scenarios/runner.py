@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import pandas as pd
@@ -18,11 +18,12 @@ import pandas as pd
 from analysis.summary import summarise
 from scenarios.config import RunConfig
 from scenarios.paper import AV_ID, PED_ID, TRANSMITTER_ID, paper_routes_xml, paper_timeline
-from scenarios.sumo_adapter import SumoOptions, SumoSession, heading_of
+from scenarios.sumo_adapter import Backend, GuiOptions, SumoOptions, SumoSession, heading_of
 from sumo_net import build_network, read_geometry
 from v2v_controller.collision import footprint_clearance_m
-from v2v_controller.cosim import ControllerSetup, CoSimulation
+from v2v_controller.cosim import ControllerSetup, CoSimulation, StepOutcome
 from v2v_controller.strategy import get_strategy
+from v2v_controller.world import WorldSnapshot
 
 # After the pedestrian has crossed and the AV has stopped or passed, run this much longer (s).
 _END_MARGIN_S = 0.5
@@ -38,9 +39,24 @@ class RunResult:
     summary: dict[str, Any]
 
 
-def run_paper_scene(config: RunConfig, cache_dir: Path | None = None) -> RunResult:
-    """Run the paper's case study once. Raises ConfigError for a scene that does not fit,
-    SumoError if SUMO fails.
+class StepObserver(Protocol):
+    """Called after every step's decisions (e.g. to draw them in sumo-gui); must not change them."""
+
+    def __call__(
+        self, sim: SumoSession, snapshot: WorldSnapshot, outcome: StepOutcome, cosim: CoSimulation
+    ) -> None: ...
+
+
+def run_paper_scene(
+    config: RunConfig,
+    cache_dir: Path | None = None,
+    *,
+    backend: Backend = "libsumo",
+    gui: GuiOptions | None = None,
+    observer: StepObserver | None = None,
+) -> RunResult:
+    """Run the paper's case study once, on either backend (same results). Raises ConfigError for a
+    scene that does not fit (or --gui without a display), SumoError if SUMO fails.
     """
     net_path = build_network(config.road, cache_dir)
     geometry = read_geometry(net_path)
@@ -69,9 +85,14 @@ def run_paper_scene(config: RunConfig, cache_dir: Path | None = None) -> RunResu
     sumo_contact_speed = math.nan
     stop_time = timeline.strike_time_s + config.run.max_duration_s
     scene = config.scene
-    with SumoSession(
-        net_path, paper_routes_xml(config, geometry, timeline), SumoOptions(step_s, config.run.seed)
-    ) as sim:
+    session = SumoSession(
+        net_path,
+        paper_routes_xml(config, geometry, timeline),
+        SumoOptions(step_s, config.run.seed),
+        backend=backend,
+        gui=gui,
+    )
+    with session as sim:
         first = True
         while True:
             time_s = sim.step()
@@ -88,6 +109,8 @@ def run_paper_scene(config: RunConfig, cache_dir: Path | None = None) -> RunResu
                 break  # the AV has left the network
             tx = snapshot.vehicle(TRANSMITTER_ID)
             outcome = cosim.step(snapshot)
+            if observer is not None:
+                observer(sim, snapshot, outcome, cosim)
             decision = outcome.decisions[AV_ID]
             ped = snapshot.pedestrians[0] if snapshot.pedestrians else None
             contacts = [c for c in sim.contacts() if {c.collider, c.victim} == {AV_ID, PED_ID}]

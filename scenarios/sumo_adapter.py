@@ -1,24 +1,40 @@
 """The one module that talks to SUMO: start it, read a WorldSnapshot, apply commands, report contacts.
 
 SUMO runs only inside `with SumoSession(...) as sim:`; leaving the block closes it, even on error.
-libsumo is imported when the session starts, never at import time.
+Two backends speak the same API: libsumo (SUMO in this process, the default) and TraCI (SUMO in a
+child process over a socket, as Veins, Artery and OpenCDA couple it; the only way to drive sumo-gui).
+Neither is imported at import time. State is read through variable subscriptions: one call a step
+returns every vehicle's position, heading, speed and acceleration (one round trip over TraCI).
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
+import os
 import shutil
+import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType, TracebackType
-from typing import Any
+from types import TracebackType
+from typing import Any, Literal
 
+from v2v_controller.validation import ConfigError
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 
 # Speed mode 34 = bit 1 (respect max acceleration) + bit 5 (disregard right of way inside the
 # junction); safe-speed, max-deceleration and right-of-way checks off: the controller alone brakes.
 CONTROLLED_SPEED_MODE = 34
+
+Backend = Literal["libsumo", "traci"]
+BACKENDS: tuple[Backend, ...] = ("libsumo", "traci")
+
+# TraCI variable ids (traci.constants; libsumo uses the same numbers).
+_VAR_SPEED, _VAR_POSITION, _VAR_ANGLE, _VAR_ACCELERATION = 0x40, 0x42, 0x43, 0x72
+_VEHICLE_VARS = (_VAR_POSITION, _VAR_ANGLE, _VAR_SPEED, _VAR_ACCELERATION)
+_PERSON_VARS = (_VAR_POSITION, _VAR_ANGLE)
 
 
 class SumoError(RuntimeError):
@@ -52,6 +68,13 @@ class SumoOptions:
         ]  # fmt: skip
 
 
+@dataclass(frozen=True)
+class GuiOptions:
+    """sumo-gui settings: `delay_ms` between steps (0 = as fast as it draws)."""
+
+    delay_ms: float = 20.0
+
+
 @dataclass(frozen=True, slots=True)
 class ContactEvent:
     """A contact SUMO reported at `time_s` (end of the step in which it was found)."""
@@ -63,12 +86,31 @@ class ContactEvent:
     collider_speed_mps: float
 
 
-def _load_libsumo() -> ModuleType:
+def has_display() -> bool:
+    """Whether a graphical display is reachable (X11 or Wayland)."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _start_libsumo(command: list[str]) -> Any:
     try:
         import libsumo
     except ImportError as error:  # pragma: no cover - a hard dependency
         raise SumoError(f"libsumo is not installed: {error}") from error
+    libsumo.start(command)
     return libsumo
+
+
+def _start_traci(command: list[str], gui: GuiOptions | None) -> Any:
+    import sumolib
+    import traci
+
+    binary = sumolib.checkBinary("sumo-gui" if gui is not None else "sumo")
+    extra = [] if gui is None else ["--start", "--quit-on-end", "--delay", f"{gui.delay_ms:g}"]
+    label = f"v2v-sim-{os.getpid()}-{id(command)}"
+    # traci prints "Retrying in 1 seconds" while SUMO opens its port: not the user's business.
+    with contextlib.redirect_stdout(io.StringIO()):
+        traci.start([binary, *command[1:], *extra], label=label, stdout=subprocess.DEVNULL)
+    return traci.getConnection(label)
 
 
 class SumoSession:
@@ -76,28 +118,49 @@ class SumoSession:
     (their velocity is the displacement over the last step, as a tracker estimates it).
     """
 
-    def __init__(self, net_path: Path, routes_xml: str, options: SumoOptions) -> None:
+    def __init__(
+        self,
+        net_path: Path,
+        routes_xml: str,
+        options: SumoOptions,
+        backend: Backend = "libsumo",
+        gui: GuiOptions | None = None,
+    ) -> None:
+        if backend not in BACKENDS:
+            raise ConfigError("--backend", backend, "must be one of " + ", ".join(BACKENDS))
+        if gui is not None and backend != "traci":
+            raise ConfigError("--gui", backend, "sumo-gui runs only with the traci backend")
+        if gui is not None and not has_display():
+            raise ConfigError("--gui", "DISPLAY", "no display found: set DISPLAY or run under xvfb-run")
         self._net_path = net_path
         self._routes_xml = routes_xml
         self._options = options
+        self.backend = backend
+        self.gui = gui
         self._sumo: Any = None
         self._workdir: Path | None = None
+        self._time_s = 0.0
         self._sizes: dict[str, tuple[float, float]] = {}
         self._ped_sizes: dict[str, tuple[float, float]] = {}
         self._ped_previous: dict[str, tuple[float, float]] = {}
         self._placed: set[str] = set()
+        self._subscribed_persons: set[str] = set()
 
     def __enter__(self) -> SumoSession:
-        self._sumo = _load_libsumo()
         self._workdir = Path(tempfile.mkdtemp(prefix="v2v-sumo-"))
         routes = self._workdir / "scene.rou.xml"
         routes.write_text(self._routes_xml)
         command = ["sumo", "--net-file", str(self._net_path), "--route-files", str(routes)]
+        command += self._options.arguments()
         try:
-            self._sumo.start(command + self._options.arguments())
+            if self.backend == "libsumo":
+                self._sumo = _start_libsumo(command)
+            else:
+                self._sumo = _start_traci(command, self.gui)
         except Exception as error:
             self._cleanup()
             raise SumoError(f"SUMO did not start: {error}") from error
+        self._time_s = float(self._sumo.simulation.getTime())
         return self
 
     def __exit__(
@@ -119,7 +182,7 @@ class SumoSession:
 
     @property
     def api(self) -> Any:
-        """The libsumo module (for tests that need a raw call)."""
+        """The backend's API object: the libsumo module or a TraCI connection (same domains)."""
         return self._sumo
 
     def step(self) -> float:
@@ -128,12 +191,13 @@ class SumoSession:
             self._sumo.simulationStep()
         except Exception as error:
             raise SumoError(f"SUMO step failed: {error}") from error
-        return float(self._sumo.simulation.getTime())
+        self._time_s = float(self._sumo.simulation.getTime())
+        return self._time_s
 
     @property
     def time_s(self) -> float:
-        """Current simulation time (s)."""
-        return float(self._sumo.simulation.getTime())
+        """Current simulation time (s), as of the last step."""
+        return self._time_s
 
     def take_control(self, vehicle_id: str) -> None:
         """Hand the vehicle's longitudinal control to the project: SUMO's own checks off, no lane changes."""
@@ -148,44 +212,69 @@ class SumoSession:
         """Ids of the vehicles in the network now."""
         return tuple(self._sumo.vehicle.getIDList())
 
+    def _vehicle_values(self) -> dict[str, Any]:
+        """{id: {variable: value}} for every vehicle now. A vehicle seen for the first time is read
+        with getters (a subscription answers from the next step on) and subscribed.
+        """
+        vehicle = self._sumo.vehicle
+        values: dict[str, Any] = vehicle.getAllSubscriptionResults()
+        new = [vid for vid in vehicle.getIDList() if vid not in values]
+        if not new:
+            return values
+        values = dict(values)
+        for vid in new:
+            self._sizes[vid] = (float(vehicle.getLength(vid)), float(vehicle.getWidth(vid)))
+            values[vid] = {
+                _VAR_POSITION: vehicle.getPosition(vid),
+                _VAR_ANGLE: vehicle.getAngle(vid),
+                _VAR_SPEED: vehicle.getSpeed(vid),
+                _VAR_ACCELERATION: vehicle.getAcceleration(vid),
+            }
+            vehicle.subscribe(vid, _VEHICLE_VARS)
+        return values
+
     def snapshot(self) -> WorldSnapshot:
-        """Read the world: every vehicle, and every pedestrian the scenario has placed."""
-        sumo = self._sumo
+        """Read the world: every vehicle, and every pedestrian the scenario has placed.
+
+        Vehicles are ordered by id, so the snapshot does not depend on SUMO's insertion order.
+        """
+        sizes = self._sizes
+        values = self._vehicle_values()
         vehicles = []
-        for vid in sumo.vehicle.getIDList():
-            size = self._sizes.get(vid)
-            if size is None:
-                size = (float(sumo.vehicle.getLength(vid)), float(sumo.vehicle.getWidth(vid)))
-                self._sizes[vid] = size
-            x, y = sumo.vehicle.getPosition(vid)
+        for vid in sorted(values):
+            state = values[vid]
+            x, y = state[_VAR_POSITION]
+            length, width = sizes[vid]
             vehicles.append(
                 VehicleState(
-                    vehicle_id=vid,
-                    x_m=float(x),
-                    y_m=float(y),
-                    heading_deg=float(sumo.vehicle.getAngle(vid)),
-                    speed_mps=float(sumo.vehicle.getSpeed(vid)),
-                    accel_mps2=float(sumo.vehicle.getAcceleration(vid)),
-                    length_m=size[0],
-                    width_m=size[1],
-                )
-            )
-        step = self._options.step_length_s
-        pedestrians = []
-        present = set(sumo.person.getIDList())
-        for pid in sorted(self._placed & present):
-            x, y = (float(c) for c in sumo.person.getPosition(pid))
-            previous = self._ped_previous.get(pid)
-            vx, vy = (0.0, 0.0) if previous is None else ((x - previous[0]) / step, (y - previous[1]) / step)
-            self._ped_previous[pid] = (x, y)
-            length, width = self._ped_sizes[pid]
-            pedestrians.append(
-                PedestrianState(
-                    ped_id=pid, x_m=x, y_m=y, vx_mps=vx, vy_mps=vy,
-                    heading_deg=float(sumo.person.getAngle(pid)), length_m=length, width_m=width,
+                    vid, float(x), float(y), float(state[_VAR_ANGLE]), float(state[_VAR_SPEED]),
+                    float(state[_VAR_ACCELERATION]), length, width,
                 )
             )  # fmt: skip
-        return WorldSnapshot(time_s=self.time_s, vehicles=tuple(vehicles), pedestrians=tuple(pedestrians))
+        pedestrians = []
+        if self._placed:
+            person = self._sumo.person
+            step = self._options.step_length_s
+            person_values = person.getAllSubscriptionResults()
+            for pid in sorted(self._placed):
+                state = person_values.get(pid)
+                if state is None:
+                    if pid in self._subscribed_persons or pid not in person.getIDList():
+                        continue  # it has arrived
+                    state = {_VAR_POSITION: person.getPosition(pid), _VAR_ANGLE: person.getAngle(pid)}
+                    person.subscribe(pid, _PERSON_VARS)
+                    self._subscribed_persons.add(pid)
+                x, y = (float(c) for c in state[_VAR_POSITION])
+                previous = self._ped_previous.get(pid)
+                vx, vy = (
+                    (0.0, 0.0) if previous is None else ((x - previous[0]) / step, (y - previous[1]) / step)
+                )
+                self._ped_previous[pid] = (x, y)
+                length, width = self._ped_sizes[pid]
+                pedestrians.append(
+                    PedestrianState(pid, x, y, vx, vy, float(state[_VAR_ANGLE]), length, width)
+                )
+        return WorldSnapshot(time_s=self._time_s, vehicles=tuple(vehicles), pedestrians=tuple(pedestrians))
 
     def set_speed(self, vehicle_id: str, speed_mps: float) -> None:
         """The speed the vehicle will have at the end of the next step (m/s)."""
@@ -213,7 +302,7 @@ class SumoSession:
 
     def contacts(self) -> list[ContactEvent]:
         """Contacts SUMO found in the last step (each overlap is reported again every step)."""
-        time_s = self.time_s
+        time_s = self._time_s
         return [
             ContactEvent(time_s, c.collider, c.victim, c.type, float(c.colliderSpeed))
             for c in self._sumo.simulation.getCollisions()

@@ -76,13 +76,18 @@ def failed_row(config: RunConfig, error: BaseException) -> dict[str, Any]:
     return row
 
 
-def execute_run(config: RunConfig, out_dir: Path, cache_dir: Path | None = None) -> dict[str, Any]:
-    """Run one configuration and write its series; never raises: a failure becomes its row."""
+def execute_run(
+    config: RunConfig, out_dir: Path, cache_dir: Path | None = None, **run_options: Any
+) -> dict[str, Any]:
+    """Run one configuration and write its series; never raises: a failure becomes its row.
+
+    `run_options` go to `run_paper_scene` (backend, gui, observer).
+    """
     # Imported here so that a worker process loads libsumo only when it runs.
     from scenarios.runner import run_paper_scene
 
     try:
-        result = run_paper_scene(config, cache_dir)
+        result = run_paper_scene(config, cache_dir, **run_options)
         write_series(out_dir, result.run_id, result.series)
         return result.summary
     except Exception as error:  # fault isolation: one bad run must not take the sweep down
@@ -123,8 +128,9 @@ def run_many(
     jobs: int,
     cache_dir: Path | None = None,
     progress: ProgressCallback | None = None,
+    backend: str = "libsumo",
 ) -> list[dict[str, Any]]:
-    """Run every configuration (in `jobs` processes; in this process if jobs == 1)."""
+    """Run every configuration (in `jobs` processes; in this process if jobs == 1) on `backend`."""
     if jobs < 1:
         raise ConfigError("--jobs", jobs, "must be an integer >= 1")
     ids = [c.run_id() for c in configs]
@@ -139,13 +145,16 @@ def run_many(
     start = time.perf_counter()
     if jobs == 1 or len(configs) <= 1:
         for config in configs:
-            rows.append(execute_run(config, out_dir, cache_dir))
+            rows.append(execute_run(config, out_dir, cache_dir, backend=backend))
             if progress:
                 progress(len(rows), len(configs), rows[-1], time.perf_counter() - start)
         return rows
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(jobs, len(configs)), mp_context=context) as pool:
-        futures = {pool.submit(execute_run, config, out_dir, cache_dir): config for config in configs}
+        futures = {
+            pool.submit(execute_run, config, out_dir, cache_dir, backend=backend): config
+            for config in configs
+        }
         for future in as_completed(futures):
             try:
                 row = future.result()
