@@ -130,8 +130,13 @@ class RunConfig:
         return {name: dataclasses.asdict(getattr(self, name)) for name in TABLES}
 
     def digest(self) -> str:
-        """A stable hash of the fully resolved configuration."""
-        canonical = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        """A stable hash of the fully resolved configuration. A one-crossing road hashes as before
+        extra crossings existed, so earlier run ids stay valid.
+        """
+        content = self.to_dict()
+        if not self.road.extra_crossings_x_m:
+            del content["road"]["extra_crossings_x_m"]
+        canonical = json.dumps(content, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()[:12]
 
     def run_id(self) -> str:
@@ -154,6 +159,9 @@ def _coerce(value: Any, annotation: Any) -> Any:
     # TOML writes 45 for 45.0: accept an integer where a float is expected, so digests agree.
     if annotation in (float, "float") and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
+    if typing.get_origin(annotation) is tuple and isinstance(value, list):
+        (item, *_) = typing.get_args(annotation)
+        return tuple(_coerce(v, item) for v in value)
     return value
 
 

@@ -1,12 +1,14 @@
-"""A typed, validated description of the straight multilane road with one midblock crossing.
+"""A typed, validated description of the straight multilane road with midblock crossings.
 
 Coordinates: x east along the road (m), y north (m). Eastbound lanes lie south of the centreline
-(right-hand traffic). The crossing's centreline is at x = `crossing_x_m`.
+(right-hand traffic). The main crossing's centreline is at x = `crossing_x_m`; longer roads for
+traffic experiments may carry more crossings at `extra_crossings_x_m`.
 """
 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 from dataclasses import asdict, dataclass
 
@@ -41,6 +43,7 @@ class RoadSpec:
     crossing_width_m: float = 4.0
     speed_limit_mps: float = 75 * 0.44704
     crossing_priority: bool = False
+    extra_crossings_x_m: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         require_positive("road.length_m", self.length_m)
@@ -56,10 +59,33 @@ class RoadSpec:
             raise ConfigError(
                 "road.crossing_x_m", self.crossing_x_m, f"must leave {margin_m:g} m of road on both sides"
             )
+        if not isinstance(self.extra_crossings_x_m, tuple):
+            object.__setattr__(self, "extra_crossings_x_m", tuple(self.extra_crossings_x_m))
+        xs = sorted((self.crossing_x_m, *self.extra_crossings_x_m))
+        for x in self.extra_crossings_x_m:
+            if (
+                isinstance(x, bool)
+                or not isinstance(x, int | float)
+                or not margin_m <= x <= self.length_m - margin_m
+            ):
+                raise ConfigError(
+                    "road.extra_crossings_x_m",
+                    x,
+                    f"each must be a number leaving {margin_m:g} m of road on both sides",
+                )
+        if any(b - a < 2.0 * margin_m for a, b in itertools.pairwise(xs)):
+            raise ConfigError(
+                "road.extra_crossings_x_m",
+                list(self.extra_crossings_x_m),
+                f"crossings must be at least {2 * margin_m:g} m apart (and from road.crossing_x_m)",
+            )
 
     def digest(self) -> str:
         """A stable hash of the spec: the cache key of the built network."""
-        canonical = json.dumps(asdict(self), sort_keys=True, separators=(",", ":"))
+        content = asdict(self)
+        if not self.extra_crossings_x_m:
+            del content["extra_crossings_x_m"]  # a one-crossing road keeps the hash it always had
+        canonical = json.dumps(content, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 
     @property

@@ -59,3 +59,24 @@ def test_invalid_spec_names_the_field() -> None:
         RoadSpec(lane_width_m=0.0)
     with pytest.raises(ConfigError, match=r"road\.crossing_x_m"):
         RoadSpec(crossing_x_m=799.0)
+
+
+def test_a_longer_road_carries_extra_crossings_west_to_east() -> None:
+
+    spec = RoadSpec(length_m=2000.0, crossing_x_m=600.0, extra_crossings_x_m=(1500.0, 250.0))
+    geometry = read_geometry(build_network(spec))
+    assert [round(c.x_m, 6) for c in geometry.crossings] == [250.0, 600.0, 1500.0]
+    assert geometry.crossing_edge_id == ":mid_c0"  # the main crossing keeps its id
+    assert geometry.road_end_x_m == pytest.approx(2000.0)
+    # Each crossing joins the sidewalks of the two edges it spans; the eastbound route runs through all.
+    for crossing in geometry.crossings:
+        assert crossing.pedestrian_route[0] in geometry.eastbound_route
+        assert crossing.pedestrian_route[1] in geometry.westbound_route
+        assert crossing.south_y_m < 0 < crossing.north_y_m
+    assert len(geometry.eastbound_route) == len(geometry.westbound_route) == 4
+
+
+@pytest.mark.parametrize("extra", [(605.0,), (5.0,), (1e6,)])
+def test_extra_crossings_too_close_or_off_the_road_are_config_errors(extra: tuple[float, ...]) -> None:
+    with pytest.raises(ConfigError, match=r"road\.extra_crossings_x_m"):
+        RoadSpec(extra_crossings_x_m=extra)
