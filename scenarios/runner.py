@@ -8,6 +8,7 @@ to SUMO. The result is data: a per-step table and a summary row.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -31,12 +32,15 @@ _END_MARGIN_S = 0.5
 
 @dataclass(frozen=True)
 class RunResult:
-    """A finished run: its id, configuration, per-step series and summary row."""
+    """A finished run: its id, configuration, per-step series and summary row. `loop_wall_s` is the
+    wall time of the stepping loop alone (for benchmarks; never part of the results).
+    """
 
     run_id: str
     config: RunConfig
     series: pd.DataFrame
     summary: dict[str, Any]
+    loop_wall_s: float = math.nan
 
 
 class StepObserver(Protocol):
@@ -93,6 +97,7 @@ def run_paper_scene(
         gui=gui,
     )
     with session as sim:
+        loop_started = time.perf_counter()
         first = True
         while True:
             time_s = sim.step()
@@ -178,6 +183,7 @@ def run_paper_scene(
                 crossed and av_settled and time_s >= timeline.ped_done_time_s + _END_MARGIN_S
             ) or time_s >= stop_time:
                 break
+        loop_wall_s = time.perf_counter() - loop_started
     series = pd.DataFrame(columns)
     summary = summarise(
         series,
@@ -188,7 +194,9 @@ def run_paper_scene(
         sumo_contact_speed_mps=sumo_contact_speed,
         channel_stats=cosim.channel.stats,
     )
-    return RunResult(run_id=config.run_id(), config=config, series=series, summary=summary)
+    return RunResult(
+        run_id=config.run_id(), config=config, series=series, summary=summary, loop_wall_s=loop_wall_s
+    )
 
 
 SERIES_COLUMNS: tuple[str, ...] = (

@@ -61,6 +61,8 @@ class RoadGeometry:
     westbound_route: tuple[str, ...]
     crossings: tuple[CrossingInfo, ...]
     """Every crossing, west to east (the main one included)."""
+    edge_spans_m: dict[str, tuple[float, float]]
+    """For each road edge: the x (m) of its lanes' start and end, in its driving direction."""
     pedestrian_route: tuple[str, str] = (EB_UP, WB_DOWN)
 
 
@@ -77,6 +79,11 @@ def _lanes(edge: sumolib.net.edge.Edge) -> tuple[LaneInfo, ...]:
             )
         )
     return tuple(sorted(infos, key=lambda info: info.index))
+
+
+def _span(edge: sumolib.net.edge.Edge) -> tuple[float, float]:
+    shape = edge.getLanes()[-1].getShape()
+    return float(shape[0][0]), float(shape[-1][0])
 
 
 def _crossing(net: sumolib.net.Net, node_id: str, route: tuple[str, str]) -> CrossingInfo:
@@ -150,5 +157,6 @@ def read_geometry(net_path: Path) -> RoadGeometry:
         eastbound_route=eastbound,
         westbound_route=westbound,
         crossings=tuple(crossings),
+        edge_spans_m={edge_id: _span(net.getEdge(edge_id)) for edge_id in (*eastbound, *westbound)},
         pedestrian_route=main.pedestrian_route,
     )

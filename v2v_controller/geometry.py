@@ -72,6 +72,74 @@ def outline_points(
     return np.asarray(closed[index] + fraction[:, None] * (closed[index + 1] - closed[index]), dtype=float)
 
 
+def outline_points_xy(
+    cx: float, cy: float, ax: float, ay: float, half_length: float, half_width: float, count: int
+) -> list[tuple[float, float]]:
+    """Pure-Python twin of `outline_points` for one rectangle (centre, unit axis): the same points,
+    without numpy's per-call overhead (which dominates for a handful of points).
+    """
+    nx, ny = -ay, ax
+    lx, ly = ax * half_length, ay * half_length
+    wx, wy = nx * half_width, ny * half_width
+    corners = [
+        (cx + lx + wx, cy + ly + wy),
+        (cx - lx + wx, cy - ly + wy),
+        (cx - lx - wx, cy - ly - wy),
+        (cx + lx - wx, cy + ly - wy),
+    ]
+    if count >= 4 and count % 4 == 0:
+        per_edge = count // 4
+        points = []
+        for i in range(4):
+            (x0, y0), (x1, y1) = corners[i], corners[(i + 1) % 4]
+            for k in range(per_edge):
+                f = k / per_edge
+                points.append((x0 + f * (x1 - x0), y0 + f * (y1 - y0)))
+        return points
+    return [(float(x), float(y)) for x, y in outline_points(
+        np.array([cx, cy]), np.array([ax, ay]), half_length, half_width, count
+    )]  # fmt: skip
+
+
+def segment_hits_box(
+    sx: float,
+    sy: float,
+    ex: float,
+    ey: float,
+    cx: float,
+    cy: float,
+    ax: float,
+    ay: float,
+    half_length: float,
+    half_width: float,
+) -> bool:
+    """Whether the segment (sx, sy)-(ex, ey) crosses or touches one rectangle: the scalar twin of
+    `segments_blocked` (the same Liang-Barsky clipping, same tolerance).
+    """
+    rx, ry = sx - cx, sy - cy
+    dx, dy = ex - sx, ey - sy
+    t_low, t_high = 0.0, 1.0
+    for p, d, half in (
+        (rx * ax + ry * ay, dx * ax + dy * ay, half_length),
+        (-rx * ay + ry * ax, -dx * ay + dy * ax, half_width),
+    ):
+        if abs(d) < _EPS:
+            if abs(p) > half:
+                return False
+            continue
+        t1 = (-half - p) / d
+        t2 = (half - p) / d
+        if t1 > t2:
+            t1, t2 = t2, t1
+        if t1 > t_low:
+            t_low = t1
+        if t2 < t_high:
+            t_high = t2
+        if t_low > t_high:
+            return False
+    return True
+
+
 def segments_blocked(
     starts: FloatArray,
     ends: FloatArray,

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from v2v_controller.geometry import BoolArray, FloatArray, outline_points, pedestrian_box, segments_blocked
+from v2v_controller.geometry import BoolArray, FloatArray, outline_points_xy, segment_hits_box
 from v2v_controller.validation import (
     require_finite,
     require_in_range,
@@ -23,7 +23,7 @@ from v2v_controller.validation import (
     require_non_negative,
     require_positive,
 )
-from v2v_controller.world import TIME_EPS_S, PedestrianState, VehicleState, WorldSnapshot
+from v2v_controller.world import TIME_EPS_S, PedestrianState, VehicleState, WorldSnapshot, heading_unit
 
 
 @dataclass(frozen=True)
@@ -110,6 +110,75 @@ def occluder_arrays(
     return centres, axes, half_lengths, half_widths
 
 
+def cos_half_fov(config: SensorConfig) -> float:
+    """The cosine bound of the field of view (with the tolerance every path uses)."""
+    return math.cos(math.radians(config.fov_deg / 2.0)) - 1e-12
+
+
+def ped_outline(ped: PedestrianState, count: int) -> list[tuple[float, float]]:
+    """The pedestrian's `count` outline points (m)."""
+    ax, ay = heading_unit(ped.heading_deg)
+    return outline_points_xy(ped.x_m, ped.y_m, ax, ay, ped.length_m / 2.0, ped.width_m / 2.0, count)
+
+
+def ped_radius_m(ped: PedestrianState) -> float:
+    """Radius of the circle around the pedestrian's centre that holds its whole body (m)."""
+    return 0.5 * math.hypot(ped.length_m, ped.width_m)
+
+
+def point_segment_distance_m(px: float, py: float, sx: float, sy: float, ex: float, ey: float) -> float:
+    """Distance (m) from a point to a segment."""
+    dx, dy = ex - sx, ey - sy
+    denom = dx * dx + dy * dy
+    t = 0.0 if denom <= 1e-18 else min(1.0, max(0.0, ((px - sx) * dx + (py - sy) * dy) / denom))
+    return math.hypot(px - sx - t * dx, py - sy - t * dy)
+
+
+def visible_mask(
+    observer: VehicleState,
+    ped: PedestrianState,
+    occluders: tuple[VehicleState, ...] | list[VehicleState],
+    config: SensorConfig,
+) -> list[bool]:
+    """Which of the pedestrian's outline points the observer sees (pure Python: fast for few rays).
+
+    A point is seen if it is within range, within the field of view, and the segment from the sensor
+    to it crosses no occluder's footprint. Only occluders that come within (their half-diagonal +
+    the pedestrian's) of the sight line to the pedestrian's centre are tested: every other one
+    provably misses every sight line to the body.
+    """
+    ox, oy = sensor_origin(observer, config)
+    ux, uy = observer.unit
+    points = ped_outline(ped, config.outline_points)
+    range_m, bound = config.range_m, cos_half_fov(config)
+    mask = []
+    for px, py in points:
+        dx, dy = px - ox, py - oy
+        distance = math.hypot(dx, dy)
+        mask.append(distance <= range_m and (dx * ux + dy * uy) / max(distance, 1e-9) >= bound)
+    if not any(mask):
+        return mask
+    ped_r = ped_radius_m(ped)
+    boxes = []
+    for other in occluders:
+        if other.vehicle_id == observer.vehicle_id:
+            continue
+        cx, cy = other.centre
+        reach = 0.5 * math.hypot(other.length_m, other.width_m)
+        if point_segment_distance_m(cx, cy, ox, oy, ped.x_m, ped.y_m) <= reach + ped_r:
+            ax, ay = other.unit
+            boxes.append((cx, cy, ax, ay, other.length_m / 2.0, other.width_m / 2.0))
+    if not boxes:
+        return mask
+    for i, (px, py) in enumerate(points):
+        if mask[i]:
+            for box in boxes:
+                if segment_hits_box(ox, oy, px, py, *box):
+                    mask[i] = False
+                    break
+    return mask
+
+
 def visible_points(
     observer: VehicleState,
     ped: PedestrianState,
@@ -120,36 +189,7 @@ def visible_points(
 
     `occluders` are the vehicles that may block the view; the observer itself is skipped.
     """
-    origin = np.array(sensor_origin(observer, config))
-    points = outline_points(*pedestrian_box(ped), config.outline_points)
-    offsets = points - origin
-    distances = np.hypot(offsets[:, 0], offsets[:, 1])
-    in_range = distances <= config.range_m
-    ux, uy = observer.unit
-    cos_angle = (offsets[:, 0] * ux + offsets[:, 1] * uy) / np.maximum(distances, 1e-9)
-    in_view: BoolArray = in_range & (cos_angle >= math.cos(math.radians(config.fov_deg / 2.0)) - 1e-12)
-    if not in_view.any():
-        return in_view
-    others = [v for v in occluders if v.vehicle_id != observer.vehicle_id]
-    if not others:
-        return in_view
-    # Cull: only vehicles that can reach within range of the sensor can block it.
-    reach = config.range_m + np.array([math.hypot(v.length_m, v.width_m) for v in others])
-    centres, axes, half_lengths, half_widths = occluder_arrays(others)
-    near = np.hypot(centres[:, 0] - origin[0], centres[:, 1] - origin[1]) <= reach
-    if not near.any():
-        return in_view
-    blocked = segments_blocked(
-        np.repeat(origin[None, :], int(in_view.sum()), axis=0),
-        points[in_view],
-        centres[near],
-        axes[near],
-        half_lengths[near],
-        half_widths[near],
-    )
-    visible: BoolArray = in_view.copy()
-    visible[np.flatnonzero(in_view)[blocked]] = False
-    return visible
+    return np.array(visible_mask(observer, ped, occluders, config), dtype=bool)
 
 
 def visible_share(
@@ -159,8 +199,8 @@ def visible_share(
     config: SensorConfig,
 ) -> float:
     """Share (0-1) of the pedestrian's outline points the observer sees."""
-    mask = visible_points(observer, ped, occluders, config)
-    return float(mask.mean())
+    mask = visible_mask(observer, ped, occluders, config)
+    return sum(mask) / len(mask)
 
 
 class PedestrianSensor:
@@ -185,15 +225,27 @@ class PedestrianSensor:
         observer = snapshot.vehicle(self.observer_id)
         if observer is None or not self.due(snapshot.time_s):
             return None
-        time_s = snapshot.time_s
+        shares = {
+            ped.ped_id: visible_share(observer, ped, snapshot.vehicles, self.config)
+            for ped in snapshot.pedestrians
+        }
+        return self.update(snapshot.time_s, snapshot.pedestrians, shares)
+
+    def update(
+        self, time_s: float, pedestrians: tuple[PedestrianState, ...], shares: dict[str, float]
+    ) -> list[Detection]:
+        """One sensor update at `time_s` (the caller checked `due`) from each pedestrian's visible
+        share (a pedestrian missing from `shares` has share 0): the confirmed detections.
+        """
         self._next_update_s = time_s + self.config.update_period_s
         detections: list[Detection] = []
         self.last_shares = {}
-        present = {ped.ped_id for ped in snapshot.pedestrians}
-        # A pedestrian that left the snapshot must be confirmed afresh when it returns.
-        self._visible_since_s = {pid: t for pid, t in self._visible_since_s.items() if pid in present}
-        for ped in snapshot.pedestrians:
-            share = visible_share(observer, ped, snapshot.vehicles, self.config)
+        if self._visible_since_s:
+            present = {ped.ped_id for ped in pedestrians}
+            # A pedestrian that left the snapshot must be confirmed afresh when it returns.
+            self._visible_since_s = {pid: t for pid, t in self._visible_since_s.items() if pid in present}
+        for ped in pedestrians:
+            share = shares.get(ped.ped_id, 0.0)
             self.last_shares[ped.ped_id] = share
             if share + 1e-12 < self.config.visible_share:
                 self._visible_since_s.pop(ped.ped_id, None)
