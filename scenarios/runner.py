@@ -21,7 +21,7 @@ from scenarios.config import RunConfig
 from scenarios.paper import AV_ID, PED_ID, TRANSMITTER_ID, paper_routes_xml, paper_timeline
 from scenarios.sumo_adapter import Backend, GuiOptions, SumoOptions, SumoSession, heading_of
 from sumo_net import build_network, read_geometry
-from v2v_controller.collision import footprint_clearance_m
+from v2v_controller.collision import footprint_clearance_many_m
 from v2v_controller.cosim import ControllerSetup, CoSimulation, StepOutcome
 from v2v_controller.strategy import get_strategy
 from v2v_controller.world import WorldSnapshot
@@ -83,7 +83,8 @@ def run_paper_scene(
         step_s,
         rng,
     )
-    columns: dict[str, list[Any]] = {name: [] for name in SERIES_COLUMNS}
+    rows: list[tuple[Any, ...]] = []
+    av_size_m = (config.scene.av_length_m, config.scene.av_width_m)
     ped_added = False
     sumo_contact_time: float | None = None
     sumo_contact_speed = math.nan
@@ -113,51 +114,33 @@ def run_paper_scene(
             if av is None:
                 break  # the AV has left the network
             tx = snapshot.vehicle(TRANSMITTER_ID)
+            av_size_m = (av.length_m, av.width_m)  # as SUMO has it (the route file rounds)
             outcome = cosim.step(snapshot)
             if observer is not None:
                 observer(sim, snapshot, outcome, cosim)
             decision = outcome.decisions[AV_ID]
             ped = snapshot.pedestrians[0] if snapshot.pedestrians else None
-            contacts = [c for c in sim.contacts() if {c.collider, c.victim} == {AV_ID, PED_ID}]
+            contacts = [c for c in sim.contacts() if {c.collider, c.victim} == {AV_ID, PED_ID}] if ped else []
             if contacts and sumo_contact_time is None:
                 sumo_contact_time, sumo_contact_speed = time_s, av.speed_mps
-            av_share = cosim.sensors[AV_ID].last_shares.get(PED_ID, 0.0)
-            tx_share = cosim.sensors[TRANSMITTER_ID].last_shares.get(PED_ID, 0.0)
-            centre = av.centre
-            row = {
-                "t_s": time_s,
-                "av_x_m": av.x_m,
-                "av_y_m": av.y_m,
-                "av_speed_mps": av.speed_mps,
-                "av_accel_mps2": av.accel_mps2,
-                "cmd_accel_mps2": decision.cmd_accel_mps2,
-                "ttc_s": decision.ttc_s,
-                "brake_decision": decision.brake_decision,
-                "pressure_bar": decision.pressure_bar,
-                "applied_pressure_bar": decision.applied_pressure_bar,
-                "info_source": decision.info_source,
-                "info_age_s": decision.info_age_s,
-                "info_ped_x_m": decision.info_x_m,
-                "info_ped_y_m": decision.info_y_m,
-                "av_visible_share": av_share,
-                "av_sensor_detects": bool(outcome.detections.get(AV_ID)),
-                "tx_visible_share": tx_share,
-                "tx_sensor_detects": bool(outcome.detections.get(TRANSMITTER_ID)),
-                "v2v_messages": len(outcome.delivered.get(AV_ID, ())),
-                "tx_x_m": tx.x_m if tx else math.nan,
-                "tx_y_m": tx.y_m if tx else math.nan,
-                "tx_speed_mps": tx.speed_mps if tx else math.nan,
-                "ped_present": ped is not None,
-                "ped_x_m": ped.x_m if ped else math.nan,
-                "ped_y_m": ped.y_m if ped else math.nan,
-                "ped_vx_mps": ped.vx_mps if ped else math.nan,
-                "ped_vy_mps": ped.vy_mps if ped else math.nan,
-                "distance_m": math.hypot(ped.x_m - centre[0], ped.y_m - centre[1]) if ped else math.nan,
-                "gap_m": footprint_clearance_m(av, ped) if ped else math.nan,
-                "sumo_contact": bool(contacts),
-            }
-            for name in SERIES_COLUMNS:
-                columns[name].append(row[name])
+            av_shares = cosim.sensors[AV_ID].last_shares
+            tx_shares = cosim.sensors[TRANSMITTER_ID].last_shares
+            detections = outcome.detections
+            nan = math.nan
+            rows.append(
+                (
+                    time_s, av.x_m, av.y_m, av.heading_deg, av.speed_mps, av.accel_mps2,
+                    decision.cmd_accel_mps2, decision.ttc_s, decision.brake_decision, decision.pressure_bar,
+                    decision.applied_pressure_bar, decision.info_source, decision.info_age_s,
+                    decision.info_x_m, decision.info_y_m, av_shares.get(PED_ID, 0.0),
+                    bool(detections.get(AV_ID)), tx_shares.get(PED_ID, 0.0),
+                    bool(detections.get(TRANSMITTER_ID)), len(outcome.delivered.get(AV_ID, ())),
+                    tx.x_m if tx else nan, tx.y_m if tx else nan, tx.speed_mps if tx else nan,
+                    ped is not None, ped.x_m if ped else nan, ped.y_m if ped else nan,
+                    ped.vx_mps if ped else nan, ped.vy_mps if ped else nan,
+                    ped.heading_deg if ped else nan, bool(contacts),
+                )
+            )  # fmt: skip
 
             # Commands for the next step.
             sim.set_speed(AV_ID, decision.cmd_speed_mps)
@@ -184,7 +167,7 @@ def run_paper_scene(
             ) or time_s >= stop_time:
                 break
         loop_wall_s = time.perf_counter() - loop_started
-    series = pd.DataFrame(columns)
+    series = _series(rows, av_size_m[0], av_size_m[1], (scene.ped_length_m, scene.ped_width_m))
     summary = summarise(
         series,
         run_id=config.run_id(),
@@ -199,10 +182,44 @@ def run_paper_scene(
     )
 
 
+# The order in which the loop records each step; distance_m and gap_m are computed afterwards.
+_RECORDED: tuple[str, ...] = (
+    "t_s", "av_x_m", "av_y_m", "av_heading_deg", "av_speed_mps", "av_accel_mps2", "cmd_accel_mps2",
+    "ttc_s", "brake_decision", "pressure_bar", "applied_pressure_bar", "info_source", "info_age_s",
+    "info_ped_x_m", "info_ped_y_m", "av_visible_share", "av_sensor_detects", "tx_visible_share",
+    "tx_sensor_detects", "v2v_messages", "tx_x_m", "tx_y_m", "tx_speed_mps", "ped_present", "ped_x_m",
+    "ped_y_m", "ped_vx_mps", "ped_vy_mps", "ped_heading_deg", "sumo_contact",
+)  # fmt: skip
+
+
+def _series(
+    rows: list[tuple[Any, ...]], av_length_m: float, av_width_m: float, ped_size_m: tuple[float, float]
+) -> pd.DataFrame:
+    """The per-step table; the AV-pedestrian distance and footprint gap computed for all steps at once."""
+    raw = pd.DataFrame.from_records(rows, columns=list(_RECORDED))
+    heading = raw["av_heading_deg"].to_numpy(dtype=float)
+    rad = np.radians(heading)
+    centre_x = raw["av_x_m"].to_numpy(dtype=float) - np.sin(rad) * av_length_m / 2.0
+    centre_y = raw["av_y_m"].to_numpy(dtype=float) - np.cos(rad) * av_length_m / 2.0
+    ped_x = raw["ped_x_m"].to_numpy(dtype=float)
+    ped_y = raw["ped_y_m"].to_numpy(dtype=float)
+    raw["distance_m"] = np.hypot(ped_x - centre_x, ped_y - centre_y)
+    raw["gap_m"] = footprint_clearance_many_m(
+        (raw["av_x_m"].to_numpy(dtype=float), raw["av_y_m"].to_numpy(dtype=float)),
+        heading,
+        (av_length_m, av_width_m),
+        (ped_x, ped_y),
+        np.nan_to_num(raw["ped_heading_deg"].to_numpy(dtype=float)),
+        ped_size_m,
+    )
+    return raw[list(SERIES_COLUMNS)]
+
+
 SERIES_COLUMNS: tuple[str, ...] = (
     "t_s", "av_x_m", "av_y_m", "av_speed_mps", "av_accel_mps2", "cmd_accel_mps2", "ttc_s",
     "brake_decision", "pressure_bar", "applied_pressure_bar", "info_source", "info_age_s",
     "info_ped_x_m", "info_ped_y_m", "av_visible_share", "av_sensor_detects", "tx_visible_share",
     "tx_sensor_detects", "v2v_messages", "tx_x_m", "tx_y_m", "tx_speed_mps", "ped_present", "ped_x_m",
-    "ped_y_m", "ped_vx_mps", "ped_vy_mps", "distance_m", "gap_m", "sumo_contact",
+    "ped_y_m", "ped_vx_mps", "ped_vy_mps", "distance_m", "gap_m", "sumo_contact", "av_heading_deg",
+    "ped_heading_deg",
 )  # fmt: skip

@@ -35,6 +35,7 @@ BACKENDS: tuple[Backend, ...] = ("libsumo", "traci")
 _VAR_SPEED, _VAR_POSITION, _VAR_ANGLE, _VAR_ACCELERATION = 0x40, 0x42, 0x43, 0x72
 _VEHICLE_VARS = (_VAR_POSITION, _VAR_ANGLE, _VAR_SPEED, _VAR_ACCELERATION)
 _PERSON_VARS = (_VAR_POSITION, _VAR_ANGLE)
+_CMD_GET_VEHICLE_VARIABLE = 0xA4
 
 
 class SumoError(RuntimeError):
@@ -145,6 +146,8 @@ class SumoSession:
         self._ped_previous: dict[str, tuple[float, float]] = {}
         self._placed: set[str] = set()
         self._subscribed_persons: set[str] = set()
+        self._watch_radius_m: float | None = None
+        self._watch_ids: frozenset[str] = frozenset()
 
     def __enter__(self) -> SumoSession:
         self._workdir = Path(tempfile.mkdtemp(prefix="v2v-sumo-"))
@@ -212,13 +215,35 @@ class SumoSession:
         """Ids of the vehicles in the network now."""
         return tuple(self._sumo.vehicle.getIDList())
 
+    def watch_near_pedestrians(self, radius_m: float, vehicle_ids: tuple[str, ...]) -> None:
+        """From now on read only `vehicle_ids` (e.g. the AVs) and the vehicles within `radius_m` of a
+        placed pedestrian (a context subscription around each pedestrian), instead of every vehicle.
+
+        With radius_m >= sensor range + the longest vehicle + the pedestrian's size, nothing is lost:
+        a vehicle farther away can neither see a pedestrian nor stand between one and a sensor.
+        """
+        self._watch_radius_m = radius_m
+        self._watch_ids = frozenset(vehicle_ids)
+
     def _vehicle_values(self) -> dict[str, Any]:
-        """{id: {variable: value}} for every vehicle now. A vehicle seen for the first time is read
-        with getters (a subscription answers from the next step on) and subscribed.
+        """{id: {variable: value}} for every vehicle read now. A vehicle seen for the first time is
+        read with getters (a subscription answers from the next step on) and subscribed.
         """
         vehicle = self._sumo.vehicle
         values: dict[str, Any] = vehicle.getAllSubscriptionResults()
-        new = [vid for vid in vehicle.getIDList() if vid not in values]
+        if self._watch_radius_m is not None:
+            watched = self._watch_ids
+            new = [vid for vid in vehicle.getIDList() if vid in watched and vid not in values]
+            near = self._sumo.person.getAllContextSubscriptionResults()
+            if near:
+                values = dict(values)
+                for found in near.values():
+                    values.update(found)
+                for vid in values:
+                    if vid not in self._sizes:
+                        self._sizes[vid] = (float(vehicle.getLength(vid)), float(vehicle.getWidth(vid)))
+        else:
+            new = [vid for vid in vehicle.getIDList() if vid not in values]
         if not new:
             return values
         values = dict(values)
@@ -298,6 +323,10 @@ class SumoSession:
     ) -> None:
         """Put the pedestrian at (x, y) on `lane_edge_id` for the end of the next step."""
         self._sumo.person.moveToXY(ped_id, lane_edge_id, x_m, y_m, heading_deg, keepRoute=2)
+        if ped_id not in self._placed and self._watch_radius_m is not None:
+            self._sumo.person.subscribeContext(
+                ped_id, _CMD_GET_VEHICLE_VARIABLE, self._watch_radius_m, _VEHICLE_VARS
+            )
         self._placed.add(ped_id)
 
     def contacts(self) -> list[ContactEvent]:

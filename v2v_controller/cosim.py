@@ -11,6 +11,7 @@ import numpy as np
 from v2v_controller.braking import BrakingConfig
 from v2v_controller.channel import ChannelConfig, PerceivedObjectMessage, V2VChannel
 from v2v_controller.controller import AVController, AVDecision, TTCConfig
+from v2v_controller.sensing import SensorSuite
 from v2v_controller.sensor import Detection, PedestrianSensor, SensorConfig
 from v2v_controller.strategy import Strategy
 from v2v_controller.world import TIME_EPS_S, WorldSnapshot
@@ -18,11 +19,13 @@ from v2v_controller.world import TIME_EPS_S, WorldSnapshot
 
 @dataclass(frozen=True)
 class ControllerSetup:
-    """Who does what: AVs run the controller, equipped vehicles sense, transmitters broadcast."""
+    """Who does what: AVs run the controller, equipped vehicles sense, transmitters broadcast.
+    `sensor_ids` None: every vehicle senses; `transmitter_ids` None: every sensing vehicle sends.
+    """
 
     av_ids: tuple[str, ...]
-    sensor_ids: tuple[str, ...]
-    transmitter_ids: tuple[str, ...]
+    sensor_ids: tuple[str, ...] | None
+    transmitter_ids: tuple[str, ...] | None
     cruise_speeds_mps: dict[str, float] = field(default_factory=dict)
 
 
@@ -51,7 +54,8 @@ class CoSimulation:
     ) -> None:
         self.setup = setup
         self.channel = V2VChannel(channel, rng)
-        self.sensors = {vid: PedestrianSensor(vid, sensor) for vid in setup.sensor_ids}
+        self.suite = SensorSuite(sensor, setup.sensor_ids)
+        self._transmitters = None if setup.transmitter_ids is None else frozenset(setup.transmitter_ids)
         self.controllers = {
             av: AVController(
                 av,
@@ -68,21 +72,28 @@ class CoSimulation:
         self._latest: dict[str, list[Detection]] = {}
         self._next_broadcast_s: dict[str, float] = {}
 
+    @property
+    def sensors(self) -> dict[str, PedestrianSensor]:
+        """Each equipped vehicle's sensor (created when the vehicle first appears)."""
+        return self.suite.sensors
+
     def step(self, snapshot: WorldSnapshot) -> StepOutcome:
         """Sense, broadcast, deliver, decide: all at `snapshot.time_s`."""
         time_s = snapshot.time_s
-        fresh: dict[str, list[Detection]] = {}
-        for vid, sensor in self.sensors.items():
-            detections = sensor.observe(snapshot)
-            if detections is not None:
-                fresh[vid] = detections
-                self._latest[vid] = detections
-        receivers = [v for v in snapshot.vehicles if v.vehicle_id in self.controllers]
-        for vid in self.setup.transmitter_ids:
-            sender = snapshot.vehicle(vid)
-            if sender is None or time_s + TIME_EPS_S < self._next_broadcast_s.get(vid, -np.inf):
+        fresh = self.suite.observe(snapshot)
+        self._latest.update(fresh)
+        controllers = self.controllers
+        receivers = [v for v in snapshot.vehicles if v.vehicle_id in controllers]
+        transmitters = self._transmitters
+        interval_s = self.channel.config.interval_s
+        next_broadcast = self._next_broadcast_s
+        for sender in snapshot.vehicles:
+            vid = sender.vehicle_id
+            if vid not in self.suite.sensors or (transmitters is not None and vid not in transmitters):
                 continue
-            self._next_broadcast_s[vid] = time_s + self.channel.config.interval_s
+            if time_s + TIME_EPS_S < next_broadcast.get(vid, -np.inf):
+                continue
+            next_broadcast[vid] = time_s + interval_s
             latest = self._latest.get(vid)
             if latest:
                 self.channel.broadcast(sender, latest, receivers, time_s)

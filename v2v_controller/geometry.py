@@ -13,6 +13,7 @@ from v2v_controller.world import PedestrianState, VehicleState, heading_unit
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.intp]
 
 _EPS = 1e-12
 
@@ -177,6 +178,37 @@ def segments_blocked(
         t_high = np.minimum(t_high, exit_)
     hit = inside & (t_low <= t_high)
     return np.asarray(hit.any(axis=1))
+
+
+def segments_hit_boxes_pairwise(
+    starts: FloatArray,
+    ends: FloatArray,
+    centres: FloatArray,
+    axes: FloatArray,
+    half_lengths: FloatArray,
+    half_widths: FloatArray,
+) -> BoolArray:
+    """Whether segment i crosses (or touches) rectangle i, for every i (all arrays of length M):
+    `segment_hits_box` elementwise, the same Liang-Barsky clipping.
+    """
+    rel = starts - centres
+    direction = ends - starts
+    p_u = rel[:, 0] * axes[:, 0] + rel[:, 1] * axes[:, 1]
+    p_v = -rel[:, 0] * axes[:, 1] + rel[:, 1] * axes[:, 0]
+    d_u = direction[:, 0] * axes[:, 0] + direction[:, 1] * axes[:, 1]
+    d_v = -direction[:, 0] * axes[:, 1] + direction[:, 1] * axes[:, 0]
+    t_low = np.zeros(len(starts))
+    t_high = np.ones(len(starts))
+    inside = np.ones(len(starts), dtype=bool)
+    for p, d, half in ((p_u, d_u, half_lengths), (p_v, d_v, half_widths)):
+        parallel = np.abs(d) < _EPS
+        inside &= ~(parallel & (np.abs(p) > half))
+        safe = np.where(parallel, 1.0, d)
+        t1 = (-half - p) / safe
+        t2 = (half - p) / safe
+        t_low = np.maximum(t_low, np.where(parallel, -np.inf, np.minimum(t1, t2)))
+        t_high = np.minimum(t_high, np.where(parallel, np.inf, np.maximum(t1, t2)))
+    return np.asarray(inside & (t_low <= t_high))
 
 
 def _project(corners: FloatArray, axis: FloatArray) -> tuple[float, float]:

@@ -9,20 +9,26 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import NamedTuple
 
 TIME_EPS_S = 1e-9
 """Tolerance (s) for comparing simulation times, which are sums of 0.02 s steps."""
 
 
+@lru_cache(maxsize=4096)
 def heading_unit(heading_deg: float) -> tuple[float, float]:
     """Unit vector (east, north) of a SUMO heading in degrees clockwise from north."""
     rad = math.radians(heading_deg)
     return math.sin(rad), math.cos(rad)
 
 
-@dataclass(frozen=True, slots=True)
-class VehicleState:
-    """A vehicle at one instant: front-bumper centre (m), heading (deg), speed (m/s), size (m)."""
+class VehicleState(NamedTuple):
+    """A vehicle at one instant: front-bumper centre (m), heading (deg), speed (m/s), size (m).
+
+    A NamedTuple (immutable, typed) rather than a frozen dataclass: a crowded step builds hundreds,
+    and a tuple is built five times faster. `accel_mps2` is NaN where it was not read.
+    """
 
     vehicle_id: str
     x_m: float
@@ -51,8 +57,7 @@ class VehicleState:
         return ux * self.speed_mps, uy * self.speed_mps
 
 
-@dataclass(frozen=True, slots=True)
-class PedestrianState:
+class PedestrianState(NamedTuple):
     """A pedestrian at one instant: body centre (m), velocity (m/s), heading (deg), body size (m).
 
     `length_m` is the body's extent along the heading and `width_m` across it (SUMO's person

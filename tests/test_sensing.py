@@ -1,0 +1,103 @@
+"""The bulk sensing path equals the per-pair reference, and the suite equals sensors run one by one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from v2v_controller.collision import footprint_clearance_m, footprint_clearance_many_m
+from v2v_controller.geometry import segment_hits_box, segments_hit_boxes_pairwise
+from v2v_controller.sensing import SensorSuite, visible_shares_batch
+from v2v_controller.sensor import PedestrianSensor, SensorConfig, visible_share
+from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
+
+
+def _scene(seed: int, vehicles: int, peds: int) -> WorldSnapshot:
+    """Vehicles in 4 lanes on a 300 m stretch, both directions, pedestrians on the carriageway."""
+    rng = np.random.default_rng(seed)
+    cars = []
+    for i in range(vehicles):
+        lane = int(rng.integers(0, 4))
+        heading = 90.0 if lane < 2 else 270.0
+        cars.append(
+            VehicleState(
+                f"v{i:03d}", float(rng.uniform(0, 300)), float(-5.49 + 3.66 * lane + rng.normal(0, 0.2)),
+                heading + float(rng.normal(0, 2.0)), 10.0, 0.0, float(rng.uniform(4, 12)),
+                float(rng.uniform(1.6, 2.6)),
+            )
+        )  # fmt: skip
+    walkers = tuple(
+        PedestrianState(
+            f"p{k}", float(rng.uniform(50, 250)), float(rng.uniform(-7, 7)), 0.0, 1.2,
+            float(rng.choice([0.0, 180.0])), 0.215, 0.478,
+        )
+        for k in range(peds)
+    )  # fmt: skip
+    return WorldSnapshot(time_s=1.0, vehicles=tuple(sorted(cars)), pedestrians=walkers)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_batch_shares_equal_the_per_pair_reference(seed: int) -> None:
+    snapshot = _scene(seed, vehicles=60, peds=4)
+    config = SensorConfig(range_m=120.0, fov_deg=120.0, mount_forward_m=-1.0 if seed % 2 else 0.0)
+    rows = [(o, p) for o in range(len(snapshot.vehicles)) for p in range(len(snapshot.pedestrians))]
+    obs = np.array([o for o, _ in rows])
+    ped = np.array([p for _, p in rows])
+    batch = visible_shares_batch(snapshot.vehicles, obs, ped, snapshot.pedestrians, config)
+    reference = [
+        visible_share(snapshot.vehicles[o], snapshot.pedestrians[p], snapshot.vehicles, config)
+        for o, p in rows
+    ]
+    np.testing.assert_array_equal(batch, np.array(reference))
+    # The scenes are not trivial: some views are partly blocked, some clear, some empty.
+    assert np.count_nonzero((batch > 0) & (batch < 1)) > 0
+    assert np.count_nonzero(batch == 1.0) > 0 and np.count_nonzero(batch == 0.0) > 0
+
+
+def test_suite_detects_what_separate_sensors_detect() -> None:
+    config = SensorConfig(detection_latency_s=0.0)
+    snapshot = _scene(3, vehicles=80, peds=5)
+    suite = SensorSuite(config, equipped=None)
+    together = suite.observe(snapshot)
+    for vehicle in snapshot.vehicles:
+        alone = PedestrianSensor(vehicle.vehicle_id, config).observe(snapshot)
+        assert together[vehicle.vehicle_id] == alone
+    assert sum(len(d) for d in together.values()) > 0
+
+
+def test_pairwise_segment_test_equals_the_scalar_one() -> None:
+    rng = np.random.default_rng(5)
+    count = 4000
+    starts, ends = rng.uniform(-10, 10, (count, 2)), rng.uniform(-10, 10, (count, 2))
+    centres = rng.uniform(-5, 5, (count, 2))
+    angles = rng.uniform(0, 2 * np.pi, count)
+    axes = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    half_l, half_w = rng.uniform(0.5, 3, count), rng.uniform(0.3, 1.2, count)
+    got = segments_hit_boxes_pairwise(starts, ends, centres, axes, half_l, half_w)
+    want = [
+        segment_hits_box(
+            *starts[i].tolist(), *ends[i].tolist(), *centres[i].tolist(), *axes[i].tolist(),
+            half_l[i], half_w[i],
+        )
+        for i in range(count)
+    ]  # fmt: skip
+    np.testing.assert_array_equal(got, want)
+    assert 0.1 < got.mean() < 0.9
+
+
+def test_vectorised_footprint_clearance_equals_the_scalar_one() -> None:
+    rng = np.random.default_rng(9)
+    count = 2000
+    fx, fy, hv = rng.uniform(-6, 6, count), rng.uniform(-4, 4, count), rng.uniform(0, 360, count)
+    px, py, hp = rng.uniform(-6, 6, count), rng.uniform(-4, 4, count), rng.uniform(0, 360, count)
+    many = footprint_clearance_many_m((fx, fy), hv, (4.45, 1.77), (px, py), hp, (0.215, 0.478))
+    one = [
+        footprint_clearance_m(
+            VehicleState("a", fx[i], fy[i], hv[i], 0.0, 0.0, 4.45, 1.77),
+            PedestrianState("p", px[i], py[i], 0.0, 0.0, hp[i], 0.215, 0.478),
+        )
+        for i in range(count)
+    ]
+    np.testing.assert_allclose(many, one, rtol=0, atol=1e-12)
+    assert np.array_equal(many == 0.0, np.array(one) == 0.0)  # contact is decided identically
+    assert 0 < np.count_nonzero(many == 0.0) < count

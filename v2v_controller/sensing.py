@@ -1,0 +1,188 @@
+"""Every equipped vehicle's sensor, updated together once a step.
+
+Which sensor can see which pedestrian is decided in bulk: a pair is tested only if the pedestrian
+is within range of the sensor, and a sight line is tested only against occluders that come near it.
+Few pairs go through the pure-Python path (`sensor.visible_mask`); many go through one vectorised
+numpy pass (`visible_shares_batch`). Both compute the same test; a property test holds them equal.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+import numpy as np
+
+from v2v_controller.geometry import BoolArray, FloatArray, IntArray, segments_hit_boxes_pairwise
+from v2v_controller.sensor import (
+    Detection,
+    PedestrianSensor,
+    SensorConfig,
+    cos_half_fov,
+    ped_outline,
+    ped_radius_m,
+    sensor_origin,
+    visible_share,
+)
+from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
+
+# Above this many (sensor, pedestrian) pairs in one step, the numpy pass is cheaper than Python.
+BATCH_MIN_PAIRS = 8
+
+
+def visible_shares_batch(
+    vehicles: tuple[VehicleState, ...],
+    observer_rows: IntArray,
+    ped_rows: IntArray,
+    pedestrians: tuple[PedestrianState, ...],
+    config: SensorConfig,
+) -> FloatArray:
+    """Visible share of pedestrian `ped_rows[i]` for observer `vehicles[observer_rows[i]]`, for all i.
+
+    Every vehicle in `vehicles` may occlude (the observer itself excepted). Same test as
+    `sensor.visible_mask`, vectorised over every sight line and every occluder near it.
+    """
+    pairs = len(observer_rows)
+    count = config.outline_points
+    if pairs == 0:
+        return np.zeros(0)
+    unit = np.array([v.unit for v in vehicles])  # (V, 2)
+    front = np.array([(v.x_m, v.y_m) for v in vehicles])
+    length = np.array([v.length_m for v in vehicles])
+    width = np.array([v.width_m for v in vehicles])
+    centre = front - unit * (length / 2.0)[:, None]
+    reach = 0.5 * np.hypot(length, width)
+    left = np.stack([-unit[:, 1], unit[:, 0]], axis=1)
+    origin = front + unit * config.mount_forward_m + left * config.mount_lateral_m
+    outline = np.array([ped_outline(ped, count) for ped in pedestrians])  # (P, K, 2)
+    ped_centre = np.array([(ped.x_m, ped.y_m) for ped in pedestrians])
+    ped_reach = np.array([ped_radius_m(ped) for ped in pedestrians])
+
+    # Sight lines: K per pair, in range and field of view.
+    starts = np.repeat(origin[observer_rows], count, axis=0)  # (N*K, 2)
+    ends = outline[ped_rows].reshape(-1, 2)
+    offsets = ends - starts
+    distance = np.hypot(offsets[:, 0], offsets[:, 1])
+    heading = np.repeat(unit[observer_rows], count, axis=0)
+    cosine = (offsets[:, 0] * heading[:, 0] + offsets[:, 1] * heading[:, 1]) / np.maximum(distance, 1e-9)
+    in_view = (distance <= config.range_m) & (cosine >= cos_half_fov(config))
+
+    # Occluder candidates per pair: every vehicle whose circle comes within the pedestrian's circle
+    # of the sight line to the pedestrian's centre (the exact cull of visible_mask), found per
+    # pedestrian among the vehicles near it.
+    ray_index: list[IntArray] = []
+    box_index: list[IntArray] = []
+    for p in np.unique(ped_rows):
+        pair_ids = np.flatnonzero(ped_rows == p)
+        near = np.flatnonzero(
+            np.hypot(centre[:, 0] - ped_centre[p, 0], centre[:, 1] - ped_centre[p, 1])
+            <= config.range_m + reach + 2.0 * ped_reach[p]
+        )
+        if near.size == 0:
+            continue
+        s = origin[observer_rows[pair_ids]]  # (n, 2)
+        d = ped_centre[p] - s  # (n, 2)
+        rel = centre[near][None, :, :] - s[:, None, :]  # (n, m, 2)
+        denom = np.maximum((d * d).sum(axis=1), 1e-18)[:, None]
+        t = np.clip((rel * d[:, None, :]).sum(axis=2) / denom, 0.0, 1.0)
+        gap = rel - t[:, :, None] * d[:, None, :]
+        close = np.hypot(gap[..., 0], gap[..., 1]) <= reach[near][None, :] + ped_reach[p]
+        close &= near[None, :] != observer_rows[pair_ids][:, None]
+        pair_hit, box_hit = np.nonzero(close)
+        if pair_hit.size == 0:
+            continue
+        rays = (pair_ids[pair_hit] * count)[:, None] + np.arange(count)[None, :]  # (h, K)
+        ray_index.append(rays.ravel())
+        box_index.append(np.repeat(near[box_hit], count))
+    visible: BoolArray = in_view.copy()
+    if ray_index:
+        rays_flat = np.concatenate(ray_index)
+        boxes_flat = np.concatenate(box_index)
+        keep = in_view[rays_flat]
+        rays_flat, boxes_flat = rays_flat[keep], boxes_flat[keep]
+        hit = segments_hit_boxes_pairwise(
+            starts[rays_flat],
+            ends[rays_flat],
+            centre[boxes_flat],
+            unit[boxes_flat],
+            length[boxes_flat] / 2.0,
+            width[boxes_flat] / 2.0,
+        )
+        visible[rays_flat[hit]] = False
+    return np.asarray(visible.reshape(pairs, count).mean(axis=1))
+
+
+class SensorSuite:
+    """The sensors of every equipped vehicle (`equipped` ids, or every vehicle if None), with
+    their trackers. A vehicle's sensor is created the first time the vehicle is in a snapshot.
+    """
+
+    def __init__(self, config: SensorConfig, equipped: Iterable[str] | None) -> None:
+        self.config = config
+        self._equipped = None if equipped is None else frozenset(equipped)
+        self.sensors: dict[str, PedestrianSensor] = {}
+        self.updated: frozenset[str] = frozenset()
+        """Sensors that updated in the last step."""
+
+    def _sensor(self, vehicle_id: str) -> PedestrianSensor:
+        sensor = self.sensors.get(vehicle_id)
+        if sensor is None:
+            sensor = self.sensors[vehicle_id] = PedestrianSensor(vehicle_id, self.config)
+        return sensor
+
+    def observe(self, snapshot: WorldSnapshot) -> dict[str, list[Detection]]:
+        """Update every due sensor: {vehicle id: confirmed detections} for those that updated."""
+        time_s = snapshot.time_s
+        equipped = self._equipped
+        due_rows = []
+        for row, vehicle in enumerate(snapshot.vehicles):
+            if (equipped is None or vehicle.vehicle_id in equipped) and self._sensor(vehicle.vehicle_id).due(
+                time_s
+            ):
+                due_rows.append(row)
+        self.updated = frozenset(snapshot.vehicles[row].vehicle_id for row in due_rows)
+        shares = self._shares(snapshot, due_rows)
+        peds = snapshot.pedestrians
+        result: dict[str, list[Detection]] = {}
+        for row in due_rows:
+            vehicle_id = snapshot.vehicles[row].vehicle_id
+            result[vehicle_id] = self.sensors[vehicle_id].update(time_s, peds, shares.get(row, {}))
+        return result
+
+    def _shares(self, snapshot: WorldSnapshot, due_rows: list[int]) -> dict[int, dict[str, float]]:
+        """{observer row: {pedestrian id: visible share}} for the pairs within range (others are 0)."""
+        peds = snapshot.pedestrians
+        if not peds or not due_rows:
+            return {}
+        config = self.config
+        vehicles = snapshot.vehicles
+        pair_obs: list[int] = []
+        pair_ped: list[int] = []
+        if len(due_rows) * len(peds) <= 64:
+            for row in due_rows:
+                ox, oy = sensor_origin(vehicles[row], config)
+                for p, ped in enumerate(peds):
+                    if math.hypot(ped.x_m - ox, ped.y_m - oy) <= config.range_m + ped_radius_m(ped):
+                        pair_obs.append(row)
+                        pair_ped.append(p)
+        else:
+            rows = np.array(due_rows)
+            origins = np.array([sensor_origin(vehicles[row], config) for row in due_rows])
+            centres = np.array([(ped.x_m, ped.y_m) for ped in peds])
+            limit = config.range_m + np.array([ped_radius_m(ped) for ped in peds])
+            distance = np.hypot(
+                origins[:, None, 0] - centres[None, :, 0], origins[:, None, 1] - centres[None, :, 1]
+            )
+            obs_i, ped_i = np.nonzero(distance <= limit[None, :])
+            pair_obs = rows[obs_i].tolist()
+            pair_ped = ped_i.tolist()
+        shares: dict[int, dict[str, float]] = {}
+        if len(pair_obs) < BATCH_MIN_PAIRS:
+            for row, p in zip(pair_obs, pair_ped, strict=True):
+                value = visible_share(vehicles[row], peds[p], vehicles, config)
+                shares.setdefault(row, {})[peds[p].ped_id] = value
+            return shares
+        values = visible_shares_batch(vehicles, np.array(pair_obs), np.array(pair_ped), peds, config)
+        for row, p, value in zip(pair_obs, pair_ped, values.tolist(), strict=True):
+            shares.setdefault(row, {})[peds[p].ped_id] = value
+        return shares
