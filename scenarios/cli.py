@@ -115,6 +115,25 @@ def _parser() -> argparse.ArgumentParser:
 
     report = commands.add_parser("report", help="rebuild table2.md and the figures from saved results")
     report.add_argument("dir", type=Path, help="an output folder of run or sweep")
+
+    bench = commands.add_parser(
+        "bench", help="measure steps/s against bare SUMO and TraCI, the scaling series and the sweep"
+    )
+    bench.add_argument("--json", type=Path, help="also write the measurements to this JSON file")
+    bench.add_argument("--quick", action="store_true", help="a few-second smoke check (numbers mean little)")
+    bench.add_argument("--quiet", action="store_true", help="no progress lines")
+
+    animate = commands.add_parser("animate", help="a top-down replay of one saved run (GIF or MP4)")
+    animate.add_argument("dir", type=Path, help="an output folder of run or sweep")
+    animate.add_argument("run_id", help="the run's id (summary.csv, column run_id)")
+    animate.add_argument("--out", type=Path, help="output file, .gif or .mp4 (default: DIR/<run_id>.gif)")
+    animate.add_argument("--start-s", type=_number("--start-s"), help="first instant shown (s)")
+    animate.add_argument("--end-s", type=_number("--end-s"), help="last instant shown (s)")
+    animate.add_argument("--fps", type=_positive_int("--fps"), default=25, help="frames per second")
+    animate.add_argument(
+        "--frame-step", type=_positive_int("--frame-step"), default=2, help="simulation steps per frame"
+    )
+    animate.add_argument("--quiet", action="store_true", help="no progress lines")
     return parser
 
 
@@ -252,6 +271,48 @@ def _report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _bench(args: argparse.Namespace) -> int:
+    from analysis.io import write_text_atomic
+    from scenarios.bench import BenchPlan, format_table, run_bench, to_json
+
+    plan = BenchPlan.quick() if args.quick else BenchPlan()
+    started = time.perf_counter()
+
+    def progress(message: str) -> None:
+        if not args.quiet:
+            print(f"[{time.perf_counter() - started:6.1f} s] {message}", file=sys.stderr, flush=True)
+
+    result = run_bench(plan, progress)
+    print(format_table(result))
+    if args.json is not None:
+        write_text_atomic(args.json, to_json(result))
+        print(f"wrote {args.json}")
+    return EXIT_OK
+
+
+def _animate(args: argparse.Namespace) -> int:
+    from analysis.animation import animate_run
+
+    out = args.out if args.out is not None else args.dir / f"{args.run_id}.gif"
+
+    def progress(done: int, total: int) -> None:
+        if not args.quiet and (done == total or done % 50 == 0):
+            print(f"frame {done}/{total}", file=sys.stderr, flush=True)
+
+    path = animate_run(
+        args.dir,
+        args.run_id,
+        out,
+        fps=args.fps,
+        start_s=args.start_s,
+        end_s=args.end_s,
+        frame_step=args.frame_step,
+        progress=progress,
+    )
+    print(f"wrote {path}")
+    return EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `v2v-sim` console script; returns the exit code."""
     parser = _parser()
@@ -259,7 +320,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exit_:
         return int(exit_.code) if isinstance(exit_.code, int) else EXIT_USAGE
-    handlers = {"run": _run, "sweep": _sweep, "report": _report}
+    handlers = {"run": _run, "sweep": _sweep, "report": _report, "bench": _bench, "animate": _animate}
     try:
         return handlers[args.command](args)
     except ConfigError as error:

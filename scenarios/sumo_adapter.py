@@ -207,6 +207,11 @@ class SumoSession:
         self._sumo.vehicle.setSpeedMode(vehicle_id, CONTROLLED_SPEED_MODE)
         self._sumo.vehicle.setLaneChangeMode(vehicle_id, 0)
 
+    def release_control(self, vehicle_id: str) -> None:
+        """Give the vehicle back to SUMO's own driver model (speed mode 31, SUMO's default)."""
+        self._sumo.vehicle.setSpeed(vehicle_id, -1.0)
+        self._sumo.vehicle.setSpeedMode(vehicle_id, 31)
+
     def hold_lane(self, vehicle_id: str) -> None:
         """No lane changes for a SUMO-driven vehicle (the scene has none)."""
         self._sumo.vehicle.setLaneChangeMode(vehicle_id, 0)

@@ -17,6 +17,7 @@ from typing import Literal
 
 import numpy as np
 
+from v2v_controller.geometry import FloatArray
 from v2v_controller.sensor import Detection
 from v2v_controller.validation import (
     ConfigError,
@@ -105,6 +106,19 @@ def draw_latency_s(config: ChannelConfig, rng: np.random.Generator) -> float:
     return float(rng.gamma(config.gamma_shape, config.latency_s / config.gamma_shape))
 
 
+def draw_latencies_s(config: ChannelConfig, rng: np.random.Generator, count: int) -> FloatArray:
+    """`count` latencies (s) at once: the same values, from the same stream, as `count` calls of
+    `draw_latency_s` (numpy's generators fill arrays with the scalar sequence).
+    """
+    if config.latency_distribution == "fixed":
+        return np.full(count, config.latency_s)
+    if config.latency_distribution == "uniform":
+        return config.latency_s + (2.0 * rng.random(count) - 1.0) * config.latency_jitter_s
+    if config.latency_s == 0.0:
+        return np.zeros(count)
+    return rng.gamma(config.gamma_shape, config.latency_s / config.gamma_shape, count)
+
+
 @dataclass
 class ChannelStats:
     """Counters over a run: messages offered to the channel, out of range, lost, delivered."""
@@ -132,38 +146,40 @@ class V2VChannel:
         receivers: list[VehicleState],
         time_s: float,
     ) -> None:
-        """Send every detection from `sender` to every other receiver at `time_s` (s)."""
+        """Send every detection from `sender` to every other receiver at `time_s` (s).
+
+        Loss and latency are drawn for every (detection, receiver) pair in that order, in one call
+        per stream; only messages that arrive become objects.
+        """
         config = self.config
-        for detection in detections:
-            for receiver in receivers:
-                if receiver.vehicle_id == sender.vehicle_id:
-                    continue
-                lost = float(self._loss_rng.random()) < config.loss_probability
-                latency_s = draw_latency_s(config, self._latency_rng)
-                self.stats.sent += 1
-                distance_m = math.hypot(receiver.x_m - sender.x_m, receiver.y_m - sender.y_m)
-                if distance_m > config.range_m:
-                    self.stats.out_of_range += 1
-                    continue
-                if lost:
-                    self.stats.lost += 1
-                    continue
-                message = PerceivedObjectMessage(
-                    sender_id=sender.vehicle_id,
-                    receiver_id=receiver.vehicle_id,
-                    object_id=detection.object_id,
-                    object_class=detection.object_class,
-                    x_m=detection.x_m,
-                    y_m=detection.y_m,
-                    vx_mps=detection.vx_mps,
-                    vy_mps=detection.vy_mps,
-                    measurement_time_s=detection.measurement_time_s,
-                    send_time_s=time_s,
-                    arrival_time_s=time_s + latency_s,
-                )
-                queue = self._in_flight.setdefault(receiver.vehicle_id, [])
-                heapq.heappush(queue, (message.arrival_time_s, self._sequence, message))
-                self._sequence += 1
+        others = [r for r in receivers if r.vehicle_id != sender.vehicle_id]
+        pairs = len(detections) * len(others)
+        if pairs == 0:
+            return
+        lost = self._loss_rng.random(pairs) < config.loss_probability
+        latencies = draw_latencies_s(config, self._latency_rng, pairs)
+        sx, sy = sender.x_m, sender.y_m
+        reached = np.array([math.hypot(r.x_m - sx, r.y_m - sy) <= config.range_m for r in others])
+        reached_pairs = np.tile(reached, len(detections))
+        self.stats.sent += pairs
+        self.stats.out_of_range += pairs - int(reached_pairs.sum())
+        self.stats.lost += int((reached_pairs & lost).sum())
+        delivered = np.flatnonzero(reached_pairs & ~lost)
+        if delivered.size == 0:
+            return
+        width = len(others)
+        arrivals = (time_s + latencies[delivered]).tolist()
+        for index, arrival in zip(delivered.tolist(), arrivals, strict=True):
+            detection = detections[index // width]
+            receiver = others[index % width]
+            message = PerceivedObjectMessage(
+                sender.vehicle_id, receiver.vehicle_id, detection.object_id, detection.object_class,
+                detection.x_m, detection.y_m, detection.vx_mps, detection.vy_mps,
+                detection.measurement_time_s, time_s, arrival,
+            )  # fmt: skip
+            queue = self._in_flight.setdefault(receiver.vehicle_id, [])
+            heapq.heappush(queue, (arrival, self._sequence, message))
+            self._sequence += 1
 
     def deliver(self, receiver_id: str, time_s: float) -> list[PerceivedObjectMessage]:
         """Messages for `receiver_id` that have arrived by `time_s`, in order of arrival."""

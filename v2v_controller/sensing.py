@@ -150,7 +150,7 @@ class SensorSuite:
         return result
 
     def _shares(self, snapshot: WorldSnapshot, due_rows: list[int]) -> dict[int, dict[str, float]]:
-        """{observer row: {pedestrian id: visible share}} for the pairs within range (others are 0)."""
+        """{observer row: {pedestrian id: visible share}} for the pairs that see something (others 0)."""
         peds = snapshot.pedestrians
         if not peds or not due_rows:
             return {}
@@ -180,9 +180,11 @@ class SensorSuite:
         if len(pair_obs) < BATCH_MIN_PAIRS:
             for row, p in zip(pair_obs, pair_ped, strict=True):
                 value = visible_share(vehicles[row], peds[p], vehicles, config)
-                shares.setdefault(row, {})[peds[p].ped_id] = value
+                if value > 0.0:
+                    shares.setdefault(row, {})[peds[p].ped_id] = value
             return shares
         values = visible_shares_batch(vehicles, np.array(pair_obs), np.array(pair_ped), peds, config)
         for row, p, value in zip(pair_obs, pair_ped, values.tolist(), strict=True):
-            shares.setdefault(row, {})[peds[p].ped_id] = value
+            if value > 0.0:
+                shares.setdefault(row, {})[peds[p].ped_id] = value
         return shares

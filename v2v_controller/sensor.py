@@ -212,7 +212,8 @@ class PedestrianSensor:
         self._visible_since_s: dict[str, float] = {}
         self._next_update_s: float | None = None
         self.last_shares: dict[str, float] = {}
-        """Visible share of each pedestrian at the last update (for recording)."""
+        """Visible share of each pedestrian at the last update (for recording); a pedestrian not
+        listed was out of range (share 0)."""
 
     def due(self, time_s: float) -> bool:
         """Whether the sensor updates at `time_s`."""
@@ -238,6 +239,9 @@ class PedestrianSensor:
         share (a pedestrian missing from `shares` has share 0): the confirmed detections.
         """
         self._next_update_s = time_s + self.config.update_period_s
+        if not shares and not self._visible_since_s:
+            self.last_shares = {}  # nothing in view, nothing being confirmed
+            return []
         detections: list[Detection] = []
         self.last_shares = {}
         if self._visible_since_s:

@@ -1,0 +1,240 @@
+"""`v2v-sim bench`: how fast the co-simulation runs, against SUMO alone and against TraCI.
+
+Every figure is the median of several repetitions after a warm-up, and every comparison is a ratio
+of figures taken in the same process run, interleaved, because the machines are shared and noisy.
+Nothing here asserts a time: CI runs `--quick` as a smoke check only.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from scenarios.config import RunConfig, apply_overrides
+from scenarios.crowd import CrowdSpec, run_crowd
+from scenarios.paper import AV_ID, paper_routes_xml, paper_timeline
+from scenarios.runner import run_paper_scene
+from scenarios.sumo_adapter import SumoOptions, SumoSession
+from sumo_net import build_network, read_geometry
+
+# Targets of the performance issue (checked and printed, never asserted).
+TARGET_COSIM_OVER_BARE = 0.25
+TARGET_LIBSUMO_OVER_TRACI = 5.0
+TARGET_CONTROLLER_OVER_SUMO = 2.0
+TARGET_SCALING_200_TO_1000 = 6.0
+TARGET_SWEEP_WALL_S = 10.0
+
+
+@dataclass(frozen=True)
+class BenchPlan:
+    """How much to measure: repetitions of the paper scene, vehicle counts and steps of the scaling
+    series, and the sweep's speeds (None: the whole paper sweep).
+    """
+
+    paper_repetitions: int = 5
+    scaling_vehicles: tuple[int, ...] = (200, 500, 1000)
+    scaling_steps: int = 100
+    scaling_repetitions: int = 3
+    sweep_speeds: str | None = None
+
+    @classmethod
+    def quick(cls) -> BenchPlan:
+        """A smoke check in a few seconds: every part runs, the numbers mean little."""
+        return cls(
+            paper_repetitions=1,
+            scaling_vehicles=(200,),
+            scaling_steps=10,
+            scaling_repetitions=1,
+            sweep_speeds="45",
+        )
+
+
+def _bare_paper_steps_per_s(config: RunConfig, steps: int) -> float:
+    """SUMO alone on the paper scene's network and routes: `steps` calls of simulationStep.
+
+    The AV is pinned at its cruise speed with one call, so the traffic is the co-simulation's
+    until braking; no pedestrian is placed (that is the controller's doing).
+    """
+    net_path = build_network(config.road)
+    geometry = read_geometry(net_path)
+    timeline = paper_timeline(config, geometry)
+    routes = paper_routes_xml(config, geometry, timeline)
+    with SumoSession(net_path, routes, SumoOptions(config.run.step_length_s, config.run.seed)) as sim:
+        sim.step()
+        sim.set_speed(AV_ID, timeline.av_speed_mps)
+        step = sim.api.simulationStep
+        started = time.perf_counter()
+        for _ in range(steps - 1):
+            step()
+        return (steps - 1) / (time.perf_counter() - started)
+
+
+def bench_paper(repetitions: int, progress: Callable[[str], None]) -> dict[str, Any]:
+    """Steps per second of the paper scene (45 mph, v2v): bare libsumo, co-simulation on libsumo
+    and on TraCI, interleaved, medians over `repetitions` after one warm-up of each.
+    """
+    config = apply_overrides(RunConfig(), {"scene": {"av_speed_mph": 45.0}, "run": {"strategy": "v2v"}})
+    warm = run_paper_scene(config)
+    steps = len(warm.series)
+    run_paper_scene(config, backend="traci")
+    _bare_paper_steps_per_s(config, steps)
+    bare, cosim, traci = [], [], []
+    for rep in range(repetitions):
+        progress(f"paper scene {rep + 1}/{repetitions}")
+        bare.append(_bare_paper_steps_per_s(config, steps))
+        cosim.append(steps / run_paper_scene(config).loop_wall_s)
+        traci.append(steps / run_paper_scene(config, backend="traci").loop_wall_s)
+    result = {
+        "steps": steps,
+        "repetitions": repetitions,
+        "bare_libsumo_steps_per_s": statistics.median(bare),
+        "cosim_libsumo_steps_per_s": statistics.median(cosim),
+        "cosim_traci_steps_per_s": statistics.median(traci),
+    }
+    # Ratios of paired repetitions (same moment, same machine load), then their median.
+    result["cosim_over_bare"] = statistics.median(c / b for c, b in zip(cosim, bare, strict=True))
+    result["libsumo_over_traci"] = statistics.median(c / t for c, t in zip(cosim, traci, strict=True))
+    return result
+
+
+def bench_scaling(
+    vehicles: tuple[int, ...], steps: int, repetitions: int, progress: Callable[[str], None]
+) -> list[dict[str, Any]]:
+    """The crowded road at each vehicle count: SUMO alone (same scene, same pedestrian moves) and
+    the full co-simulation, interleaved; ms per step as medians over steps, then over repetitions.
+
+    controller_ms_per_step = co-simulation loop - SUMO alone: everything the co-simulation adds,
+    including what SUMO spends inside its step on the context subscriptions the adapter uses.
+    """
+    rows = []
+    for count in vehicles:
+        spec = CrowdSpec(vehicles=count)
+        run_crowd(spec, steps=5, warmup_steps=5, controller=False)  # warm-up: network build, caches
+        sumo_ms, loop_ms, inside_ms = [], [], []
+        last = None
+        for rep in range(repetitions):
+            progress(f"scaling {count} vehicles {rep + 1}/{repetitions}")
+            bare = run_crowd(spec, steps=steps, controller=False)
+            full = run_crowd(spec, steps=steps)
+            sumo_ms.append(1e3 * statistics.median(bare.sumo_step_s))
+            loop_ms.append(1e3 * statistics.median(full.loop_step_s))
+            inside_ms.append(1e3 * statistics.median(full.sumo_step_s))
+            last = full
+        assert last is not None
+        sumo = statistics.median(sumo_ms)
+        controller = statistics.median(loop - bare for loop, bare in zip(loop_ms, sumo_ms, strict=True))
+        rows.append(
+            {
+                "vehicles": count,
+                "pedestrians": last.pedestrians,
+                "avs": last.avs,
+                "road_length_m": spec.road().length_m,
+                "steps": steps,
+                "repetitions": repetitions,
+                "sumo_ms_per_step": sumo,
+                "controller_ms_per_step": controller,
+                "controller_over_sumo": controller / sumo,
+                "sumo_step_inside_cosim_ms": statistics.median(inside_ms),
+                "vehicles_read_per_step": statistics.mean(last.vehicles_read),
+                "detections_per_step": last.detections / steps,
+                "messages_per_step": last.messages_delivered / steps,
+                "brake_decisions_per_step": last.brake_decisions / steps,
+            }
+        )
+    return rows
+
+
+def bench_sweep(speeds: str | None, progress: Callable[[str], None]) -> dict[str, Any]:
+    """Wall time of `v2v-sim sweep paper` (default jobs) in a fresh process, report included."""
+    progress("sweep paper" + (f" --speeds {speeds}" if speeds else ""))
+    with tempfile.TemporaryDirectory(prefix="v2v-bench-") as folder:
+        command = [sys.executable, "-m", "scenarios.cli", "sweep", "paper", "--out", folder, "--quiet"]
+        if speeds:
+            command += ["--speeds", speeds]
+        started = time.perf_counter()
+        done = subprocess.run(command, capture_output=True, text=True, check=False)
+        wall_s = time.perf_counter() - started
+        if done.returncode != 0:
+            raise RuntimeError(f"sweep failed ({done.returncode}): {done.stderr.strip()}")
+        runs = sum(1 for _ in (Path(folder) / "runs").glob("*.parquet"))
+    return {"sweep_paper_wall_s": wall_s, "sweep_paper_runs": runs}
+
+
+def run_bench(plan: BenchPlan, progress: Callable[[str], None]) -> dict[str, Any]:
+    """All three parts; the result as the JSON document `--json` writes."""
+    paper = bench_paper(plan.paper_repetitions, progress)
+    scaling = bench_scaling(plan.scaling_vehicles, plan.scaling_steps, plan.scaling_repetitions, progress)
+    sweep = bench_sweep(plan.sweep_speeds, progress)
+    result: dict[str, Any] = {"paper": paper, "scaling": scaling, **sweep}
+    by_count = {row["vehicles"]: row for row in scaling}
+    if 200 in by_count and 1000 in by_count:
+        result["controller_growth_200_to_1000"] = (
+            by_count[1000]["controller_ms_per_step"] / by_count[200]["controller_ms_per_step"]
+        )
+    result["quick"] = plan == BenchPlan.quick()
+    return result
+
+
+def format_table(result: dict[str, Any]) -> str:
+    """The measurements as a plain-text table, each with its target where the issue sets one."""
+    paper = result["paper"]
+
+    def verdict(ok: bool) -> str:
+        return "meets target" if ok else "MISSES target"
+
+    lines = [
+        f"paper scene, 45 mph, {paper['steps']} steps, median of {paper['repetitions']}:",
+        f"  bare libsumo            {paper['bare_libsumo_steps_per_s']:10.0f} steps/s",
+        f"  co-simulation, libsumo  {paper['cosim_libsumo_steps_per_s']:10.0f} steps/s"
+        f"  = {paper['cosim_over_bare']:.3f} x bare"
+        f" (target >= {TARGET_COSIM_OVER_BARE}:"
+        f" {verdict(paper['cosim_over_bare'] >= TARGET_COSIM_OVER_BARE)})",
+        f"  co-simulation, TraCI    {paper['cosim_traci_steps_per_s']:10.0f} steps/s"
+        f"  libsumo = {paper['libsumo_over_traci']:.1f} x TraCI"
+        f" (target >= {TARGET_LIBSUMO_OVER_TRACI:g}:"
+        f" {verdict(paper['libsumo_over_traci'] >= TARGET_LIBSUMO_OVER_TRACI)})",
+        "scaling (all vehicles sense and send, every 10th an AV, 10 pedestrians):",
+        "  vehicles  road km  read/step  SUMO ms/step  controller ms/step  controller/SUMO",
+    ]
+    for row in result["scaling"]:
+        lines.append(
+            f"  {row['vehicles']:8d}  {row['road_length_m'] / 1000:7.1f}"
+            f"  {row['vehicles_read_per_step']:9.0f}  {row['sumo_ms_per_step']:12.3f}"
+            f"  {row['controller_ms_per_step']:18.3f}  {row['controller_over_sumo']:15.2f}"
+        )
+    big = [row for row in result["scaling"] if row["vehicles"] == 1000]
+    if big:
+        ratio = big[0]["controller_over_sumo"]
+        lines.append(
+            f"  1000 vehicles: controller/SUMO {ratio:.2f}"
+            f" (target <= {TARGET_CONTROLLER_OVER_SUMO:g}: {verdict(ratio <= TARGET_CONTROLLER_OVER_SUMO)})"
+        )
+    if "controller_growth_200_to_1000" in result:
+        growth = result["controller_growth_200_to_1000"]
+        lines.append(
+            f"  200 -> 1000 vehicles: controller cost x {growth:.2f}"
+            f" (target <= {TARGET_SCALING_200_TO_1000:g}: {verdict(growth <= TARGET_SCALING_200_TO_1000)})"
+        )
+    wall = result["sweep_paper_wall_s"]
+    lines.append(
+        f"sweep paper ({result['sweep_paper_runs']} runs, default jobs): {wall:.1f} s wall"
+        + (
+            f" (target < {TARGET_SWEEP_WALL_S:g} s for 26 runs: {verdict(wall < TARGET_SWEEP_WALL_S)})"
+            if result["sweep_paper_runs"] == 26
+            else " (quick: not the full sweep)"
+        )
+    )
+    return "\n".join(lines)
+
+
+def to_json(result: dict[str, Any]) -> str:
+    """The result as indented JSON."""
+    return json.dumps(result, indent=2, sort_keys=True) + "\n"

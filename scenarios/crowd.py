@@ -1,0 +1,278 @@
+"""A crowded road for the scaling benchmark: many vehicles in all four lanes, every one equipped to
+sense and transmit, some of them AVs running the controller, and pedestrians crossing at several
+midblock crossings, back and forth, all the time.
+
+The road is lengthened with the vehicle count so that the density stays the same (one vehicle per
+`spacing_m` per lane at t = 0): 200 vehicles on 2.2 km, 1000 on 10.2 km at the default 40 m.
+Vehicles are SUMO-driven (car following, yielding at crossings) until an AV's controller has a brake
+decision; then the controller commands it, as in the paper scene, and hands it back afterwards.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from scenarios.sumo_adapter import Backend, SumoOptions, SumoSession
+from sumo_net import RoadSpec, build_network, read_geometry
+from sumo_net.geometry import CrossingInfo, RoadGeometry
+from v2v_controller.braking import BrakingConfig
+from v2v_controller.channel import ChannelConfig
+from v2v_controller.controller import TTCConfig
+from v2v_controller.cosim import ControllerSetup, CoSimulation
+from v2v_controller.sensor import SensorConfig
+from v2v_controller.strategy import get_strategy
+from v2v_controller.validation import require_int, require_positive
+
+CAR_LENGTH_M, CAR_WIDTH_M = 5.0, 1.8  # SUMO's default passenger car
+PED_LENGTH_M, PED_WIDTH_M = 0.215, 0.478  # SUMO's person defaults
+PED_SPEED_MPS = 1.2192  # 4 ft/s, as in the paper
+
+
+@dataclass(frozen=True)
+class CrowdSpec:
+    """The crowded scene. Defaults: 1000 vehicles (250 per lane) 40 m apart at 13.41 m/s (30 mph),
+    every 10th an AV, 10 pedestrians at 10 crossings evenly spread along the road.
+    """
+
+    vehicles: int = 1000
+    pedestrians: int = 10
+    av_every: int = 10
+    spacing_m: float = 40.0
+    speed_mps: float = 13.41
+    margin_m: float = 100.0
+
+    def __post_init__(self) -> None:
+        require_int("crowd.vehicles", self.vehicles, 4)
+        require_int("crowd.pedestrians", self.pedestrians, 1)
+        require_int("crowd.av_every", self.av_every, 1)
+        require_positive("crowd.spacing_m", self.spacing_m)
+        require_positive("crowd.speed_mps", self.speed_mps)
+        require_positive("crowd.margin_m", self.margin_m)
+
+    @property
+    def per_lane(self) -> int:
+        """Vehicles per lane (the count is split evenly over the four lanes, rounded up)."""
+        return math.ceil(self.vehicles / 4)
+
+    def road(self) -> RoadSpec:
+        """The road: long enough for `per_lane` vehicles per lane, one crossing per pedestrian."""
+        length = 2.0 * self.margin_m + self.per_lane * self.spacing_m
+        stride = length / self.pedestrians
+        xs = [round(stride * (k + 0.5), 2) for k in range(self.pedestrians)]
+        return RoadSpec(length_m=length, crossing_x_m=xs[0], extra_crossings_x_m=tuple(xs[1:]))
+
+    def vehicle_ids(self) -> list[str]:
+        """Ids in insertion order."""
+        return [f"veh{i:05d}" for i in range(self.vehicles)]
+
+    def av_ids(self) -> tuple[str, ...]:
+        """Every `av_every`-th vehicle."""
+        return tuple(vid for i, vid in enumerate(self.vehicle_ids()) if i % self.av_every == 0)
+
+
+def crowd_routes_xml(spec: CrowdSpec, geometry: RoadGeometry) -> str:
+    """Route file: every vehicle departs at t = 0 on its lane and position, leaders listed first
+    (SUMO inserts in file order, and a follower listed before its leader would block it).
+    """
+    lines = [
+        "<routes>",
+        f'  <vType id="car" vClass="passenger" length="{CAR_LENGTH_M}" width="{CAR_WIDTH_M}" minGap="2.5"'
+        ' accel="2.6" decel="4.5" emergencyDecel="9.0" sigma="0" speedDev="0"/>',
+        f'  <vType id="ped_type" vClass="pedestrian" length="{PED_LENGTH_M}" width="{PED_WIDTH_M}"'
+        ' speedDev="0"/>',
+    ]
+    ids = iter(spec.vehicle_ids())
+    placed = 0
+    routes = (
+        (geometry.eastbound_route, +1, range(1, len(geometry.eastbound_lanes))),
+        (geometry.westbound_route, -1, range(1, len(geometry.westbound_lanes))),
+    )
+    departures: list[tuple[float, str]] = []
+    for route, direction, lanes in routes:
+        for lane in lanes:
+            for k in range(spec.per_lane):
+                if placed == spec.vehicles:
+                    break
+                # Distance travelled from the road's start in the driving direction, leaders first.
+                along = (
+                    spec.margin_m + (spec.per_lane - 1 - k) * spec.spacing_m + (lane - 1) * spec.spacing_m / 2
+                )
+                edge = _edge_at(route, direction, along, geometry)
+                start, _ = geometry.edge_spans_m[edge]
+                origin = geometry.edge_spans_m[route[0]][0]
+                x = origin + direction * along
+                depart_pos = direction * (x - start)
+                remaining = " ".join(route[route.index(edge) :])
+                vid = next(ids)
+                placed += 1
+                departures.append(
+                    (
+                        -along,
+                        f'  <vehicle id="{vid}" type="car" depart="0" departLane="{lane}"'
+                        f' departPos="{depart_pos:.2f}" departSpeed="{spec.speed_mps:.2f}">'
+                        f"<route edges={quoteattr(remaining)}/></vehicle>",
+                    )
+                )
+    lines += [line for _, line in sorted(departures, key=lambda item: item[0])]
+    lines.append("</routes>")
+    return "\n".join(lines) + "\n"
+
+
+def _edge_at(route: tuple[str, ...], direction: int, along_m: float, geometry: RoadGeometry) -> str:
+    """The edge of `route` that holds the point `along_m` from the route's start (not within 3 m
+    of a junction, so that a departure never lands on an internal lane).
+    """
+    origin = geometry.edge_spans_m[route[0]][0]
+    x = origin + direction * along_m
+    for edge in route:
+        start, end = geometry.edge_spans_m[edge]
+        low, high = min(start, end), max(start, end)
+        if low + 3.0 <= x <= high - 3.0:
+            return edge
+    # On a junction: move to the next edge's start.
+    for edge in route:
+        start, _ = geometry.edge_spans_m[edge]
+        if direction * (start - x) >= 0:
+            return edge
+    return route[-1]
+
+
+def pedestrian_position(
+    crossing: CrossingInfo, index: int, count: int, time_s: float
+) -> tuple[float, float, float]:
+    """(x, y, heading_deg) of pedestrian `index` at `time_s`: walking kerb to kerb and back over its
+    crossing at 1.2192 m/s, each pedestrian a different phase of the round trip.
+    """
+    span = crossing.north_y_m - crossing.south_y_m - 1.0
+    period = 2.0 * span / PED_SPEED_MPS
+    phase = (time_s / period + index / count) % 1.0
+    if phase < 0.5:
+        return crossing.x_m, crossing.south_y_m + 0.5 + 2.0 * phase * span, 0.0
+    return crossing.x_m, crossing.south_y_m + 0.5 + 2.0 * (1.0 - phase) * span, 180.0
+
+
+@dataclass(frozen=True)
+class CrowdTiming:
+    """Per-step wall times (s) of one crowded run: SUMO's own step (`simulationStep`) and the whole
+    loop (SUMO + reading state + sensing + messaging + braking + commands), with what it did.
+    """
+
+    vehicles: int
+    pedestrians: int
+    avs: int
+    sumo_step_s: list[float]
+    loop_step_s: list[float]
+    vehicles_read: list[int]
+    detections: int
+    messages_delivered: int
+    brake_decisions: int
+
+
+def run_crowd(
+    spec: CrowdSpec,
+    steps: int,
+    *,
+    warmup_steps: int = 25,
+    seed: int = 1,
+    backend: Backend = "libsumo",
+    sensor: SensorConfig | None = None,
+    channel: ChannelConfig | None = None,
+    step_length_s: float = 0.02,
+    controller: bool = True,
+) -> CrowdTiming:
+    """Run the crowded scene for `warmup_steps` + `steps` steps and time each measured step.
+
+    With `controller`, the full co-simulation: every vehicle senses and transmits, every
+    `av_every`-th is an AV. Without, SUMO alone on the same scene (pedestrians moved the same way):
+    the floor the co-simulation's cost is measured against.
+    """
+    sensor = sensor or SensorConfig()
+    channel = channel or ChannelConfig()
+    net_path = build_network(spec.road())
+    geometry = read_geometry(net_path)
+    avs = spec.av_ids()
+    cosim = CoSimulation(
+        ControllerSetup(
+            av_ids=avs,
+            sensor_ids=None,
+            transmitter_ids=None,
+            cruise_speeds_mps=dict.fromkeys(avs, spec.speed_mps),
+        ),
+        get_strategy("v2v", "strategy"),
+        sensor,
+        channel,
+        BrakingConfig(),
+        TTCConfig(),
+        step_length_s,
+        np.random.default_rng(seed),
+    )
+    # Exact cull: a vehicle whose front bumper is farther than this from every pedestrian can
+    # neither see one nor stand between one and a sensor.
+    radius_m = (
+        sensor.range_m + abs(sensor.mount_forward_m) + abs(sensor.mount_lateral_m) + 2.0 * CAR_LENGTH_M + 1.0
+    )
+    crossings = geometry.crossings[: spec.pedestrians]
+    sumo_s: list[float] = []
+    loop_s: list[float] = []
+    read: list[int] = []
+    detections = delivered = braking = 0
+    controlled: set[str] = set()
+    with SumoSession(
+        net_path, crowd_routes_xml(spec, geometry), SumoOptions(step_length_s, seed), backend
+    ) as sim:
+        sim.watch_near_pedestrians(radius_m, avs)
+        time_s = sim.step()
+        for k, crossing in enumerate(crossings):
+            first_edge = crossing.pedestrian_route[0]
+            start, end = geometry.edge_spans_m[first_edge]
+            sim.add_pedestrian(
+                f"ped{k:03d}", crossing.pedestrian_route, max(0.0, abs(end - start) - 0.5), "ped_type",
+                (PED_LENGTH_M, PED_WIDTH_M),
+            )  # fmt: skip
+        for i in range(warmup_steps + steps):
+            for k, crossing in enumerate(crossings):
+                x, y, heading = pedestrian_position(crossing, k, len(crossings), time_s + step_length_s)
+                sim.place_pedestrian(f"ped{k:03d}", crossing.edge_id, x, y, heading)
+            started = time.perf_counter()
+            time_s = sim.step()
+            stepped = time.perf_counter()
+            if not controller:
+                if i >= warmup_steps:
+                    sumo_s.append(stepped - started)
+                    loop_s.append(stepped - started)
+                continue
+            snapshot = sim.snapshot()
+            outcome = cosim.step(snapshot)
+            for av_id, decision in outcome.decisions.items():
+                if decision.brake_decision:
+                    if av_id not in controlled:
+                        sim.take_control(av_id)
+                        controlled.add(av_id)
+                    sim.set_speed(av_id, decision.cmd_speed_mps)
+                elif av_id in controlled:
+                    sim.release_control(av_id)
+                    controlled.discard(av_id)
+            if i >= warmup_steps:
+                finished = time.perf_counter()
+                sumo_s.append(stepped - started)
+                loop_s.append(finished - started)
+                read.append(len(snapshot.vehicles))
+                detections += sum(len(d) for d in outcome.detections.values())
+                delivered += sum(len(m) for m in outcome.delivered.values())
+                braking += sum(d.brake_decision for d in outcome.decisions.values())
+    return CrowdTiming(
+        vehicles=spec.vehicles,
+        pedestrians=len(crossings),
+        avs=len(avs),
+        sumo_step_s=sumo_s,
+        loop_step_s=loop_s,
+        vehicles_read=read,
+        detections=detections,
+        messages_delivered=delivered,
+        brake_decisions=braking,
+    )

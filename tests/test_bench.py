@@ -1,0 +1,33 @@
+"""`v2v-sim bench --quick` runs every part on real SUMO and writes the documented JSON (times unasserted)."""
+
+from __future__ import annotations
+
+import json
+
+from scenarios.cli import main
+from scenarios.crowd import CrowdSpec, run_crowd
+
+
+def test_bench_quick_writes_every_documented_field(tmp_path, capsys) -> None:
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--quiet", "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    paper = result["paper"]
+    for key in ("bare_libsumo_steps_per_s", "cosim_libsumo_steps_per_s", "cosim_traci_steps_per_s"):
+        assert paper[key] > 0
+    assert result["scaling"] and {"vehicles", "sumo_ms_per_step", "controller_ms_per_step"} <= set(
+        result["scaling"][0]
+    )
+    assert result["sweep_paper_wall_s"] > 0 and result["sweep_paper_runs"] == 2
+    assert "co-simulation, TraCI" in capsys.readouterr().out
+
+
+def test_crowded_road_senses_sends_and_brakes() -> None:
+    spec = CrowdSpec(vehicles=120, pedestrians=3)
+    timing = run_crowd(spec, steps=40, warmup_steps=10)
+    assert timing.pedestrians == 3 and timing.avs == 12
+    # Only the AVs and the vehicles near a pedestrian are read (3 crossings 467 m apart, 161 m reach);
+    # pedestrians are seen, messages flow and AVs brake for them.
+    assert 0 < max(timing.vehicles_read) < spec.vehicles
+    assert timing.detections > 0 and timing.messages_delivered > 0 and timing.brake_decisions > 0
+    assert len(timing.sumo_step_s) == len(timing.loop_step_s) == 40
