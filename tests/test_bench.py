@@ -23,11 +23,11 @@ def test_bench_quick_writes_every_documented_field(tmp_path, capsys) -> None:
 
 
 def test_crowded_road_senses_sends_and_brakes() -> None:
-    spec = CrowdSpec(vehicles=120, pedestrians=3)
-    timing = run_crowd(spec, steps=40, warmup_steps=10)
-    assert timing.pedestrians == 3 and timing.avs == 12
+    spec = CrowdSpec(vehicles=120, pedestrians=3, av_every=3)
+    timing = run_crowd(spec, steps=100, warmup_steps=10)
+    assert timing.pedestrians == 3 and timing.avs == 40
     # Only the AVs and the vehicles near a pedestrian are read (3 crossings 467 m apart, 161 m reach);
     # pedestrians are seen, messages flow and AVs brake for them.
     assert 0 < max(timing.vehicles_read) < spec.vehicles
     assert timing.detections > 0 and timing.messages_delivered > 0 and timing.brake_decisions > 0
-    assert len(timing.sumo_step_s) == len(timing.loop_step_s) == 40
+    assert len(timing.sumo_step_s) == len(timing.loop_step_s) == 100
