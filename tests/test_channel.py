@@ -336,3 +336,33 @@ def test_channel_config_accepts_edges() -> None:
         ChannelConfig(latency_distribution="fixed", latency_s=0.05, latency_jitter_s=0.1).latency_jitter_s
         == 0.1
     )
+
+
+@pytest.mark.parametrize("distribution", ["fixed", "uniform", "gamma"])
+def test_scalar_and_bulk_broadcasts_give_the_same_messages(monkeypatch, distribution) -> None:
+    """Small broadcasts draw scalars, large ones arrays: the same streams, so the same messages."""
+    import v2v_controller.channel as channel_module
+
+    config = ChannelConfig(
+        latency_s=0.2,
+        latency_distribution=distribution,
+        latency_jitter_s=0.1,
+        loss_probability=0.3,
+        range_m=60.0,
+    )
+    sender = VehicleState("tx", 0.0, 0.0, 90.0, 10.0, 0.0, 5.0, 1.8)
+    receivers = [VehicleState(f"r{i}", 10.0 * i, 3.0, 90.0, 10.0, 0.0, 5.0, 1.8) for i in range(10)]
+    detections = [Detection("tx", f"p{k}", "pedestrian", 5.0 * k, 1.0, 0.0, 1.2, 0.5, 1.0) for k in range(4)]
+
+    def run(threshold: int) -> tuple[list, channel_module.ChannelStats]:
+        monkeypatch.setattr(channel_module, "_SCALAR_PAIRS", threshold)
+        channel = V2VChannel(config, np.random.default_rng(42))
+        for step in range(5):
+            channel.broadcast(sender, detections, receivers, 0.5 + 0.02 * step)
+        got = [m for r in receivers for m in channel.deliver(r.vehicle_id, 10.0)]
+        return got, channel.stats
+
+    scalar, scalar_stats = run(10**6)
+    bulk, bulk_stats = run(0)
+    assert scalar == bulk and scalar_stats == bulk_stats
+    assert 0 < scalar_stats.lost < scalar_stats.sent and scalar_stats.out_of_range > 0

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import heapq
 import math
-from dataclasses import dataclass, replace
-from typing import Literal
+from dataclasses import dataclass
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -78,8 +78,7 @@ class ChannelConfig:
         require_bool("v2v.extrapolate", self.extrapolate)
 
 
-@dataclass(frozen=True, slots=True)
-class PerceivedObjectMessage:
+class PerceivedObjectMessage(NamedTuple):
     """A perceived-object entry as sent over V2V (after ETSI's collective perception message)."""
 
     sender_id: str
@@ -119,6 +118,10 @@ def draw_latencies_s(config: ChannelConfig, rng: np.random.Generator, count: int
     return rng.gamma(config.gamma_shape, config.latency_s / config.gamma_shape, count)
 
 
+# Up to this many (detection, receiver) pairs per broadcast, plain Python beats numpy.
+_SCALAR_PAIRS = 16
+
+
 @dataclass
 class ChannelStats:
     """Counters over a run: messages offered to the channel, out of range, lost, delivered."""
@@ -156,20 +159,36 @@ class V2VChannel:
         pairs = len(detections) * len(others)
         if pairs == 0:
             return
-        lost = self._loss_rng.random(pairs) < config.loss_probability
-        latencies = draw_latencies_s(config, self._latency_rng, pairs)
-        sx, sy = sender.x_m, sender.y_m
-        reached = np.array([math.hypot(r.x_m - sx, r.y_m - sy) <= config.range_m for r in others])
-        reached_pairs = np.tile(reached, len(detections))
+        sx, sy, range_m = sender.x_m, sender.y_m, config.range_m
         self.stats.sent += pairs
-        self.stats.out_of_range += pairs - int(reached_pairs.sum())
-        self.stats.lost += int((reached_pairs & lost).sum())
-        delivered = np.flatnonzero(reached_pairs & ~lost)
-        if delivered.size == 0:
+        if pairs <= _SCALAR_PAIRS:
+            # A few pairs: scalar draws (the same stream values as the bulk draws), no numpy overhead.
+            lost_list = [float(self._loss_rng.random()) < config.loss_probability for _ in range(pairs)]
+            latency_list = [draw_latency_s(config, self._latency_rng) for _ in range(pairs)]
+            reached_list = [math.hypot(r.x_m - sx, r.y_m - sy) <= range_m for r in others] * len(detections)
+            delivered_list = []
+            for index in range(pairs):
+                if not reached_list[index]:
+                    self.stats.out_of_range += 1
+                elif lost_list[index]:
+                    self.stats.lost += 1
+                else:
+                    delivered_list.append(index)
+            arrivals = [time_s + latency_list[index] for index in delivered_list]
+        else:
+            lost = self._loss_rng.random(pairs) < config.loss_probability
+            latencies = draw_latencies_s(config, self._latency_rng, pairs)
+            reached = np.array([math.hypot(r.x_m - sx, r.y_m - sy) <= range_m for r in others])
+            reached_pairs = np.tile(reached, len(detections))
+            self.stats.out_of_range += pairs - int(reached_pairs.sum())
+            self.stats.lost += int((reached_pairs & lost).sum())
+            delivered = np.flatnonzero(reached_pairs & ~lost)
+            delivered_list = delivered.tolist()
+            arrivals = (time_s + latencies[delivered]).tolist()
+        if not delivered_list:
             return
         width = len(others)
-        arrivals = (time_s + latencies[delivered]).tolist()
-        for index, arrival in zip(delivered.tolist(), arrivals, strict=True):
+        for index, arrival in zip(delivered_list, arrivals, strict=True):
             detection = detections[index // width]
             receiver = others[index % width]
             message = PerceivedObjectMessage(
@@ -202,6 +221,6 @@ def usable_state(
         return None
     if not config.extrapolate or age_s <= 0.0:
         return message
-    return replace(
-        message, x_m=message.x_m + message.vx_mps * age_s, y_m=message.y_m + message.vy_mps * age_s
+    return message._replace(
+        x_m=message.x_m + message.vx_mps * age_s, y_m=message.y_m + message.vy_mps * age_s
     )

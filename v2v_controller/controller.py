@@ -9,6 +9,7 @@ the brake actuator and returns the acceleration and speed to command for the nex
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from v2v_controller.braking import BrakeActuator, BrakingConfig, brake_pressure_bar, pressure_to_decel_mps2
 from v2v_controller.channel import ChannelConfig, PerceivedObjectMessage, usable_state
@@ -42,8 +43,7 @@ class TTCConfig:
         require_choice("ttc.overlap", self.overlap, OVERLAP_RULES)
 
 
-@dataclass(frozen=True, slots=True)
-class AVDecision:
+class AVDecision(NamedTuple):
     """One step of the controller, all in SI units. `pressure_bar` is eq. 18's command (0 when there
     is no brake decision); `applied_pressure_bar` what the brake actuator delivers now.
     """
@@ -62,8 +62,7 @@ class AVDecision:
     cmd_speed_mps: float
 
 
-@dataclass(frozen=True, slots=True)
-class _Known:
+class _Known(NamedTuple):
     """A pedestrian state the AV holds: where from, where, how fast, measured when."""
 
     source: str

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -68,8 +69,7 @@ class SensorConfig:
         require_non_negative("sensor.detection_latency_s", self.detection_latency_s)
 
 
-@dataclass(frozen=True, slots=True)
-class Detection:
+class Detection(NamedTuple):
     """One sensed pedestrian: who saw it, its state (m, m/s) and when it was measured (s)."""
 
     observer_id: str
