@@ -366,3 +366,26 @@ def test_scalar_and_bulk_broadcasts_give_the_same_messages(monkeypatch, distribu
     bulk, bulk_stats = run(0)
     assert scalar == bulk and scalar_stats == bulk_stats
     assert 0 < scalar_stats.lost < scalar_stats.sent and scalar_stats.out_of_range > 0
+
+
+def test_one_broadcast_for_many_senders_equals_one_per_sender() -> None:
+    config = ChannelConfig(latency_s=0.1, latency_distribution="gamma", loss_probability=0.25, range_m=80.0)
+    vehicles = [VehicleState(f"v{i:02d}", 12.0 * i, 0.0, 90.0, 10.0, 0.0, 5.0, 1.8) for i in range(20)]
+    def seen(i: int) -> list[Detection]:
+        return [
+            Detection(vehicles[i].vehicle_id, f"p{k}", "pedestrian", 1.0 * k, 0.0, 0.0, 1.0, 0.5, 1.0)
+            for k in range(1 + i % 3)
+        ]
+
+    sends = [(vehicles[i], seen(i)) for i in range(0, 20, 3)]
+    receivers = vehicles[::2]  # some senders receive too (they skip themselves)
+    together, apart = (
+        V2VChannel(config, np.random.default_rng(7)),
+        V2VChannel(config, np.random.default_rng(7)),
+    )
+    together.broadcast_many(sends, receivers, 0.5)
+    for sender, detections in sends:
+        apart.broadcast(sender, detections, receivers, 0.5)
+    for receiver in receivers:
+        assert together.deliver(receiver.vehicle_id, 5.0) == apart.deliver(receiver.vehicle_id, 5.0)
+    assert together.stats == apart.stats and together.stats.lost > 0 and together.stats.out_of_range > 0

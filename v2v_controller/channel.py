@@ -185,10 +185,76 @@ class V2VChannel:
             delivered = np.flatnonzero(reached_pairs & ~lost)
             delivered_list = delivered.tolist()
             arrivals = (time_s + latencies[delivered]).tolist()
-        if not delivered_list:
+        if delivered_list:
+            self._enqueue(sender, detections, others, delivered_list, arrivals, time_s)
+
+    def broadcast_many(
+        self,
+        sends: list[tuple[VehicleState, list[Detection]]],
+        receivers: list[VehicleState],
+        time_s: float,
+    ) -> None:
+        """`broadcast` for each (sender, detections) in order, with the same draws and messages, but
+        one distance matrix and one draw per stream for them all (for steps with many senders).
+        """
+        sizes = []
+        for sender, detections in sends:
+            count = len(receivers) - sum(1 for r in receivers if r.vehicle_id == sender.vehicle_id)
+            sizes.append(len(detections) * count)
+        total = sum(sizes)
+        if total <= _SCALAR_PAIRS or not receivers:
+            for sender, detections in sends:
+                self.broadcast(sender, detections, receivers, time_s)
             return
+        config = self.config
+        lost_all = self._loss_rng.random(total) < config.loss_probability
+        latency_all = draw_latencies_s(config, self._latency_rng, total)
+        receiver_xy = np.array([(r.x_m, r.y_m) for r in receivers])
+        sender_xy = np.array([(s.x_m, s.y_m) for s, _ in sends])
+        reach = (
+            np.hypot(
+                sender_xy[:, None, 0] - receiver_xy[None, :, 0],
+                sender_xy[:, None, 1] - receiver_xy[None, :, 1],
+            )
+            <= config.range_m
+        )
+        receiver_ids = np.array([r.vehicle_id for r in receivers])
+        offset = 0
+        for (sender, detections), size, reach_row in zip(sends, sizes, reach, strict=True):
+            if size == 0:
+                continue
+            keep = receiver_ids != sender.vehicle_id
+            others = [r for r, k in zip(receivers, keep.tolist(), strict=True) if k]
+            reached_pairs = np.tile(reach_row[keep], len(detections))
+            lost = lost_all[offset : offset + size]
+            latencies = latency_all[offset : offset + size]
+            offset += size
+            self.stats.sent += size
+            self.stats.out_of_range += size - int(reached_pairs.sum())
+            self.stats.lost += int((reached_pairs & lost).sum())
+            delivered = np.flatnonzero(reached_pairs & ~lost)
+            if delivered.size:
+                self._enqueue(
+                    sender,
+                    detections,
+                    others,
+                    delivered.tolist(),
+                    (time_s + latencies[delivered]).tolist(),
+                    time_s,
+                )
+
+    def _enqueue(
+        self,
+        sender: VehicleState,
+        detections: list[Detection],
+        others: list[VehicleState],
+        delivered: list[int],
+        arrivals: list[float],
+        time_s: float,
+    ) -> None:
+        """Put the delivered (detection, receiver) pairs, indexed detection-major, in flight."""
         width = len(others)
-        for index, arrival in zip(delivered_list, arrivals, strict=True):
+        for index, arrival in zip(delivered, arrivals, strict=True):
             detection = detections[index // width]
             receiver = others[index % width]
             message = PerceivedObjectMessage(

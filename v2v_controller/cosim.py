@@ -87,6 +87,7 @@ class CoSimulation:
         transmitters = self._transmitters
         interval_s = self.channel.config.interval_s
         next_broadcast = self._next_broadcast_s
+        sends = []
         for sender in snapshot.vehicles:
             vid = sender.vehicle_id
             if vid not in self.suite.sensors or (transmitters is not None and vid not in transmitters):
@@ -96,7 +97,9 @@ class CoSimulation:
             next_broadcast[vid] = time_s + interval_s
             latest = self._latest.get(vid)
             if latest:
-                self.channel.broadcast(sender, latest, receivers, time_s)
+                sends.append((sender, latest))
+        if sends:
+            self.channel.broadcast_many(sends, receivers, time_s)
         decisions: dict[str, AVDecision] = {}
         delivered: dict[str, list[PerceivedObjectMessage]] = {}
         for av_id, controller in self.controllers.items():
