@@ -270,17 +270,18 @@ class SumoSession:
         """
         sizes = self._sizes
         values = self._vehicle_values()
-        vehicles = []
-        for vid in sorted(values):
-            state = values[vid]
-            x, y = state[_VAR_POSITION]
-            length, width = sizes[vid]
-            vehicles.append(
-                VehicleState(
-                    vid, float(x), float(y), float(state[_VAR_ANGLE]), float(state[_VAR_SPEED]),
-                    float(state[_VAR_ACCELERATION]), length, width,
-                )
-            )  # fmt: skip
+        # Both backends return Python floats and (x, y) tuples.
+        vehicles = [
+            VehicleState(
+                vid,
+                *state[_VAR_POSITION],
+                state[_VAR_ANGLE],
+                state[_VAR_SPEED],
+                state[_VAR_ACCELERATION],
+                *sizes[vid],
+            )
+            for vid, state in sorted(values.items())
+        ]
         pedestrians = []
         if self._placed:
             person = self._sumo.person

@@ -24,7 +24,7 @@ from v2v_controller.sensor import (
     sensor_origin,
     visible_share,
 )
-from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
+from v2v_controller.world import TIME_EPS_S, PedestrianState, VehicleState, WorldSnapshot, heading_unit
 
 # Above this many (sensor, pedestrian) pairs in one step, the numpy pass is cheaper than Python.
 BATCH_MIN_PAIRS = 8
@@ -46,10 +46,11 @@ def visible_shares_batch(
     count = config.outline_points
     if pairs == 0:
         return np.zeros(0)
-    unit = np.array([v.unit for v in vehicles])  # (V, 2)
-    front = np.array([(v.x_m, v.y_m) for v in vehicles])
-    length = np.array([v.length_m for v in vehicles])
-    width = np.array([v.width_m for v in vehicles])
+    _, xs, ys, headings, _, _, lengths, widths = zip(*vehicles, strict=True)
+    unit = np.array([heading_unit(h) for h in headings])  # (V, 2)
+    front = np.column_stack([xs, ys])
+    length = np.array(lengths)
+    width = np.array(widths)
     centre = front - unit * (length / 2.0)[:, None]
     reach = 0.5 * np.hypot(length, width)
     left = np.stack([-unit[:, 1], unit[:, 0]], axis=1)
@@ -124,29 +125,37 @@ class SensorSuite:
         self.updated: frozenset[str] = frozenset()
         """Sensors that updated in the last step."""
 
-    def _sensor(self, vehicle_id: str) -> PedestrianSensor:
-        sensor = self.sensors.get(vehicle_id)
-        if sensor is None:
-            sensor = self.sensors[vehicle_id] = PedestrianSensor(vehicle_id, self.config)
-        return sensor
-
     def observe(self, snapshot: WorldSnapshot) -> dict[str, list[Detection]]:
         """Update every due sensor: {vehicle id: confirmed detections} for those that updated."""
         time_s = snapshot.time_s
         equipped = self._equipped
+        sensors = self.sensors
         due_rows = []
         for row, vehicle in enumerate(snapshot.vehicles):
-            if (equipped is None or vehicle.vehicle_id in equipped) and self._sensor(vehicle.vehicle_id).due(
-                time_s
-            ):
+            vehicle_id = vehicle.vehicle_id
+            if equipped is not None and vehicle_id not in equipped:
+                continue
+            sensor = sensors.get(vehicle_id)
+            if sensor is None:
+                sensor = sensors[vehicle_id] = PedestrianSensor(vehicle_id, self.config)
+            if sensor.next_update_s is None or time_s + TIME_EPS_S >= sensor.next_update_s:
                 due_rows.append(row)
         self.updated = frozenset(snapshot.vehicles[row].vehicle_id for row in due_rows)
         shares = self._shares(snapshot, due_rows)
         peds = snapshot.pedestrians
         result: dict[str, list[Detection]] = {}
+        period_s = self.config.update_period_s
         for row in due_rows:
             vehicle_id = snapshot.vehicles[row].vehicle_id
-            result[vehicle_id] = self.sensors[vehicle_id].update(time_s, peds, shares.get(row, {}))
+            sensor = sensors[vehicle_id]
+            seen = shares.get(row)
+            if seen is None and not sensor.visible_since_s:
+                # Nothing in view and nothing being confirmed: what `update` would do, without the call.
+                sensor.next_update_s = time_s + period_s
+                sensor.last_shares = {}
+                result[vehicle_id] = []
+            else:
+                result[vehicle_id] = sensor.update(time_s, peds, seen or {})
         return result
 
     def _shares(self, snapshot: WorldSnapshot, due_rows: list[int]) -> dict[int, dict[str, float]]:

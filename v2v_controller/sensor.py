@@ -209,15 +209,17 @@ class PedestrianSensor:
     def __init__(self, observer_id: str, config: SensorConfig) -> None:
         self.observer_id = observer_id
         self.config = config
-        self._visible_since_s: dict[str, float] = {}
-        self._next_update_s: float | None = None
+        self.visible_since_s: dict[str, float] = {}
+        """When each pedestrian it is confirming or tracking first became visible (s)."""
+        self.next_update_s: float | None = None
+        """When the sensor updates next (s); None before its first update."""
         self.last_shares: dict[str, float] = {}
         """Visible share of each pedestrian at the last update (for recording); a pedestrian not
         listed was out of range (share 0)."""
 
     def due(self, time_s: float) -> bool:
         """Whether the sensor updates at `time_s`."""
-        return self._next_update_s is None or time_s + TIME_EPS_S >= self._next_update_s
+        return self.next_update_s is None or time_s + TIME_EPS_S >= self.next_update_s
 
     def observe(self, snapshot: WorldSnapshot) -> list[Detection] | None:
         """Run one update if due: the confirmed detections now, or None if the sensor did not update
@@ -238,23 +240,23 @@ class PedestrianSensor:
         """One sensor update at `time_s` (the caller checked `due`) from each pedestrian's visible
         share (a pedestrian missing from `shares` has share 0): the confirmed detections.
         """
-        self._next_update_s = time_s + self.config.update_period_s
-        if not shares and not self._visible_since_s:
+        self.next_update_s = time_s + self.config.update_period_s
+        if not shares and not self.visible_since_s:
             self.last_shares = {}  # nothing in view, nothing being confirmed
             return []
         detections: list[Detection] = []
         self.last_shares = {}
-        if self._visible_since_s:
+        if self.visible_since_s:
             present = {ped.ped_id for ped in pedestrians}
             # A pedestrian that left the snapshot must be confirmed afresh when it returns.
-            self._visible_since_s = {pid: t for pid, t in self._visible_since_s.items() if pid in present}
+            self.visible_since_s = {pid: t for pid, t in self.visible_since_s.items() if pid in present}
         for ped in pedestrians:
             share = shares.get(ped.ped_id, 0.0)
             self.last_shares[ped.ped_id] = share
             if share + 1e-12 < self.config.visible_share:
-                self._visible_since_s.pop(ped.ped_id, None)
+                self.visible_since_s.pop(ped.ped_id, None)
                 continue
-            since = self._visible_since_s.setdefault(ped.ped_id, time_s)
+            since = self.visible_since_s.setdefault(ped.ped_id, time_s)
             if time_s - since + TIME_EPS_S < self.config.detection_latency_s:
                 continue
             detections.append(
