@@ -106,7 +106,11 @@ def _start_traci(command: list[str], gui: GuiOptions | None) -> Any:
     import traci
 
     binary = sumolib.checkBinary("sumo-gui" if gui is not None else "sumo")
-    extra = [] if gui is None else ["--start", "--quit-on-end", "--delay", f"{gui.delay_ms:g}"]
+    extra = (
+        []
+        if gui is None
+        else ["--start", "--quit-on-end", "--delay", f"{gui.delay_ms:g}", "--window-size", "1280,800"]
+    )
     label = f"v2v-sim-{os.getpid()}-{id(command)}"
     # traci prints "Retrying in 1 seconds" while SUMO opens its port: not the user's business.
     with contextlib.redirect_stdout(io.StringIO()):
@@ -174,9 +178,25 @@ class SumoSession:
     ) -> None:
         try:
             if self._sumo is not None:
-                self._sumo.close()
+                if self.backend == "traci":
+                    self._close_traci()
+                else:
+                    self._sumo.close()
         finally:
             self._cleanup()
+
+    def _close_traci(self) -> None:
+        """Close the connection; sumo-gui sometimes never exits after close, so wait at most 10 s
+        for the SUMO process and kill it if it hangs (a hang must not block a run or CI forever).
+        """
+        process = getattr(self._sumo, "_process", None)
+        self._sumo.close(wait=False)
+        if process is not None:
+            try:
+                process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
 
     def _cleanup(self) -> None:
         if self._workdir is not None:
