@@ -207,41 +207,46 @@ class V2VChannel:
                 self.broadcast(sender, detections, receivers, time_s)
             return
         config = self.config
-        lost_all = self._loss_rng.random(total) < config.loss_probability
-        latency_all = draw_latencies_s(config, self._latency_rng, total)
+        lost = self._loss_rng.random(total) < config.loss_probability
+        latency = draw_latencies_s(config, self._latency_rng, total)
+        # Every (sender, detection, receiver other than the sender) pair, in the order `broadcast`
+        # draws them: sender-major, then detection, then receiver.
+        index_of = {r.vehicle_id: j for j, r in enumerate(receivers)}
+        count_r = len(receivers)
+        own_col = np.array([index_of.get(sender.vehicle_id, count_r) for sender, _ in sends])
+        n_det = np.array([len(detections) for _, detections in sends])
+        n_other = count_r - (own_col < count_r)
+        size = n_det * n_other
+        sender_of = np.repeat(np.arange(len(sends)), size)
+        local = np.arange(total) - np.repeat(np.cumsum(size) - size, size)
+        width = n_other[sender_of]
+        column = local % width
+        column += column >= own_col[sender_of]  # skip the sender's own column
+        detection_of = np.repeat(np.cumsum(n_det) - n_det, size) + local // width
         receiver_xy = np.array([(r.x_m, r.y_m) for r in receivers])
-        sender_xy = np.array([(s.x_m, s.y_m) for s, _ in sends])
-        reach = (
-            np.hypot(
-                sender_xy[:, None, 0] - receiver_xy[None, :, 0],
-                sender_xy[:, None, 1] - receiver_xy[None, :, 1],
-            )
-            <= config.range_m
-        )
-        receiver_ids = np.array([r.vehicle_id for r in receivers])
-        offset = 0
-        for (sender, detections), size, reach_row in zip(sends, sizes, reach, strict=True):
-            if size == 0:
-                continue
-            keep = receiver_ids != sender.vehicle_id
-            others = [r for r, k in zip(receivers, keep.tolist(), strict=True) if k]
-            reached_pairs = np.tile(reach_row[keep], len(detections))
-            lost = lost_all[offset : offset + size]
-            latencies = latency_all[offset : offset + size]
-            offset += size
-            self.stats.sent += size
-            self.stats.out_of_range += size - int(reached_pairs.sum())
-            self.stats.lost += int((reached_pairs & lost).sum())
-            delivered = np.flatnonzero(reached_pairs & ~lost)
-            if delivered.size:
-                self._enqueue(
-                    sender,
-                    detections,
-                    others,
-                    delivered.tolist(),
-                    (time_s + latencies[delivered]).tolist(),
-                    time_s,
-                )
+        sender_xy = np.array([(sender.x_m, sender.y_m) for sender, _ in sends])
+        offset = receiver_xy[column] - sender_xy[sender_of]
+        reached = np.hypot(offset[:, 0], offset[:, 1]) <= config.range_m
+        self.stats.sent += total
+        self.stats.out_of_range += total - int(reached.sum())
+        self.stats.lost += int((reached & lost).sum())
+        delivered = np.flatnonzero(reached & ~lost)
+        if delivered.size == 0:
+            return
+        flat = [d for _, detections in sends for d in detections]
+        arrivals = (time_s + latency[delivered]).tolist()
+        for pair, arrival in zip(delivered.tolist(), arrivals, strict=True):
+            sender = sends[sender_of[pair]][0]
+            detection = flat[detection_of[pair]]
+            receiver = receivers[column[pair]]
+            message = PerceivedObjectMessage(
+                sender.vehicle_id, receiver.vehicle_id, detection.object_id, detection.object_class,
+                detection.x_m, detection.y_m, detection.vx_mps, detection.vy_mps,
+                detection.measurement_time_s, time_s, arrival,
+            )  # fmt: skip
+            queue = self._in_flight.setdefault(receiver.vehicle_id, [])
+            heapq.heappush(queue, (arrival, self._sequence, message))
+            self._sequence += 1
 
     def _enqueue(
         self,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,31 +31,58 @@ from v2v_controller.world import TIME_EPS_S, PedestrianState, VehicleState, Worl
 BATCH_MIN_PAIRS = 8
 
 
+class FleetArrays(NamedTuple):
+    """Every vehicle of a snapshot as arrays (row i = vehicles[i]): heading unit (V, 2), footprint
+    centre (V, 2), length and width (V,), half-diagonal (V,) and sensor origin (V, 2), in metres.
+    """
+
+    unit: FloatArray
+    centre: FloatArray
+    length: FloatArray
+    width: FloatArray
+    reach: FloatArray
+    origin: FloatArray
+
+
+def fleet_arrays(vehicles: tuple[VehicleState, ...], config: SensorConfig) -> FleetArrays:
+    """The vehicles as arrays, with the same arithmetic as VehicleState.centre and sensor_origin."""
+    _, xs, ys, headings, _, _, lengths, widths = zip(*vehicles, strict=True)
+    unit = np.array([heading_unit(h) for h in headings])
+    front = np.column_stack([xs, ys])
+    length = np.array(lengths)
+    width = np.array(widths)
+    left = np.stack([-unit[:, 1], unit[:, 0]], axis=1)
+    return FleetArrays(
+        unit=unit,
+        centre=front - unit * (length / 2.0)[:, None],
+        length=length,
+        width=width,
+        reach=0.5 * np.hypot(length, width),
+        origin=front + unit * config.mount_forward_m + left * config.mount_lateral_m,
+    )
+
+
 def visible_shares_batch(
     vehicles: tuple[VehicleState, ...],
     observer_rows: IntArray,
     ped_rows: IntArray,
     pedestrians: tuple[PedestrianState, ...],
     config: SensorConfig,
+    fleet: FleetArrays | None = None,
 ) -> FloatArray:
     """Visible share of pedestrian `ped_rows[i]` for observer `vehicles[observer_rows[i]]`, for all i.
 
     Every vehicle in `vehicles` may occlude (the observer itself excepted). Same test as
-    `sensor.visible_mask`, vectorised over every sight line and every occluder near it.
+    `sensor.visible_mask`, vectorised over every sight line and every occluder near it. `fleet`:
+    the vehicles' arrays if the caller has them already.
     """
     pairs = len(observer_rows)
     count = config.outline_points
     if pairs == 0:
         return np.zeros(0)
-    _, xs, ys, headings, _, _, lengths, widths = zip(*vehicles, strict=True)
-    unit = np.array([heading_unit(h) for h in headings])  # (V, 2)
-    front = np.column_stack([xs, ys])
-    length = np.array(lengths)
-    width = np.array(widths)
-    centre = front - unit * (length / 2.0)[:, None]
-    reach = 0.5 * np.hypot(length, width)
-    left = np.stack([-unit[:, 1], unit[:, 0]], axis=1)
-    origin = front + unit * config.mount_forward_m + left * config.mount_lateral_m
+    unit, centre, length, width, reach, origin = (
+        fleet if fleet is not None else fleet_arrays(vehicles, config)
+    )
     outline = np.array([ped_outline(ped, count) for ped in pedestrians])  # (P, K, 2)
     ped_centre = np.array([(ped.x_m, ped.y_m) for ped in pedestrians])
     ped_reach = np.array([ped_radius_m(ped) for ped in pedestrians])
@@ -167,6 +195,7 @@ class SensorSuite:
         vehicles = snapshot.vehicles
         pair_obs: list[int] = []
         pair_ped: list[int] = []
+        fleet: FleetArrays | None = None
         if len(due_rows) * len(peds) <= 64:
             for row in due_rows:
                 ox, oy = sensor_origin(vehicles[row], config)
@@ -175,8 +204,9 @@ class SensorSuite:
                         pair_obs.append(row)
                         pair_ped.append(p)
         else:
+            fleet = fleet_arrays(vehicles, config)
             rows = np.array(due_rows)
-            origins = np.array([sensor_origin(vehicles[row], config) for row in due_rows])
+            origins = fleet.origin[rows]
             centres = np.array([(ped.x_m, ped.y_m) for ped in peds])
             limit = config.range_m + np.array([ped_radius_m(ped) for ped in peds])
             distance = np.hypot(
@@ -192,7 +222,9 @@ class SensorSuite:
                 if value > 0.0:
                     shares.setdefault(row, {})[peds[p].ped_id] = value
             return shares
-        values = visible_shares_batch(vehicles, np.array(pair_obs), np.array(pair_ped), peds, config)
+        if fleet is None:
+            fleet = fleet_arrays(vehicles, config)
+        values = visible_shares_batch(vehicles, np.array(pair_obs), np.array(pair_ped), peds, config, fleet)
         for row, p, value in zip(pair_obs, pair_ped, values.tolist(), strict=True):
             if value > 0.0:
                 shares.setdefault(row, {})[peds[p].ped_id] = value
