@@ -36,6 +36,8 @@ _VAR_SPEED, _VAR_POSITION, _VAR_ANGLE, _VAR_ACCELERATION = 0x40, 0x42, 0x43, 0x7
 _VEHICLE_VARS = (_VAR_POSITION, _VAR_ANGLE, _VAR_SPEED, _VAR_ACCELERATION)
 _PERSON_VARS = (_VAR_POSITION, _VAR_ANGLE)
 _CMD_GET_VEHICLE_VARIABLE = 0xA4
+# Around pedestrians the sensing needs no acceleration: one variable less to read for every vehicle.
+_CONTEXT_VARS = (_VAR_POSITION, _VAR_ANGLE, _VAR_SPEED)
 
 
 class SumoError(RuntimeError):
@@ -261,9 +263,11 @@ class SumoSession:
             new = [vid for vid in vehicle.getIDList() if vid in watched and vid not in values]
             near = self._sumo.person.getAllContextSubscriptionResults()
             if near:
-                values = dict(values)
+                own = values
+                values = {}
                 for found in near.values():
                     values.update(found)
+                values.update(own)  # the watched vehicles' own subscriptions carry the acceleration
                 for vid in values:
                     if vid not in self._sizes:
                         self._sizes[vid] = (float(vehicle.getLength(vid)), float(vehicle.getWidth(vid)))
@@ -289,6 +293,7 @@ class SumoSession:
         Vehicles are ordered by id, so the snapshot does not depend on SUMO's insertion order.
         """
         sizes = self._sizes
+        nan = math.nan  # vehicles read only for sensing carry no acceleration
         values = self._vehicle_values()
         # Both backends return Python floats and (x, y) tuples.
         vehicles = [
@@ -297,7 +302,7 @@ class SumoSession:
                 *state[_VAR_POSITION],
                 state[_VAR_ANGLE],
                 state[_VAR_SPEED],
-                state[_VAR_ACCELERATION],
+                state.get(_VAR_ACCELERATION, nan),
                 *sizes[vid],
             )
             for vid, state in sorted(values.items())
@@ -351,7 +356,7 @@ class SumoSession:
         self._sumo.person.moveToXY(ped_id, lane_edge_id, x_m, y_m, heading_deg, keepRoute=2)
         if ped_id not in self._placed and self._watch_radius_m is not None:
             self._sumo.person.subscribeContext(
-                ped_id, _CMD_GET_VEHICLE_VARIABLE, self._watch_radius_m, _VEHICLE_VARS
+                ped_id, _CMD_GET_VEHICLE_VARIABLE, self._watch_radius_m, _CONTEXT_VARS
             )
         self._placed.add(ped_id)
 

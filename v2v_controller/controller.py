@@ -146,14 +146,15 @@ class AVController:
         known = self._usable(time_s)
         best: _Known | None = None
         best_ttc = NO_TTC_S
-        centre, velocity = av.centre, av.velocity
-        for item in sorted(known.values(), key=lambda k: k.object_id):
-            ttc = time_to_collision(
-                centre, velocity, (item.x_m, item.y_m), (item.vx_mps, item.vy_mps),
-                self.ttc.av_radius_m, self.ttc.ped_radius_m, self.ttc.overlap,
-            )  # fmt: skip
-            if best is None or ttc < best_ttc:
-                best, best_ttc = item, ttc
+        if known:
+            centre, velocity = av.centre, av.velocity
+            for item in sorted(known.values(), key=lambda k: k.object_id):
+                ttc = time_to_collision(
+                    centre, velocity, (item.x_m, item.y_m), (item.vx_mps, item.vy_mps),
+                    self.ttc.av_radius_m, self.ttc.ped_radius_m, self.ttc.overlap,
+                )  # fmt: skip
+                if best is None or ttc < best_ttc:
+                    best, best_ttc = item, ttc
         commanded = brake_pressure_bar(best_ttc, self.braking.ttc_max_s, self.braking.p_max_bar)
         decision = commanded is not None
         pressure = commanded if commanded is not None else 0.0
