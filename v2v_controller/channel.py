@@ -197,11 +197,8 @@ class V2VChannel:
         """`broadcast` for each (sender, detections) in order, with the same draws and messages, but
         one distance matrix and one draw per stream for them all (for steps with many senders).
         """
-        sizes = []
-        for sender, detections in sends:
-            count = len(receivers) - sum(1 for r in receivers if r.vehicle_id == sender.vehicle_id)
-            sizes.append(len(detections) * count)
-        total = sum(sizes)
+        receiver_ids = {r.vehicle_id for r in receivers}
+        total = sum(len(d) * (len(receivers) - (s.vehicle_id in receiver_ids)) for s, d in sends)
         if total <= _SCALAR_PAIRS or not receivers:
             for sender, detections in sends:
                 self.broadcast(sender, detections, receivers, time_s)

@@ -143,7 +143,7 @@ class AVController:
             return None
         time_s = snapshot.time_s
         self._remember(own, messages)
-        known = self._usable(time_s)
+        known = self._usable(time_s) if self._own or self._v2v else {}
         best: _Known | None = None
         best_ttc = NO_TTC_S
         if known:

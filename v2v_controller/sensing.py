@@ -109,14 +109,13 @@ def visible_shares_batch(
         )
         if near.size == 0:
             continue
-        s = origin[observer_rows[pair_ids]]  # (n, 2)
-        d = ped_centre[p] - s  # (n, 2)
-        rel = centre[near][None, :, :] - s[:, None, :]  # (n, m, 2)
-        denom = np.maximum((d * d).sum(axis=1), 1e-18)[:, None]
-        t = np.clip((rel * d[:, None, :]).sum(axis=2) / denom, 0.0, 1.0)
-        gap = rel - t[:, :, None] * d[:, None, :]
-        close = np.hypot(gap[..., 0], gap[..., 1]) <= reach[near][None, :] + ped_reach[p]
-        close &= near[None, :] != observer_rows[pair_ids][:, None]
+        obs = observer_rows[pair_ids]
+        sx, sy = origin[obs, 0][:, None], origin[obs, 1][:, None]  # (n, 1)
+        dx, dy = ped_centre[p, 0] - sx, ped_centre[p, 1] - sy  # sight line to the centre, (n, 1)
+        rx, ry = centre[near, 0][None, :] - sx, centre[near, 1][None, :] - sy  # (n, m)
+        t = np.clip((rx * dx + ry * dy) / np.maximum(dx * dx + dy * dy, 1e-18), 0.0, 1.0)
+        close = np.hypot(rx - t * dx, ry - t * dy) <= reach[near][None, :] + ped_reach[p]
+        close &= near[None, :] != obs[:, None]
         pair_hit, box_hit = np.nonzero(close)
         if pair_hit.size == 0:
             continue
@@ -150,8 +149,6 @@ class SensorSuite:
         self.config = config
         self._equipped = None if equipped is None else frozenset(equipped)
         self.sensors: dict[str, PedestrianSensor] = {}
-        self.updated: frozenset[str] = frozenset()
-        """Sensors that updated in the last step."""
 
     def observe(self, snapshot: WorldSnapshot) -> dict[str, list[Detection]]:
         """Update every due sensor: {vehicle id: confirmed detections} for those that updated."""
@@ -168,7 +165,6 @@ class SensorSuite:
                 sensor = sensors[vehicle_id] = PedestrianSensor(vehicle_id, self.config)
             if sensor.next_update_s is None or time_s + TIME_EPS_S >= sensor.next_update_s:
                 due_rows.append(row)
-        self.updated = frozenset(snapshot.vehicles[row].vehicle_id for row in due_rows)
         shares = self._shares(snapshot, due_rows)
         peds = snapshot.pedestrians
         result: dict[str, list[Detection]] = {}

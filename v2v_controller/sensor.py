@@ -244,20 +244,21 @@ class PedestrianSensor:
         if not shares and not self.visible_since_s:
             self.last_shares = {}  # nothing in view, nothing being confirmed
             return []
+        config = self.config
+        self.last_shares = dict(shares)
+        tracked = self.visible_since_s
+        # Below the threshold (or gone from the snapshot): must be confirmed afresh when seen again.
+        for pid in [pid for pid in tracked if shares.get(pid, 0.0) + 1e-12 < config.visible_share]:
+            del tracked[pid]
         detections: list[Detection] = []
-        self.last_shares = {}
-        if self.visible_since_s:
-            present = {ped.ped_id for ped in pedestrians}
-            # A pedestrian that left the snapshot must be confirmed afresh when it returns.
-            self.visible_since_s = {pid: t for pid, t in self.visible_since_s.items() if pid in present}
+        if not any(share + 1e-12 >= config.visible_share for share in shares.values()):
+            return detections
         for ped in pedestrians:
-            share = shares.get(ped.ped_id, 0.0)
-            self.last_shares[ped.ped_id] = share
-            if share + 1e-12 < self.config.visible_share:
-                self.visible_since_s.pop(ped.ped_id, None)
+            share = shares.get(ped.ped_id)
+            if share is None or share + 1e-12 < config.visible_share:
                 continue
-            since = self.visible_since_s.setdefault(ped.ped_id, time_s)
-            if time_s - since + TIME_EPS_S < self.config.detection_latency_s:
+            since = tracked.setdefault(ped.ped_id, time_s)
+            if time_s - since + TIME_EPS_S < config.detection_latency_s:
                 continue
             detections.append(
                 Detection(
