@@ -7,13 +7,15 @@ Nothing here asserts a time: CI runs `--quick` as a smoke check only.
 
 from __future__ import annotations
 
+import collections
+import contextlib
 import json
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,10 +41,10 @@ class BenchPlan:
     series, and the sweep's speeds (None: the whole paper sweep).
     """
 
-    paper_repetitions: int = 5
+    paper_repetitions: int = 7
     scaling_vehicles: tuple[int, ...] = (200, 500, 1000)
-    scaling_steps: int = 100
-    scaling_repetitions: int = 3
+    scaling_steps: int = 150
+    scaling_repetitions: int = 5
     sweep_speeds: str | None = None
 
     @classmethod
@@ -105,6 +107,66 @@ def bench_paper(repetitions: int, progress: Callable[[str], None]) -> dict[str, 
     return result
 
 
+@contextlib.contextmanager
+def _timed(parts: dict[str, float], targets: list[tuple[Any, str, str]]) -> Iterator[None]:
+    """Temporarily wrap methods so that their wall time adds up in `parts[label]`."""
+    originals = [(owner, name, getattr(owner, name)) for owner, name, _ in targets]
+
+    def wrapper(method: Callable[..., Any], label: str) -> Callable[..., Any]:
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            started = time.perf_counter()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                parts[label] += time.perf_counter() - started
+
+        return timed
+
+    try:
+        for (owner, name, label), (_, _, method) in zip(targets, originals, strict=True):
+            setattr(owner, name, wrapper(method, label))
+        yield
+    finally:
+        for owner, name, method in originals:
+            setattr(owner, name, method)
+
+
+def profile_paper(repetitions: int = 3) -> dict[str, float]:
+    """Where a co-simulation step of the paper scene goes (us per step, best of `repetitions`):
+    SUMO's step, reading the snapshot, sensing, V2V, deciding, and the rest of the loop (recording,
+    commands, the pedestrian's placement). The wrappers add about 0.3 us per call.
+    """
+    from v2v_controller.channel import V2VChannel
+    from v2v_controller.controller import AVController
+    from v2v_controller.sensing import SensorSuite
+
+    config = apply_overrides(RunConfig(), {"scene": {"av_speed_mph": 45.0}, "run": {"strategy": "v2v"}})
+    run_paper_scene(config)
+    best: dict[str, float] | None = None
+    for _ in range(repetitions):
+        parts: dict[str, float] = collections.defaultdict(float)
+        targets = [
+            (SumoSession, "step", "SUMO step (simulationStep + getTime)"),
+            (SumoSession, "snapshot", "read state (subscriptions -> snapshot)"),
+            (SensorSuite, "observe", "sensing (sight lines, trackers)"),
+            (V2VChannel, "broadcast_many", "V2V send"),
+            (V2VChannel, "deliver", "V2V receive"),
+            (AVController, "decide", "decide (TTC, pressure, brake)"),
+        ]
+        with _timed(parts, targets):
+            result = run_paper_scene(config)
+        steps = len(result.series)
+        row = {label: 1e6 * parts[label] / steps for _, _, label in targets}
+        row["rest of the loop (record, commands, pedestrian)"] = 1e6 * result.loop_wall_s / steps - sum(
+            row.values()
+        )
+        row["whole loop"] = 1e6 * result.loop_wall_s / steps
+        if best is None or row["whole loop"] < best["whole loop"]:
+            best = row
+    assert best is not None
+    return best
+
+
 def bench_scaling(
     vehicles: tuple[int, ...], steps: int, repetitions: int, progress: Callable[[str], None]
 ) -> list[dict[str, Any]]:
@@ -130,7 +192,9 @@ def bench_scaling(
             last = full
         assert last is not None
         sumo = statistics.median(sumo_ms)
-        controller = statistics.median(loop - bare for loop, bare in zip(loop_ms, sumo_ms, strict=True))
+        added = [loop - bare for loop, bare in zip(loop_ms, sumo_ms, strict=True)]
+        controller = statistics.median(added)
+        ratios = [a / b for a, b in zip(added, sumo_ms, strict=True)]
         rows.append(
             {
                 "vehicles": count,
@@ -141,7 +205,8 @@ def bench_scaling(
                 "repetitions": repetitions,
                 "sumo_ms_per_step": sumo,
                 "controller_ms_per_step": controller,
-                "controller_over_sumo": controller / sumo,
+                "controller_over_sumo": statistics.median(ratios),
+                "controller_over_sumo_min_max": [min(ratios), max(ratios)],
                 "sumo_step_inside_cosim_ms": statistics.median(inside_ms),
                 "vehicles_read_per_step": statistics.mean(last.vehicles_read),
                 "detections_per_step": last.detections / steps,
@@ -171,6 +236,8 @@ def bench_sweep(speeds: str | None, progress: Callable[[str], None]) -> dict[str
 def run_bench(plan: BenchPlan, progress: Callable[[str], None]) -> dict[str, Any]:
     """All three parts; the result as the JSON document `--json` writes."""
     paper = bench_paper(plan.paper_repetitions, progress)
+    progress("paper scene profile")
+    paper["profile_us_per_step"] = profile_paper(1 if plan == BenchPlan.quick() else 3)
     scaling = bench_scaling(plan.scaling_vehicles, plan.scaling_steps, plan.scaling_repetitions, progress)
     sweep = bench_sweep(plan.sweep_speeds, progress)
     result: dict[str, Any] = {"paper": paper, "scaling": scaling, **sweep}
@@ -180,7 +247,23 @@ def run_bench(plan: BenchPlan, progress: Callable[[str], None]) -> dict[str, Any
             by_count[1000]["controller_ms_per_step"] / by_count[200]["controller_ms_per_step"]
         )
     result["quick"] = plan == BenchPlan.quick()
+    result["machine"] = _machine()
     return result
+
+
+def _machine() -> dict[str, Any]:
+    """What the numbers were measured on."""
+    import os
+    import platform
+
+    from analysis.io import package_versions
+
+    return {
+        "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "processor": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+        "eclipse-sumo": package_versions().get("eclipse-sumo"),
+    }
 
 
 def format_table(result: dict[str, Any]) -> str:
@@ -201,6 +284,8 @@ def format_table(result: dict[str, Any]) -> str:
         f"  libsumo = {paper['libsumo_over_traci']:.1f} x TraCI"
         f" (target >= {TARGET_LIBSUMO_OVER_TRACI:g}:"
         f" {verdict(paper['libsumo_over_traci'] >= TARGET_LIBSUMO_OVER_TRACI)})",
+        "  where a co-simulation step goes (us/step):",
+        *(f"    {label:50s} {value:7.1f}" for label, value in paper["profile_us_per_step"].items()),
         "scaling (all vehicles sense and send, every 10th an AV, 10 pedestrians):",
         "  vehicles  road km  read/step  SUMO ms/step  controller ms/step  controller/SUMO",
     ]
