@@ -175,12 +175,14 @@ def bench_scaling(
 
     controller_ms_per_step = co-simulation loop - SUMO alone: everything the co-simulation adds,
     including what SUMO spends inside its step on the context subscriptions the adapter uses.
+    Also reported: the best repetition of each, and the co-simulation's own steps split into SUMO's
+    step and the rest (a split that machine noise between runs cannot skew).
     """
     rows = []
     for count in vehicles:
         spec = CrowdSpec(vehicles=count)
         run_crowd(spec, steps=5, warmup_steps=5, controller=False)  # warm-up: network build, caches
-        sumo_ms, loop_ms, inside_ms = [], [], []
+        sumo_ms, loop_ms, inside_ms, beside_ms = [], [], [], []
         last = None
         for rep in range(repetitions):
             progress(f"scaling {count} vehicles {rep + 1}/{repetitions}")
@@ -189,6 +191,14 @@ def bench_scaling(
             sumo_ms.append(1e3 * statistics.median(bare.sumo_step_s))
             loop_ms.append(1e3 * statistics.median(full.loop_step_s))
             inside_ms.append(1e3 * statistics.median(full.sumo_step_s))
+            # The same steps split in two: SUMO's step, and the rest of the loop (measured together,
+            # so immune to the machine's slow and fast phases between runs).
+            beside_ms.append(
+                1e3
+                * statistics.median(
+                    loop - sumo for loop, sumo in zip(full.loop_step_s, full.sumo_step_s, strict=True)
+                )
+            )
             last = full
         assert last is not None
         sumo = statistics.median(sumo_ms)
@@ -207,7 +217,18 @@ def bench_scaling(
                 "controller_ms_per_step": controller,
                 "controller_over_sumo": statistics.median(ratios),
                 "controller_over_sumo_min_max": [min(ratios), max(ratios)],
-                "sumo_step_inside_cosim_ms": statistics.median(inside_ms),
+                "best_of_repetitions": {
+                    "sumo_ms_per_step": min(sumo_ms),
+                    "cosim_loop_ms_per_step": min(loop_ms),
+                    "controller_ms_per_step": min(loop_ms) - min(sumo_ms),
+                },
+                "split_within_cosim": {
+                    "sumo_step_ms": statistics.median(inside_ms),
+                    "rest_of_loop_ms": statistics.median(beside_ms),
+                    "rest_over_sumo_step": statistics.median(
+                        b / i for b, i in zip(beside_ms, inside_ms, strict=True)
+                    ),
+                },
                 "vehicles_read_per_step": statistics.mean(last.vehicles_read),
                 "detections_per_step": last.detections / steps,
                 "messages_per_step": last.messages_delivered / steps,
@@ -294,6 +315,15 @@ def format_table(result: dict[str, Any]) -> str:
             f"  {row['vehicles']:8d}  {row['road_length_m'] / 1000:7.1f}"
             f"  {row['vehicles_read_per_step']:9.0f}  {row['sumo_ms_per_step']:12.3f}"
             f"  {row['controller_ms_per_step']:18.3f}  {row['controller_over_sumo']:15.2f}"
+        )
+    lines.append("  the same co-simulation steps split (SUMO step inside the co-simulation | the rest):")
+    for row in result["scaling"]:
+        split = row["split_within_cosim"]
+        lines.append(
+            f"  {row['vehicles']:8d}  {split['sumo_step_ms']:8.3f} ms | {split['rest_of_loop_ms']:8.3f} ms"
+            f"  = {split['rest_over_sumo_step']:.2f} x;  best repetitions: SUMO alone"
+            f" {row['best_of_repetitions']['sumo_ms_per_step']:.3f} ms, controller"
+            f" {row['best_of_repetitions']['controller_ms_per_step']:.3f} ms"
         )
     big = [row for row in result["scaling"] if row["vehicles"] == 1000]
     if big:
