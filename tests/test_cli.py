@@ -118,3 +118,17 @@ def test_run_command_writes_series_summary_manifest(tmp_path, capsys) -> None:
     assert len(series) == summary["steps"].iloc[0]
     assert "package_versions" in (tmp_path / "manifest.json").read_text()
     assert run_id in capsys.readouterr().out
+
+
+def test_animate_command_renders_a_window_of_a_saved_run(tmp_path, capsys) -> None:
+    assert main(["run", "--speed-mph", "45", "--strategy", "no_v2v", "--out", str(tmp_path), "--quiet"]) == 0
+    run_id = pd.read_csv(tmp_path / "summary.csv")["run_id"].iloc[0]
+    out = tmp_path / "replay.gif"
+    code = main(
+        ["animate", str(tmp_path), run_id, "--out", str(out), "--start-s", "23", "--end-s", "23.4", "--quiet"]
+    )
+    assert code == 0 and out.stat().st_size > 10_000
+    assert main(["animate", str(tmp_path), "no_such_run"]) == 2
+    assert main(["animate", str(tmp_path), run_id, "--out", str(tmp_path / "x.png")]) == 2
+    errors = capsys.readouterr().err.strip().splitlines()
+    assert len(errors) == 2 and "run_id" in errors[0] and "--out" in errors[1]
