@@ -371,6 +371,7 @@ def test_scalar_and_bulk_broadcasts_give_the_same_messages(monkeypatch, distribu
 def test_one_broadcast_for_many_senders_equals_one_per_sender() -> None:
     config = ChannelConfig(latency_s=0.1, latency_distribution="gamma", loss_probability=0.25, range_m=80.0)
     vehicles = [VehicleState(f"v{i:02d}", 12.0 * i, 0.0, 90.0, 10.0, 0.0, 5.0, 1.8) for i in range(20)]
+
     def seen(i: int) -> list[Detection]:
         return [
             Detection(vehicles[i].vehicle_id, f"p{k}", "pedestrian", 1.0 * k, 0.0, 0.0, 1.0, 0.5, 1.0)

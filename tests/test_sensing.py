@@ -61,7 +61,7 @@ def test_suite_detects_what_separate_sensors_detect() -> None:
     together = suite.observe(snapshot)
     for vehicle in snapshot.vehicles:
         alone = PedestrianSensor(vehicle.vehicle_id, config).observe(snapshot)
-        assert together[vehicle.vehicle_id] == alone
+        assert together.get(vehicle.vehicle_id, []) == alone
     assert sum(len(d) for d in together.values()) > 0
 
 

@@ -69,6 +69,7 @@ class CoSimulation:
             )
             for av in setup.av_ids
         }
+        self._av_order = sorted(self.controllers)
         self._latest: dict[str, list[Detection]] = {}
         self._next_broadcast_s: dict[str, float] = {}
 
@@ -82,8 +83,8 @@ class CoSimulation:
         time_s = snapshot.time_s
         fresh = self.suite.observe(snapshot)
         self._latest.update(fresh)
-        controllers = self.controllers
-        receivers = [v for v in snapshot.vehicles if v.vehicle_id in controllers]
+        # AVs in id order, as they stand in the snapshot.
+        receivers = [v for v in map(snapshot.vehicle, self._av_order) if v is not None]
         transmitters = self._transmitters
         interval_s = self.channel.config.interval_s
         next_broadcast = self._next_broadcast_s

@@ -151,7 +151,9 @@ class SensorSuite:
         self.sensors: dict[str, PedestrianSensor] = {}
 
     def observe(self, snapshot: WorldSnapshot) -> dict[str, list[Detection]]:
-        """Update every due sensor: {vehicle id: confirmed detections} for those that updated."""
+        """Update every due sensor: {vehicle id: confirmed detections} for those that updated with
+        something in view or being confirmed (a sensor left out detected nothing now nor before).
+        """
         time_s = snapshot.time_s
         equipped = self._equipped
         sensors = self.sensors
@@ -175,9 +177,10 @@ class SensorSuite:
             seen = shares.get(row)
             if seen is None and not sensor.visible_since_s:
                 # Nothing in view and nothing being confirmed: what `update` would do, without the call.
+                # Left out of the result: its previous update had no detections either (a detection
+                # keeps the pedestrian tracked), so an empty list would change nothing downstream.
                 sensor.next_update_s = time_s + period_s
                 sensor.last_shares = {}
-                result[vehicle_id] = []
             else:
                 result[vehicle_id] = sensor.update(time_s, peds, seen or {})
         return result
