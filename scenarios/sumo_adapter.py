@@ -36,8 +36,9 @@ _VAR_SPEED, _VAR_POSITION, _VAR_ANGLE, _VAR_ACCELERATION = 0x40, 0x42, 0x43, 0x7
 _VEHICLE_VARS = (_VAR_POSITION, _VAR_ANGLE, _VAR_SPEED, _VAR_ACCELERATION)
 _PERSON_VARS = (_VAR_POSITION, _VAR_ANGLE)
 _CMD_GET_VEHICLE_VARIABLE = 0xA4
-# Around pedestrians the sensing needs no acceleration: one variable less to read for every vehicle.
-_CONTEXT_VARS = (_VAR_POSITION, _VAR_ANGLE, _VAR_SPEED)
+# Around pedestrians, sensing needs only where vehicles are and which way they face; the AVs' own
+# subscriptions carry their speed and acceleration (NaN for the others).
+_CONTEXT_VARS = (_VAR_POSITION, _VAR_ANGLE)
 
 
 class SumoError(RuntimeError):
@@ -293,7 +294,7 @@ class SumoSession:
         Vehicles are ordered by id, so the snapshot does not depend on SUMO's insertion order.
         """
         sizes = self._sizes
-        nan = math.nan  # vehicles read only for sensing carry no acceleration
+        nan = math.nan  # vehicles read only for sensing carry no speed or acceleration
         values = self._vehicle_values()
         # Both backends return Python floats and (x, y) tuples.
         vehicles = [
@@ -301,7 +302,7 @@ class SumoSession:
                 vid,
                 *state[_VAR_POSITION],
                 state[_VAR_ANGLE],
-                state[_VAR_SPEED],
+                state.get(_VAR_SPEED, nan),
                 state.get(_VAR_ACCELERATION, nan),
                 *sizes[vid],
             )

@@ -27,7 +27,8 @@ class VehicleState(NamedTuple):
     """A vehicle at one instant: front-bumper centre (m), heading (deg), speed (m/s), size (m).
 
     A NamedTuple (immutable, typed) rather than a frozen dataclass: a crowded step builds hundreds,
-    and a tuple is built five times faster. `accel_mps2` is NaN where it was not read.
+    and a tuple is built five times faster. `speed_mps` and `accel_mps2` are NaN where they were not
+    read (vehicles read only as sensors and occluders, see SumoSession.watch_near_pedestrians).
     """
 
     vehicle_id: str
