@@ -8,7 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from v2v_controller.geometry import box_clearance, box_corners, boxes_overlap, segments_blocked
+from v2v_controller.geometry import (
+    box_clearance,
+    box_corners,
+    boxes_overlap,
+    segment_hits_box,
+    segments_hit_boxes_pairwise,
+)
 from v2v_controller.sensor import PedestrianSensor, SensorConfig, visible_share
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 
@@ -214,26 +220,28 @@ UNIT_BOX = (np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]]), np.array([1.0]), np.
         pytest.param((0.0, -5.0), (0.0, 5.0), True, id="vertical-through"),
     ],
 )
-def test_segments_blocked_single(start, end, expected) -> None:
-    got = segments_blocked(np.array([start]), np.array([end]), *UNIT_BOX)
+def test_segment_box_test_scalar_and_pairwise(start, end, expected) -> None:
+    assert segment_hits_box(*start, *end, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0) is expected
+    got = segments_hit_boxes_pairwise(np.array([start]), np.array([end]), *UNIT_BOX)
     assert got.shape == (1,)
     assert bool(got[0]) is expected
 
 
-def test_segments_blocked_many_segments_many_boxes() -> None:
+def test_pairwise_segment_test_rotated_boxes_and_empty_input() -> None:
     starts = np.zeros((3, 2))
     ends = np.array([[10.0, 0.0], [0.0, 10.0], [-10.0, 0.0]])
-    centres = np.array([[5.0, 0.0], [0.0, 5.0]])
-    axes = np.array([[1.0, 0.0], [math.sqrt(0.5), math.sqrt(0.5)]])
-    got = segments_blocked(starts, ends, centres, axes, np.array([0.5, 0.5]), np.array([0.5, 0.5]))
-    assert got.tolist() == [True, True, False]
-
-
-def test_segments_blocked_no_boxes() -> None:
-    got = segments_blocked(
-        np.zeros((2, 2)), np.ones((2, 2)), np.empty((0, 2)), np.empty((0, 2)), np.empty(0), np.empty(0)
+    centres = np.array([[5.0, 0.0], [0.0, 5.0], [0.0, 5.0]])
+    axes = np.array([[1.0, 0.0], [math.sqrt(0.5), math.sqrt(0.5)], [math.sqrt(0.5), math.sqrt(0.5)]])
+    half = np.array([0.5, 0.5, 0.5])
+    assert segments_hit_boxes_pairwise(starts, ends, centres, axes, half, half).tolist() == [
+        True,
+        True,
+        False,
+    ]
+    empty = segments_hit_boxes_pairwise(
+        np.empty((0, 2)), np.empty((0, 2)), np.empty((0, 2)), np.empty((0, 2)), np.empty(0), np.empty(0)
     )
-    assert got.tolist() == [False, False]
+    assert empty.shape == (0,)
 
 
 def _square(cx: float, cy: float, half: float = 0.5, angle_deg: float = 0.0) -> np.ndarray:

@@ -233,17 +233,10 @@ class V2VChannel:
         flat = [d for _, detections in sends for d in detections]
         arrivals = (time_s + latency[delivered]).tolist()
         for pair, arrival in zip(delivered.tolist(), arrivals, strict=True):
-            sender = sends[sender_of[pair]][0]
-            detection = flat[detection_of[pair]]
-            receiver = receivers[column[pair]]
-            message = PerceivedObjectMessage(
-                sender.vehicle_id, receiver.vehicle_id, detection.object_id, detection.object_class,
-                detection.x_m, detection.y_m, detection.vx_mps, detection.vy_mps,
-                detection.measurement_time_s, time_s, arrival,
-            )  # fmt: skip
-            queue = self._in_flight.setdefault(receiver.vehicle_id, [])
-            heapq.heappush(queue, (arrival, self._sequence, message))
-            self._sequence += 1
+            sender_id = sends[sender_of[pair]][0].vehicle_id
+            self._put(
+                sender_id, receivers[column[pair]].vehicle_id, flat[detection_of[pair]], time_s, arrival
+            )
 
     def _enqueue(
         self,
@@ -257,16 +250,24 @@ class V2VChannel:
         """Put the delivered (detection, receiver) pairs, indexed detection-major, in flight."""
         width = len(others)
         for index, arrival in zip(delivered, arrivals, strict=True):
-            detection = detections[index // width]
-            receiver = others[index % width]
-            message = PerceivedObjectMessage(
-                sender.vehicle_id, receiver.vehicle_id, detection.object_id, detection.object_class,
-                detection.x_m, detection.y_m, detection.vx_mps, detection.vy_mps,
-                detection.measurement_time_s, time_s, arrival,
-            )  # fmt: skip
-            queue = self._in_flight.setdefault(receiver.vehicle_id, [])
-            heapq.heappush(queue, (arrival, self._sequence, message))
-            self._sequence += 1
+            self._put(
+                sender.vehicle_id,
+                others[index % width].vehicle_id,
+                detections[index // width],
+                time_s,
+                arrival,
+            )
+
+    def _put(
+        self, sender_id: str, receiver_id: str, detection: Detection, send_s: float, arrival_s: float
+    ) -> None:
+        """One message in flight, ordered by arrival, then by sending order."""
+        message = PerceivedObjectMessage(
+            sender_id, receiver_id, detection.object_id, detection.object_class, detection.x_m, detection.y_m,
+            detection.vx_mps, detection.vy_mps, detection.measurement_time_s, send_s, arrival_s,
+        )  # fmt: skip
+        heapq.heappush(self._in_flight.setdefault(receiver_id, []), (arrival_s, self._sequence, message))
+        self._sequence += 1
 
     def deliver(self, receiver_id: str, time_s: float) -> list[PerceivedObjectMessage]:
         """Messages for `receiver_id` that have arrived by `time_s`, in order of arrival."""

@@ -1,7 +1,8 @@
 """Planar geometry on oriented rectangles (vehicle and pedestrian footprints), vectorised with numpy.
 
 Rectangles are given as arrays: centre (R, 2), unit axis along the length (R, 2), half-length (R,)
-and half-width (R,). Segments are (S, 2) start and end points.
+and half-width (R,). Segments are (S, 2) start and end points. Each test has a scalar, pure-Python
+twin for the few-object case, where numpy's per-call overhead would dominate.
 """
 
 from __future__ import annotations
@@ -115,7 +116,7 @@ def segment_hits_box(
     half_width: float,
 ) -> bool:
     """Whether the segment (sx, sy)-(ex, ey) crosses or touches one rectangle: the scalar twin of
-    `segments_blocked` (the same Liang-Barsky clipping, same tolerance).
+    `segments_hit_boxes_pairwise` (the same Liang-Barsky clipping, same tolerance).
     """
     rx, ry = sx - cx, sy - cy
     dx, dy = ex - sx, ey - sy
@@ -139,45 +140,6 @@ def segment_hits_box(
         if t_low > t_high:
             return False
     return True
-
-
-def segments_blocked(
-    starts: FloatArray,
-    ends: FloatArray,
-    centres: FloatArray,
-    axes: FloatArray,
-    half_lengths: FloatArray,
-    half_widths: FloatArray,
-) -> BoolArray:
-    """For each segment, whether it crosses (or touches) any of the rectangles. Shape (S,).
-
-    Each segment is transformed into every rectangle's frame and clipped against its slab
-    (Liang-Barsky): exact, and vectorised over segments x rectangles.
-    """
-    if len(centres) == 0 or len(starts) == 0:
-        return np.zeros(len(starts), dtype=bool)
-    normals = np.stack([-axes[:, 1], axes[:, 0]], axis=1)  # (R, 2)
-    rel_start = starts[:, None, :] - centres[None, :, :]  # (S, R, 2)
-    direction = (ends - starts)[:, None, :]  # (S, 1, 2)
-    p_u = np.einsum("srk,rk->sr", rel_start, axes)
-    p_v = np.einsum("srk,rk->sr", rel_start, normals)
-    d_u = np.einsum("sok,rk->sr", direction, axes)
-    d_v = np.einsum("sok,rk->sr", direction, normals)
-    t_low = np.zeros_like(p_u)
-    t_high = np.ones_like(p_u)
-    inside = np.ones_like(p_u, dtype=bool)
-    for p, d, half in ((p_u, d_u, half_lengths[None, :]), (p_v, d_v, half_widths[None, :])):
-        parallel = np.abs(d) < _EPS
-        inside &= ~(parallel & (np.abs(p) > half))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t1 = (-half - p) / d
-            t2 = (half - p) / d
-        entry = np.where(parallel, -np.inf, np.minimum(t1, t2))
-        exit_ = np.where(parallel, np.inf, np.maximum(t1, t2))
-        t_low = np.maximum(t_low, entry)
-        t_high = np.minimum(t_high, exit_)
-    hit = inside & (t_low <= t_high)
-    return np.asarray(hit.any(axis=1))
 
 
 def segments_hit_boxes_pairwise(

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from v2v_controller.geometry import BoolArray, FloatArray, outline_points_xy, segment_hits_box
+from v2v_controller.geometry import BoolArray, outline_points_xy, segment_hits_box
 from v2v_controller.validation import (
     require_finite,
     require_in_range,
@@ -91,23 +91,6 @@ def sensor_origin(observer: VehicleState, config: SensorConfig) -> tuple[float, 
         observer.x_m + ux * config.mount_forward_m - uy * config.mount_lateral_m,
         observer.y_m + uy * config.mount_forward_m + ux * config.mount_lateral_m,
     )
-
-
-def occluder_arrays(
-    vehicles: tuple[VehicleState, ...] | list[VehicleState],
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Footprints of vehicles as (centres, axes, half_lengths, half_widths) arrays."""
-    count = len(vehicles)
-    centres = np.empty((count, 2))
-    axes = np.empty((count, 2))
-    half_lengths = np.empty(count)
-    half_widths = np.empty(count)
-    for i, vehicle in enumerate(vehicles):
-        centres[i] = vehicle.centre
-        axes[i] = vehicle.unit
-        half_lengths[i] = vehicle.length_m / 2.0
-        half_widths[i] = vehicle.width_m / 2.0
-    return centres, axes, half_lengths, half_widths
 
 
 def cos_half_fov(config: SensorConfig) -> float:
