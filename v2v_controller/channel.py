@@ -232,11 +232,12 @@ class V2VChannel:
             return
         flat = [d for _, detections in sends for d in detections]
         arrivals = (time_s + latency[delivered]).tolist()
-        for pair, arrival in zip(delivered.tolist(), arrivals, strict=True):
-            sender_id = sends[sender_of[pair]][0].vehicle_id
-            self._put(
-                sender_id, receivers[column[pair]].vehicle_id, flat[detection_of[pair]], time_s, arrival
-            )
+        senders = sender_of[delivered].tolist()
+        columns = column[delivered].tolist()
+        found = detection_of[delivered].tolist()
+        for i, arrival in enumerate(arrivals):
+            sender_id = sends[senders[i]][0].vehicle_id
+            self._put(sender_id, receivers[columns[i]].vehicle_id, flat[found[i]], time_s, arrival)
 
     def _enqueue(
         self,
