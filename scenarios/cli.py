@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -92,7 +93,6 @@ def _parser() -> argparse.ArgumentParser:
         sub.add_argument(
             "--backend",
             choices=("libsumo", "traci"),
-            default="libsumo",
             help="libsumo (default: SUMO in this process) or traci (SUMO over a socket); same results",
         )
 
@@ -164,7 +164,13 @@ def _run(args: argparse.Namespace) -> int:
     config = _config_from(args)
     # Validate the scene before starting SUMO, so a bad combination is a usage error.
     _check_scene(config)
-    run_options: dict[str, Any] = {"backend": args.backend}
+    if args.gui_delay_ms < 0:
+        raise ConfigError("--gui-delay-ms", args.gui_delay_ms, "must be >= 0")
+    if args.gui and args.backend == "libsumo":
+        raise ConfigError(
+            "--backend", "libsumo", "sumo-gui runs only through TraCI: drop --backend or use traci"
+        )
+    run_options: dict[str, Any] = {"backend": args.backend or "libsumo"}
     if args.gui:
         run_options.update(_gui_options(args))
     started = time.perf_counter()
@@ -192,9 +198,11 @@ def _gui_options(args: argparse.Namespace) -> dict[str, Any]:
     from scenarios.sumo_adapter import GuiOptions, has_display
 
     if not has_display():
-        raise ConfigError("--gui", "DISPLAY", "no display found: set DISPLAY or run under xvfb-run")
-    if args.gui_delay_ms < 0:
-        raise ConfigError("--gui-delay-ms", args.gui_delay_ms, "must be >= 0")
+        raise ConfigError(
+            "--gui",
+            f"DISPLAY={os.environ.get('DISPLAY', '')}",
+            "no X display found: set DISPLAY or run under xvfb-run",
+        )
     return {"backend": "traci", "gui": GuiOptions(delay_ms=args.gui_delay_ms), "observer": GuiOverlay()}
 
 
@@ -232,7 +240,11 @@ def _sweep(args: argparse.Namespace) -> int:
             f"sweep {definition.name}: {len(configs)} runs on {jobs} processes -> {args.out}", file=sys.stderr
         )
     rows = run_many(
-        configs, args.out, jobs, progress=None if args.quiet else print_progress, backend=args.backend
+        configs,
+        args.out,
+        jobs,
+        progress=None if args.quiet else print_progress,
+        backend=args.backend or "libsumo",
     )
     write_summary(args.out, rows)
     write_manifest(
@@ -275,6 +287,8 @@ def _bench(args: argparse.Namespace) -> int:
     from analysis.io import write_text_atomic
     from scenarios.bench import BenchPlan, format_table, run_bench, to_json
 
+    if args.json is not None and not args.json.parent.is_dir():
+        raise ConfigError("--json", str(args.json), "its folder does not exist")
     plan = BenchPlan.quick() if args.quick else BenchPlan()
     started = time.perf_counter()
 

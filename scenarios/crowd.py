@@ -171,6 +171,8 @@ class CrowdTiming:
     detections: int
     messages_delivered: int
     brake_decisions: int
+    decisions: list[tuple[float, str, float]]
+    """(time, AV id, commanded speed) of every brake decision, for comparing runs."""
 
 
 def run_crowd(
@@ -184,12 +186,14 @@ def run_crowd(
     channel: ChannelConfig | None = None,
     step_length_s: float = 0.02,
     controller: bool = True,
+    watch: bool = True,
 ) -> CrowdTiming:
     """Run the crowded scene for `warmup_steps` + `steps` steps and time each measured step.
 
     With `controller`, the full co-simulation: every vehicle senses and transmits, every
     `av_every`-th is an AV. Without, SUMO alone on the same scene (pedestrians moved the same way):
-    the floor the co-simulation's cost is measured against.
+    the floor the co-simulation's cost is measured against. `watch` False reads every vehicle every
+    step instead of the AVs and the vehicles near pedestrians (the same results, slower).
     """
     sensor = sensor or SensorConfig()
     channel = channel or ChannelConfig()
@@ -221,11 +225,13 @@ def run_crowd(
     loop_s: list[float] = []
     read: list[int] = []
     detections = delivered = braking = 0
+    decisions: list[tuple[float, str, float]] = []
     controlled: set[str] = set()
     with SumoSession(
         net_path, crowd_routes_xml(spec, geometry), SumoOptions(step_length_s, seed), backend
     ) as sim:
-        sim.watch_near_pedestrians(radius_m, avs)
+        if controller and watch:
+            sim.watch_near_pedestrians(radius_m, avs)
         time_s = sim.step()
         for k, crossing in enumerate(crossings):
             first_edge = crossing.pedestrian_route[0]
@@ -250,11 +256,13 @@ def run_crowd(
             outcome = cosim.step(snapshot)
             for av_id, decision in outcome.decisions.items():
                 if decision.brake_decision:
+                    decisions.append((time_s, av_id, decision.cmd_speed_mps))
                     if av_id not in controlled:
                         sim.take_control(av_id)
                         controlled.add(av_id)
                     sim.set_speed(av_id, decision.cmd_speed_mps)
-                elif av_id in controlled:
+                elif av_id in controlled and decision.applied_pressure_bar == 0.0:
+                    # Handed back only once the brake has released (a brake model may lag).
                     sim.release_control(av_id)
                     controlled.discard(av_id)
             if i >= warmup_steps:
@@ -275,4 +283,5 @@ def run_crowd(
         detections=detections,
         messages_delivered=delivered,
         brake_decisions=braking,
+        decisions=decisions,
     )

@@ -16,7 +16,8 @@
 recolours polygons and POIs (vehicles and persons ignore them) and reads the co-simulation's state
 without changing it, so a run's results are those without it (tested). Which outline points are
 seen is recomputed with the sensor's own function (`v2v_controller.sensor.visible_points`) on the
-same snapshot, so the colours are exactly what the sensor saw. The vehicles are taken from the
+same snapshot, so the colours are exactly what the sensor saw (when, as by default, the sensor
+updates every step). The vehicles are taken from the
 co-simulation (`cosim.controllers`: AVs, `cosim.sensors`: every equipped vehicle), so any scene works.
 
 Filled translucent polygons are not used: sumo-gui draws objects in storage order, not depth order,

@@ -4,7 +4,8 @@ SUMO runs only inside `with SumoSession(...) as sim:`; leaving the block closes 
 Two backends speak the same API: libsumo (SUMO in this process, the default) and TraCI (SUMO in a
 child process over a socket, as Veins, Artery and OpenCDA couple it; the only way to drive sumo-gui).
 Neither is imported at import time. State is read through variable subscriptions: one call a step
-returns every vehicle's position, heading, speed and acceleration (one round trip over TraCI).
+returns every vehicle's position, heading, speed and acceleration (one round trip over TraCI); on
+crowded roads, context subscriptions around the pedestrians read only the vehicles that matter.
 """
 
 from __future__ import annotations
@@ -13,9 +14,11 @@ import contextlib
 import io
 import math
 import os
+import re
 import shutil
 import subprocess
 import tempfile
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -91,8 +94,15 @@ class ContactEvent:
 
 
 def has_display() -> bool:
-    """Whether a graphical display is reachable (X11 or Wayland)."""
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    """Whether an X display is reachable (sumo-gui is an X11 program; XWayland sets DISPLAY too).
+
+    A local display (":N") must have its socket; a remote one ("host:N") is taken on trust.
+    """
+    display = os.environ.get("DISPLAY", "")
+    local = re.fullmatch(r":(\d+)(\.\d+)?", display)
+    if local:
+        return Path(f"/tmp/.X11-unix/X{local.group(1)}").exists()
+    return bool(display)
 
 
 def _start_libsumo(command: list[str]) -> Any:
@@ -115,9 +125,13 @@ def _start_traci(command: list[str], gui: GuiOptions | None) -> Any:
         else ["--start", "--quit-on-end", "--delay", f"{gui.delay_ms:g}", "--window-size", "1280,800"]
     )
     label = f"v2v-sim-{os.getpid()}-{id(command)}"
-    # traci prints "Retrying in 1 seconds" while SUMO opens its port: not the user's business.
-    with contextlib.redirect_stdout(io.StringIO()):
-        traci.start([binary, *command[1:], *extra], label=label, stdout=subprocess.DEVNULL)
+    # A fixed port: if SUMO dies at start, traci gives up at once instead of relaunching it 60
+    # times. traci prints "Retrying in 1 seconds" and warns while SUMO opens its port: not the
+    # user's business.
+    port = sumolib.miscutils.getFreeSocketPort()
+    with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        traci.start([binary, *command[1:], *extra], port=port, label=label, stdout=subprocess.DEVNULL)
     return traci.getConnection(label)
 
 
@@ -139,7 +153,11 @@ class SumoSession:
         if gui is not None and backend != "traci":
             raise ConfigError("--gui", backend, "sumo-gui runs only with the traci backend")
         if gui is not None and not has_display():
-            raise ConfigError("--gui", "DISPLAY", "no display found: set DISPLAY or run under xvfb-run")
+            raise ConfigError(
+                "--gui",
+                f"DISPLAY={os.environ.get('DISPLAY', '')}",
+                "no X display found: set DISPLAY or run under xvfb-run",
+            )
         self._net_path = net_path
         self._routes_xml = routes_xml
         self._options = options
@@ -167,10 +185,10 @@ class SumoSession:
                 self._sumo = _start_libsumo(command)
             else:
                 self._sumo = _start_traci(command, self.gui)
+            self._time_s = float(self._sumo.simulation.getTime())
         except Exception as error:
-            self._cleanup()
+            self.__exit__(None, None, None)
             raise SumoError(f"SUMO did not start: {error}") from error
-        self._time_s = float(self._sumo.simulation.getTime())
         return self
 
     def __exit__(
@@ -193,13 +211,15 @@ class SumoSession:
         for the SUMO process and kill it if it hangs (a hang must not block a run or CI forever).
         """
         process = getattr(self._sumo, "_process", None)
-        self._sumo.close(wait=False)
-        if process is not None:
-            try:
-                process.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+        try:
+            self._sumo.close(wait=False)
+        finally:
+            if process is not None:
+                try:
+                    process.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.wait()
 
     def _cleanup(self) -> None:
         if self._workdir is not None:
@@ -247,8 +267,10 @@ class SumoSession:
         """From now on read only `vehicle_ids` (e.g. the AVs) and the vehicles within `radius_m` of a
         placed pedestrian (a context subscription around each pedestrian), instead of every vehicle.
 
-        With radius_m >= sensor range + the longest vehicle + the pedestrian's size, nothing is lost:
-        a vehicle farther away can neither see a pedestrian nor stand between one and a sensor.
+        With radius_m >= sensor range + |mount offsets| + the farthest point of any vehicle's
+        footprint from its front bumper (sqrt(L^2 + (W/2)^2)) + the pedestrian's radius, nothing is
+        lost: a vehicle farther away can neither see a pedestrian nor stand between one and a sensor.
+        Vehicles read only this way carry NaN speed and acceleration (sensing needs neither).
         """
         self._watch_radius_m = radius_m
         self._watch_ids = frozenset(vehicle_ids)
@@ -289,7 +311,8 @@ class SumoSession:
         return values
 
     def snapshot(self) -> WorldSnapshot:
-        """Read the world: every vehicle, and every pedestrian the scenario has placed.
+        """Read the world: every vehicle (or, after `watch_near_pedestrians`, the watched ones and
+        those near a pedestrian), and every pedestrian the scenario has placed.
 
         Vehicles are ordered by id, so the snapshot does not depend on SUMO's insertion order.
         """

@@ -67,18 +67,6 @@ def _edge_xml(spec: RoadSpec, edge_id: str, from_node: str, to_node: str) -> str
     )
 
 
-def eastbound_edges(spec: RoadSpec) -> list[str]:
-    """Eastbound edge ids, west to east."""
-    nodes = [node for node, _ in road_nodes(spec)]
-    return [eastbound_edge_id(a, b) for a, b in itertools.pairwise(nodes)]
-
-
-def westbound_edges(spec: RoadSpec) -> list[str]:
-    """Westbound edge ids, east to west."""
-    nodes = [node for node, _ in reversed(road_nodes(spec))]
-    return [westbound_edge_id(a, b) for a, b in itertools.pairwise(nodes)]
-
-
 def edges_xml(spec: RoadSpec) -> str:
     """Two edges per direction and per stretch between nodes; lane 0 of each is the sidewalk."""
     nodes = [node for node, _ in road_nodes(spec)]

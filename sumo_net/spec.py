@@ -59,10 +59,11 @@ class RoadSpec:
             raise ConfigError(
                 "road.crossing_x_m", self.crossing_x_m, f"must leave {margin_m:g} m of road on both sides"
             )
-        if not isinstance(self.extra_crossings_x_m, tuple):
-            object.__setattr__(self, "extra_crossings_x_m", tuple(self.extra_crossings_x_m))
-        xs = sorted((self.crossing_x_m, *self.extra_crossings_x_m))
-        for x in self.extra_crossings_x_m:
+        extra = self.extra_crossings_x_m
+        if not isinstance(extra, list | tuple):
+            raise ConfigError("road.extra_crossings_x_m", extra, "must be a list of x positions (m)")
+        object.__setattr__(self, "extra_crossings_x_m", tuple(extra))
+        for x in extra:
             if (
                 isinstance(x, bool)
                 or not isinstance(x, int | float)
@@ -73,6 +74,7 @@ class RoadSpec:
                     x,
                     f"each must be a number leaving {margin_m:g} m of road on both sides",
                 )
+        xs = sorted((self.crossing_x_m, *extra))
         if any(b - a < 2.0 * margin_m for a, b in itertools.pairwise(xs)):
             raise ConfigError(
                 "road.extra_crossings_x_m",

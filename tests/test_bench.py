@@ -31,3 +31,13 @@ def test_crowded_road_senses_sends_and_brakes() -> None:
     assert 0 < max(timing.vehicles_read) < spec.vehicles
     assert timing.detections > 0 and timing.messages_delivered > 0 and timing.brake_decisions > 0
     assert len(timing.sumo_step_s) == len(timing.loop_step_s) == 100
+
+
+def test_reading_only_vehicles_near_pedestrians_changes_nothing() -> None:
+    """The context-subscription cull is exact: the same detections, messages and brake commands."""
+    spec = CrowdSpec(vehicles=120, pedestrians=3, av_every=3)
+    culled = run_crowd(spec, steps=80, warmup_steps=0)
+    full = run_crowd(spec, steps=80, warmup_steps=0, watch=False)
+    assert max(culled.vehicles_read) < max(full.vehicles_read)
+    assert (culled.detections, culled.messages_delivered) == (full.detections, full.messages_delivered)
+    assert culled.decisions == full.decisions and culled.decisions

@@ -101,3 +101,40 @@ def test_vectorised_footprint_clearance_equals_the_scalar_one() -> None:
     np.testing.assert_allclose(many, one, rtol=0, atol=1e-12)
     assert np.array_equal(many == 0.0, np.array(one) == 0.0)  # contact is decided identically
     assert 0 < np.count_nonzero(many == 0.0) < count
+
+
+def _moving_scenes(seed: int, steps: int) -> list[WorldSnapshot]:
+    """Vehicles driving, some leaving and some entering, pedestrians appearing and walking."""
+    base = _scene(seed, vehicles=40, peds=3)
+    scenes = []
+    for k in range(steps):
+        t = 1.0 + 0.02 * k
+        cars = tuple(
+            v._replace(x_m=v.x_m + (0.3 if v.heading_deg < 180 else -0.3) * k)
+            for i, v in enumerate(base.vehicles)
+            if not (i % 7 == 0 and 10 <= k < 25)  # some vehicles leave for a while
+        )
+        peds = tuple(p._replace(y_m=p.y_m + 0.024 * k) for j, p in enumerate(base.pedestrians) if k >= 5 * j)
+        scenes.append(WorldSnapshot(time_s=t, vehicles=cars, pedestrians=peds))
+    return scenes
+
+
+@pytest.mark.parametrize("period_s", [0.02, 0.06])
+def test_suite_over_time_equals_separate_sensors(period_s: float) -> None:
+    """Over many steps (update period up to 3 steps, confirmation latency, vehicles leaving and
+    returning, pedestrians appearing), the suite gives what one sensor per vehicle gives.
+    """
+    config = SensorConfig(update_period_s=period_s, detection_latency_s=0.04)
+    suite = SensorSuite(config, equipped=None)
+    alone: dict[str, PedestrianSensor] = {}
+    found = 0
+    for snapshot in _moving_scenes(4, 60):
+        together = suite.observe(snapshot)
+        for vehicle in snapshot.vehicles:
+            sensor = alone.setdefault(vehicle.vehicle_id, PedestrianSensor(vehicle.vehicle_id, config))
+            expected = sensor.observe(snapshot)  # None (not due), [] or the detections
+            got = together.get(vehicle.vehicle_id)
+            assert got == expected if expected else not got
+            assert suite.sensors[vehicle.vehicle_id].next_update_s == sensor.next_update_s
+            found += len(expected or [])
+    assert found > 0

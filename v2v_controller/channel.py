@@ -118,6 +118,12 @@ def draw_latencies_s(config: ChannelConfig, rng: np.random.Generator, count: int
     return rng.gamma(config.gamma_shape, config.latency_s / config.gamma_shape, count)
 
 
+def _distance_m(receiver: VehicleState, x_m: float, y_m: float) -> float:
+    """Distance (m) from (x, y) to the receiver, computed as the bulk path computes it."""
+    dx, dy = receiver.x_m - x_m, receiver.y_m - y_m
+    return math.sqrt(dx * dx + dy * dy)
+
+
 # Up to this many (detection, receiver) pairs per broadcast, plain Python beats numpy.
 _SCALAR_PAIRS = 16
 
@@ -151,8 +157,9 @@ class V2VChannel:
     ) -> None:
         """Send every detection from `sender` to every other receiver at `time_s` (s).
 
-        Loss and latency are drawn for every (detection, receiver) pair in that order, in one call
-        per stream; only messages that arrive become objects.
+        Loss and latency are drawn for every (detection, receiver) pair in that order (detection-
+        major), from the two streams: scalars for a few pairs, one array per stream for many (the
+        same values); only messages that arrive become objects.
         """
         config = self.config
         others = [r for r in receivers if r.vehicle_id != sender.vehicle_id]
@@ -165,7 +172,7 @@ class V2VChannel:
             # A few pairs: scalar draws (the same stream values as the bulk draws), no numpy overhead.
             lost_list = [float(self._loss_rng.random()) < config.loss_probability for _ in range(pairs)]
             latency_list = [draw_latency_s(config, self._latency_rng) for _ in range(pairs)]
-            reached_list = [math.hypot(r.x_m - sx, r.y_m - sy) <= range_m for r in others] * len(detections)
+            reached_list = [_distance_m(r, sx, sy) <= range_m for r in others] * len(detections)
             delivered_list = []
             for index in range(pairs):
                 if not reached_list[index]:
@@ -178,7 +185,7 @@ class V2VChannel:
         else:
             lost = self._loss_rng.random(pairs) < config.loss_probability
             latencies = draw_latencies_s(config, self._latency_rng, pairs)
-            reached = np.array([math.hypot(r.x_m - sx, r.y_m - sy) <= range_m for r in others])
+            reached = np.array([_distance_m(r, sx, sy) <= range_m for r in others])
             reached_pairs = np.tile(reached, len(detections))
             self.stats.out_of_range += pairs - int(reached_pairs.sum())
             self.stats.lost += int((reached_pairs & lost).sum())
@@ -223,7 +230,7 @@ class V2VChannel:
         receiver_xy = np.array([(r.x_m, r.y_m) for r in receivers])
         sender_xy = np.array([(sender.x_m, sender.y_m) for sender, _ in sends])
         offset = receiver_xy[column] - sender_xy[sender_of]
-        reached = np.hypot(offset[:, 0], offset[:, 1]) <= config.range_m
+        reached = np.sqrt(offset[:, 0] * offset[:, 0] + offset[:, 1] * offset[:, 1]) <= config.range_m
         self.stats.sent += total
         self.stats.out_of_range += total - int(reached.sum())
         self.stats.lost += int((reached & lost).sum())

@@ -13,11 +13,6 @@ def footprint_clearance_m(vehicle: VehicleState, ped: PedestrianState) -> float:
     return box_clearance(box_corners(*vehicle_box(vehicle)), box_corners(*pedestrian_box(ped)))
 
 
-def in_contact(vehicle: VehicleState, ped: PedestrianState) -> bool:
-    """Whether the footprints touch or overlap."""
-    return footprint_clearance_m(vehicle, ped) == 0.0
-
-
 def _corners_many(
     cx: FloatArray, cy: FloatArray, heading_deg: FloatArray, half_length: FloatArray, half_width: FloatArray
 ) -> FloatArray:

@@ -55,7 +55,6 @@ class CoSimulation:
         self.setup = setup
         self.channel = V2VChannel(channel, rng)
         self.suite = SensorSuite(sensor, setup.sensor_ids)
-        self._transmitters = None if setup.transmitter_ids is None else frozenset(setup.transmitter_ids)
         self.controllers = {
             av: AVController(
                 av,
@@ -69,7 +68,6 @@ class CoSimulation:
             )
             for av in setup.av_ids
         }
-        self._av_order = sorted(self.controllers)
         self._latest: dict[str, list[Detection]] = {}
         self._next_broadcast_s: dict[str, float] = {}
 
@@ -83,15 +81,20 @@ class CoSimulation:
         time_s = snapshot.time_s
         fresh = self.suite.observe(snapshot)
         self._latest.update(fresh)
-        # AVs in id order, as they stand in the snapshot.
-        receivers = [v for v in map(snapshot.vehicle, self._av_order) if v is not None]
-        transmitters = self._transmitters
+        controllers = self.controllers
+        receivers = [v for v in snapshot.vehicles if v.vehicle_id in controllers]
         interval_s = self.channel.config.interval_s
         next_broadcast = self._next_broadcast_s
         sends = []
-        for sender in snapshot.vehicles:
+        # Senders in the order of setup.transmitter_ids, or of the snapshot when every sensor sends.
+        candidates = (
+            snapshot.vehicles
+            if self.setup.transmitter_ids is None
+            else [v for v in map(snapshot.vehicle, self.setup.transmitter_ids) if v is not None]
+        )
+        for sender in candidates:
             vid = sender.vehicle_id
-            if vid not in self.suite.sensors or (transmitters is not None and vid not in transmitters):
+            if vid not in self.suite.sensors:
                 continue
             if time_s + TIME_EPS_S < next_broadcast.get(vid, -np.inf):
                 continue

@@ -3,7 +3,9 @@
 Which sensor can see which pedestrian is decided in bulk: a pair is tested only if the pedestrian
 is within range of the sensor, and a sight line is tested only against occluders that come near it.
 Few pairs go through the pure-Python path (`sensor.visible_mask`); many go through one vectorised
-numpy pass (`visible_shares_batch`). Both compute the same test; a property test holds them equal.
+numpy pass (`visible_shares_batch`). Both compute the same test with the same floating-point
+operations (sqrt of a sum of squares, not hypot, whose last bit differs between math and numpy), so
+they agree bit for bit; a test holds them equal.
 """
 
 from __future__ import annotations
@@ -57,7 +59,7 @@ def fleet_arrays(vehicles: tuple[VehicleState, ...], config: SensorConfig) -> Fl
         centre=front - unit * (length / 2.0)[:, None],
         length=length,
         width=width,
-        reach=0.5 * np.hypot(length, width),
+        reach=0.5 * np.sqrt(length * length + width * width),
         origin=front + unit * config.mount_forward_m + left * config.mount_lateral_m,
     )
 
@@ -91,7 +93,7 @@ def visible_shares_batch(
     starts = np.repeat(origin[observer_rows], count, axis=0)  # (N*K, 2)
     ends = outline[ped_rows].reshape(-1, 2)
     offsets = ends - starts
-    distance = np.hypot(offsets[:, 0], offsets[:, 1])
+    distance = np.sqrt(offsets[:, 0] * offsets[:, 0] + offsets[:, 1] * offsets[:, 1])
     heading = np.repeat(unit[observer_rows], count, axis=0)
     cosine = (offsets[:, 0] * heading[:, 0] + offsets[:, 1] * heading[:, 1]) / np.maximum(distance, 1e-9)
     in_view = (distance <= config.range_m) & (cosine >= cos_half_fov(config))
@@ -105,7 +107,7 @@ def visible_shares_batch(
         pair_ids = np.flatnonzero(ped_rows == p)
         near = np.flatnonzero(
             np.hypot(centre[:, 0] - ped_centre[p, 0], centre[:, 1] - ped_centre[p, 1])
-            <= config.range_m + reach + 2.0 * ped_reach[p]
+            <= config.range_m + reach + 2.0 * ped_reach[p] + 1e-6  # a superset: no twin to agree with
         )
         if near.size == 0:
             continue
@@ -114,7 +116,8 @@ def visible_shares_batch(
         dx, dy = ped_centre[p, 0] - sx, ped_centre[p, 1] - sy  # sight line to the centre, (n, 1)
         rx, ry = centre[near, 0][None, :] - sx, centre[near, 1][None, :] - sy  # (n, m)
         t = np.clip((rx * dx + ry * dy) / np.maximum(dx * dx + dy * dy, 1e-18), 0.0, 1.0)
-        close = np.hypot(rx - t * dx, ry - t * dy) <= reach[near][None, :] + ped_reach[p]
+        gx, gy = rx - t * dx, ry - t * dy
+        close = np.sqrt(gx * gx + gy * gy) <= reach[near][None, :] + ped_reach[p]
         close &= near[None, :] != obs[:, None]
         pair_hit, box_hit = np.nonzero(close)
         if pair_hit.size == 0:
@@ -199,7 +202,8 @@ class SensorSuite:
             for row in due_rows:
                 ox, oy = sensor_origin(vehicles[row], config)
                 for p, ped in enumerate(peds):
-                    if math.hypot(ped.x_m - ox, ped.y_m - oy) <= config.range_m + ped_radius_m(ped):
+                    ex, ey = ped.x_m - ox, ped.y_m - oy
+                    if math.sqrt(ex * ex + ey * ey) <= config.range_m + ped_radius_m(ped):
                         pair_obs.append(row)
                         pair_ped.append(p)
         else:
@@ -208,9 +212,9 @@ class SensorSuite:
             origins = fleet.origin[rows]
             centres = np.array([(ped.x_m, ped.y_m) for ped in peds])
             limit = config.range_m + np.array([ped_radius_m(ped) for ped in peds])
-            distance = np.hypot(
-                origins[:, None, 0] - centres[None, :, 0], origins[:, None, 1] - centres[None, :, 1]
-            )
+            ex = centres[None, :, 0] - origins[:, None, 0]
+            ey = centres[None, :, 1] - origins[:, None, 1]
+            distance = np.sqrt(ex * ex + ey * ey)
             obs_i, ped_i = np.nonzero(distance <= limit[None, :])
             pair_obs = rows[obs_i].tolist()
             pair_ped = ped_i.tolist()

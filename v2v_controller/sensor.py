@@ -106,7 +106,7 @@ def ped_outline(ped: PedestrianState, count: int) -> list[tuple[float, float]]:
 
 def ped_radius_m(ped: PedestrianState) -> float:
     """Radius of the circle around the pedestrian's centre that holds its whole body (m)."""
-    return 0.5 * math.hypot(ped.length_m, ped.width_m)
+    return 0.5 * math.sqrt(ped.length_m * ped.length_m + ped.width_m * ped.width_m)
 
 
 def point_segment_distance_m(px: float, py: float, sx: float, sy: float, ex: float, ey: float) -> float:
@@ -114,7 +114,8 @@ def point_segment_distance_m(px: float, py: float, sx: float, sy: float, ex: flo
     dx, dy = ex - sx, ey - sy
     denom = dx * dx + dy * dy
     t = 0.0 if denom <= 1e-18 else min(1.0, max(0.0, ((px - sx) * dx + (py - sy) * dy) / denom))
-    return math.hypot(px - sx - t * dx, py - sy - t * dy)
+    gx, gy = px - sx - t * dx, py - sy - t * dy
+    return math.sqrt(gx * gx + gy * gy)
 
 
 def visible_mask(
@@ -137,7 +138,7 @@ def visible_mask(
     mask = []
     for px, py in points:
         dx, dy = px - ox, py - oy
-        distance = math.hypot(dx, dy)
+        distance = math.sqrt(dx * dx + dy * dy)
         mask.append(distance <= range_m and (dx * ux + dy * uy) / max(distance, 1e-9) >= bound)
     if not any(mask):
         return mask
@@ -147,7 +148,7 @@ def visible_mask(
         if other.vehicle_id == observer.vehicle_id:
             continue
         cx, cy = other.centre
-        reach = 0.5 * math.hypot(other.length_m, other.width_m)
+        reach = 0.5 * math.sqrt(other.length_m * other.length_m + other.width_m * other.width_m)
         if point_segment_distance_m(cx, cy, ox, oy, ped.x_m, ped.y_m) <= reach + ped_r:
             ax, ay = other.unit
             boxes.append((cx, cy, ax, ay, other.length_m / 2.0, other.width_m / 2.0))
@@ -198,7 +199,7 @@ class PedestrianSensor:
         """When the sensor updates next (s); None before its first update."""
         self.last_shares: dict[str, float] = {}
         """Visible share of each pedestrian at the last update (for recording); a pedestrian not
-        listed was out of range (share 0)."""
+        listed had share 0 (out of range or view, or fully blocked)."""
 
     def due(self, time_s: float) -> bool:
         """Whether the sensor updates at `time_s`."""
