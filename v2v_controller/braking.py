@@ -94,6 +94,15 @@ class BrakeActuator:
         """The pressure now acting (bar)."""
         return self._pressure_bar
 
+    @property
+    def idle(self) -> bool:
+        """No pressure acting, none on its way: `update(t, 0)` would only note the time."""
+        return not self._pending and self._pressure_bar == 0.0 and self._delayed_bar == 0.0
+
+    def rest(self, time_s: float) -> None:
+        """`update(time_s, 0.0)` for an idle brake, without the work."""
+        self._last_time_s = time_s
+
     def update(self, time_s: float, commanded_bar: float) -> float:
         """Feed the command at `time_s` (s, non-decreasing); return the pressure acting now (bar)."""
         config = self._config

@@ -24,7 +24,7 @@ from v2v_controller.ttc import (
     time_to_collision,
 )
 from v2v_controller.validation import require_choice, require_positive
-from v2v_controller.world import TIME_EPS_S, WorldSnapshot
+from v2v_controller.world import TIME_EPS_S, VehicleState, WorldSnapshot
 
 INFO_NONE, INFO_V2V, INFO_SENSOR = "none", "v2v", "sensor"
 
@@ -131,6 +131,34 @@ class AVController:
                 )  # fmt: skip
         return known
 
+    def _unbraked_accel_mps2(self, av: VehicleState) -> float:
+        """Without brake pressure: keep the current speed (eq. 17), or resume cruising if so set."""
+        if self.braking.no_brake_policy == "resume" and av.speed_mps < self.cruise_speed_mps:
+            return min(
+                self.braking.resume_accel_mps2, (self.cruise_speed_mps - av.speed_mps) / self.step_length_s
+            )
+        return 0.0
+
+    def _without_brake(self, av: VehicleState, time_s: float) -> AVDecision:
+        """The decision with no information and no pressure: hold the speed (or resume cruising)."""
+        dt = self.step_length_s
+        speed = max(0.0, av.speed_mps + self._unbraked_accel_mps2(av) * dt)
+        nan = float("nan")
+        return AVDecision(
+            time_s,
+            NO_TTC_S,
+            INFO_NONE,
+            "",
+            nan,
+            nan,
+            nan,
+            False,
+            0.0,
+            0.0,
+            (speed - av.speed_mps) / dt,
+            speed,
+        )
+
     def decide(
         self,
         snapshot: WorldSnapshot,
@@ -143,6 +171,11 @@ class AVController:
             return None
         time_s = snapshot.time_s
         self._remember(own, messages)
+        if not self._own and not self._v2v and self._actuator.idle:
+            # Nothing known and the brake released: no TTC, no decision (eq. 17). The common case
+            # for AVs in traffic, so it skips the general path (which gives the same decision).
+            self._actuator.rest(time_s)
+            return self._without_brake(av, time_s)
         known = self._usable(time_s) if self._own or self._v2v else {}
         best: _Known | None = None
         best_ttc = NO_TTC_S
@@ -160,12 +193,9 @@ class AVController:
         pressure = commanded if commanded is not None else 0.0
         applied = self._actuator.update(time_s, pressure if self.braking.enabled else 0.0)
         dt = self.step_length_s
-        if applied > 0.0:
-            accel = -pressure_to_decel_mps2(applied, self.braking)
-        elif self.braking.no_brake_policy == "resume" and av.speed_mps < self.cruise_speed_mps:
-            accel = min(self.braking.resume_accel_mps2, (self.cruise_speed_mps - av.speed_mps) / dt)
-        else:
-            accel = 0.0  # eq. 17: keep the current speed
+        accel = (
+            -pressure_to_decel_mps2(applied, self.braking) if applied > 0.0 else self._unbraked_accel_mps2(av)
+        )
         speed = max(0.0, av.speed_mps + accel * dt)
         return AVDecision(
             time_s=time_s,

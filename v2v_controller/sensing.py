@@ -216,6 +216,20 @@ class SensorSuite:
             ey = centres[None, :, 1] - origins[:, None, 1]
             distance = np.sqrt(ex * ex + ey * ey)
             obs_i, ped_i = np.nonzero(distance <= limit[None, :])
+            if config.fov_deg < 360.0:
+                # Field-of-view cull: a pedestrian whose centre lies farther outside the field of view
+                # than its own angular radius (asin(radius / distance)) has no outline point in view.
+                # The 1e-6 rad margin keeps every pair near the edge for the exact per-point test.
+                d = distance[obs_i, ped_i]
+                radius = limit[ped_i] - config.range_m
+                unit = fleet.unit[rows[obs_i]]
+                cosine = (ex[obs_i, ped_i] * unit[:, 0] + ey[obs_i, ped_i] * unit[:, 1]) / np.maximum(
+                    d, 1e-12
+                )
+                angle = np.arccos(np.clip(cosine, -1.0, 1.0))
+                reach = np.arcsin(np.clip(radius / np.maximum(d, 1e-12), 0.0, 1.0))
+                keep = (d <= radius) | (angle <= math.radians(config.fov_deg / 2.0) + reach + 1e-6)
+                obs_i, ped_i = obs_i[keep], ped_i[keep]
             pair_obs = rows[obs_i].tolist()
             pair_ped = ped_i.tolist()
         shares: dict[int, dict[str, float]] = {}
