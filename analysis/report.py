@@ -23,9 +23,12 @@ def _pick_speed(summary: pd.DataFrame) -> float:
 def build_report(out_dir: Path) -> list[Path]:
     """Write table2.md, fig7.png, speed_pressure.png and sweep_overview.png; return their paths.
 
-    Figure 7 and the speed/pressure plot use 45 mph (the paper's), or the nearest speed run.
+    Figure 7 and the speed/pressure plot use 45 mph (the paper's), or the nearest speed run. The
+    paper's tables need one run per speed and strategy: for any other grid nothing is written.
     """
     summary = read_summary(out_dir)
+    if summary.duplicated(["speed_mph", "strategy"]).any():
+        return []
     ok = summary[summary["error"].fillna("") == ""]
     written = [out_dir / "table2.md"]
     write_text_atomic(written[0], table2_markdown(summary))

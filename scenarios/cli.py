@@ -83,12 +83,12 @@ def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="v2v-sim", description=__doc__.splitlines()[0] if __doc__ else None)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    def common(sub: argparse.ArgumentParser) -> None:
+    def common(sub: argparse.ArgumentParser, out_required: bool = True) -> None:
         sub.add_argument("--config", type=Path, help="TOML file with [run], [scene], [v2v], ... tables")
         sub.add_argument("--latency-s", type=_number("--latency-s"), help="V2V latency (s)")
         sub.add_argument("--loss", type=_number("--loss"), help="V2V message loss probability [0, 1]")
         sub.add_argument("--seed", type=_number("--seed"), help="seed of the run's random generator")
-        sub.add_argument("--out", type=Path, required=True, help="output folder")
+        sub.add_argument("--out", type=Path, required=out_required, help="output folder")
         sub.add_argument("--quiet", action="store_true", help="no progress lines")
         sub.add_argument(
             "--backend",
@@ -107,11 +107,17 @@ def _parser() -> argparse.ArgumentParser:
     )
     common(run)
 
-    sweep = commands.add_parser("sweep", help="run a named sweep (paper: 13 speeds x 2 strategies)")
-    sweep.add_argument("name", help="sweep name: paper")
-    sweep.add_argument("--speeds", help="speeds in mph: start:stop:step (inclusive) or a list, e.g. 10:70:5")
+    sweep = commands.add_parser(
+        "sweep", help="run a sweep: a shipped one by name (paper) or a definition file"
+    )
+    sweep.add_argument("name", help="a shipped sweep (paper) or a sweep definition FILE.toml")
+    sweep.add_argument(
+        "--speeds",
+        help="replace the grid's speeds (mph): start:stop:step (inclusive) or a list, e.g. 10:70:5",
+    )
     sweep.add_argument("--jobs", type=_positive_int("--jobs"), help="worker processes (default: cores)")
-    common(sweep)
+    sweep.add_argument("--dry-run", action="store_true", help="list the runs and their count; run nothing")
+    common(sweep, out_required=False)
 
     report = commands.add_parser("report", help="rebuild table2.md and the figures from saved results")
     report.add_argument("dir", type=Path, help="an output folder of run or sweep")
@@ -137,10 +143,11 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _config_from(args: argparse.Namespace) -> Any:
+def _config_from(args: argparse.Namespace, base: Any = None) -> Any:
     from scenarios.config import RunConfig, apply_overrides, load_config
 
-    config = load_config(args.config) if args.config is not None else RunConfig()
+    base = base if base is not None else RunConfig()
+    config = load_config(args.config, base) if args.config is not None else base
     overrides: dict[str, dict[str, Any]] = {}
     if args.latency_s is not None:
         overrides.setdefault("v2v", {})["latency_s"] = args.latency_s
@@ -223,22 +230,30 @@ def _check_scene(config: Any) -> None:
 def _sweep(args: argparse.Namespace) -> int:
     from analysis.io import write_manifest, write_summary
     from analysis.report import build_report
-    from scenarios.sweep import SWEEPS, default_jobs, print_progress, run_many, sweep_configs
+    from scenarios.sweep import default_jobs, print_progress, run_many
+    from scenarios.sweep_spec import resolve_sweep
 
-    if args.name not in SWEEPS:
-        raise ConfigError("sweep", args.name, "unknown sweep; expected one of " + ", ".join(SWEEPS))
-    definition = SWEEPS[args.name]
-    base = _config_from(args)
-    speeds = parse_speeds(args.speeds) if args.speeds else list(definition.speeds_mph)
-    configs = sweep_configs(base, speeds, definition.strategies)
+    spec = resolve_sweep(args.name)
+    # The definition's base, then --config, then the command line's options.
+    spec = spec.with_base(_config_from(args, spec.base))
+    if args.speeds:
+        spec = spec.with_values("scene.av_speed_mph", tuple(parse_speeds(args.speeds)))
+    configs = spec.configs()
+    if args.dry_run:
+        for point, config in zip(spec.points(), configs, strict=True):
+            values = "  ".join(f"{key}={value}" for key, value in point.items())
+            print(f"{config.run_id()}  {values}  seed={config.run.seed}")
+        print(f"{len(configs)} runs")
+        return EXIT_OK
+    if args.out is None:
+        raise ConfigError("--out", None, "an output folder is required (or --dry-run)")
     for config in configs:
         _check_scene(config)
+    base = spec.base
     jobs = args.jobs or default_jobs()
     started = time.perf_counter()
     if not args.quiet:
-        print(
-            f"sweep {definition.name}: {len(configs)} runs on {jobs} processes -> {args.out}", file=sys.stderr
-        )
+        print(f"sweep {spec.name}: {len(configs)} runs on {jobs} processes -> {args.out}", file=sys.stderr)
     rows = run_many(
         configs,
         args.out,
@@ -251,9 +266,9 @@ def _sweep(args: argparse.Namespace) -> int:
         args.out,
         {
             "command": "sweep",
-            "sweep": definition.name,
-            "speeds_mph": speeds,
-            "strategies": list(definition.strategies),
+            "sweep": spec.name,
+            "grid": {key: list(values) for key, values in spec.grid},
+            "replications": spec.replications,
             "seed": base.run.seed,
             "base_config": base.to_dict(),
             "runs": {config.run_id(): config.to_dict() for config in configs},

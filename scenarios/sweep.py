@@ -1,4 +1,4 @@
-"""Batch runs: the registry of built-in sweeps and a process-pool executor with fault isolation.
+"""Batch runs: a process-pool executor with fault isolation (sweep definitions: `sweep_spec`).
 
 Each run is independent (its own SUMO, its own seeded Generator), so runs may execute in any order
 on any worker and give the same rows; the summary is sorted before it is written.
@@ -6,7 +6,6 @@ on any worker and give the same rows; the summary is sorted before it is written
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import multiprocessing
 import os
@@ -14,7 +13,6 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -22,41 +20,6 @@ from analysis.io import write_series
 from analysis.summary import SUMMARY_COLUMNS
 from scenarios.config import RunConfig
 from v2v_controller.validation import ConfigError
-
-
-@dataclass(frozen=True)
-class SweepDefinition:
-    """A named grid: speeds (mph) x strategies on a base configuration."""
-
-    name: str
-    speeds_mph: tuple[float, ...]
-    strategies: tuple[str, ...]
-    description: str
-
-
-SWEEPS: dict[str, SweepDefinition] = {
-    "paper": SweepDefinition(
-        name="paper",
-        speeds_mph=tuple(float(s) for s in range(10, 75, 5)),
-        strategies=("v2v", "no_v2v"),
-        description="the paper's Table 2: 13 speeds (10-70 mph) x 2 strategies",
-    ),
-}
-
-
-def sweep_configs(base: RunConfig, speeds_mph: Sequence[float], strategies: Sequence[str]) -> list[RunConfig]:
-    """One configuration per speed and strategy, everything else from `base`."""
-    configs = []
-    for speed in speeds_mph:
-        for strategy in strategies:
-            configs.append(
-                dataclasses.replace(
-                    base,
-                    scene=dataclasses.replace(base.scene, av_speed_mph=float(speed)),
-                    run=dataclasses.replace(base.run, strategy=strategy),
-                )
-            )
-    return configs
 
 
 def failed_row(config: RunConfig, error: BaseException) -> dict[str, Any]:

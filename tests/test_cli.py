@@ -11,7 +11,7 @@ import pytest
 
 from scenarios.cli import main, parse_speeds
 from scenarios.config import RunConfig, apply_overrides
-from scenarios.sweep import run_many, sweep_configs
+from scenarios.sweep import run_many
 from v2v_controller.validation import ConfigError
 
 
@@ -74,7 +74,7 @@ def test_parse_speeds() -> None:
 def test_a_run_sumo_rejects_is_isolated(tmp_path) -> None:
     # A road limit below the cars' departure speed: SUMO refuses to insert the transmitter.
     bad = apply_overrides(RunConfig(), {"road": {"speed_limit_mps": 10.0}, "scene": {"av_speed_mph": 45}})
-    good = sweep_configs(RunConfig(), [40.0], ["v2v"])
+    good = [apply_overrides(RunConfig(), {"scene": {"av_speed_mph": 40}, "run": {"strategy": "v2v"}})]
     rows = run_many([bad, *good], tmp_path, jobs=1)
     assert "Departure speed" in rows[0]["error"]
     assert rows[1]["error"] == "" and rows[1]["collision"] is False
