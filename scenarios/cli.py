@@ -57,6 +57,21 @@ def _positive_int(field: str) -> Any:
     return parse
 
 
+def _non_negative_int(field: str) -> Any:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{field}: invalid value {text!r} (must be an integer)"
+            ) from None
+        if value < 0:
+            raise argparse.ArgumentTypeError(f"{field}: invalid value {text!r} (must be >= 0)")
+        return value
+
+    return parse
+
+
 def parse_speeds(text: str) -> list[float]:
     """'10:70:5' (start:stop:step, inclusive) or '10,25,45' -> speeds in mph."""
     field = "--speeds"
@@ -117,6 +132,15 @@ def _parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument("--jobs", type=_positive_int("--jobs"), help="worker processes (default: cores)")
     sweep.add_argument("--dry-run", action="store_true", help="list the runs and their count; run nothing")
+    sweep.add_argument(
+        "--force", action="store_true", help="run again the runs the output folder already holds"
+    )
+    sweep.add_argument(
+        "--retries",
+        type=_non_negative_int("--retries"),
+        default=0,
+        help="run a failed run again up to N times",
+    )
     common(sweep, out_required=False)
 
     report = commands.add_parser("report", help="rebuild table2.md and the figures from saved results")
@@ -228,9 +252,10 @@ def _check_scene(config: Any) -> None:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from analysis.io import write_manifest, write_summary
+    from analysis.io import write_manifest
     from analysis.report import build_report
-    from scenarios.sweep import default_jobs, print_progress, run_many
+    from analysis.store import consolidate, run_key
+    from scenarios.sweep import SweepProgress, default_jobs, run_many
     from scenarios.sweep_spec import resolve_sweep
 
     spec = resolve_sweep(args.name)
@@ -254,14 +279,17 @@ def _sweep(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     if not args.quiet:
         print(f"sweep {spec.name}: {len(configs)} runs on {jobs} processes -> {args.out}", file=sys.stderr)
+    progress = SweepProgress(quiet=args.quiet)
     rows = run_many(
         configs,
         args.out,
         jobs,
-        progress=None if args.quiet else print_progress,
+        progress=progress,
         backend=args.backend or "libsumo",
+        force=args.force,
+        retries=args.retries,
     )
-    write_summary(args.out, rows)
+    consolidate(args.out, [run_key(config.digest()) for config in configs])
     write_manifest(
         args.out,
         {
@@ -278,13 +306,18 @@ def _sweep(args: argparse.Namespace) -> int:
     failed = [row for row in rows if row.get("error")]
     if not args.quiet:
         print(
-            f"{len(rows) - len(failed)} runs done, {len(failed)} failed"
-            f" in {time.perf_counter() - started:.1f} s"
+            f"{len(rows)} runs: {progress.done} run now, {progress.skipped} already in the store,"
+            f" {len(failed)} failed, in {time.perf_counter() - started:.1f} s"
         )
         for path in written:
             print(f"wrote {path}")
     for row in failed:
         print(f"v2v-sim: run {row['run_id']} failed: {row['error']}", file=sys.stderr)
+    if failed:
+        print(
+            f"v2v-sim: {len(failed)} of {len(rows)} runs failed (tracebacks in {args.out}/store)",
+            file=sys.stderr,
+        )
     return EXIT_FAILED if failed else EXIT_OK
 
 

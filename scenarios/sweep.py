@@ -6,17 +6,23 @@ on any worker and give the same rows; the summary is sorted before it is written
 
 from __future__ import annotations
 
+import collections
 import math
 import multiprocessing
 import os
 import sys
 import time
+import traceback
+from collections import deque
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from analysis.io import write_series
+from analysis.store import finished_ok, read_record, record_row, run_key, write_record
 from analysis.summary import SUMMARY_COLUMNS
 from scenarios.config import RunConfig
 from v2v_controller.validation import ConfigError
@@ -40,21 +46,32 @@ def failed_row(config: RunConfig, error: BaseException) -> dict[str, Any]:
 
 
 def execute_run(
-    config: RunConfig, out_dir: Path, cache_dir: Path | None = None, **run_options: Any
+    config: RunConfig,
+    out_dir: Path,
+    cache_dir: Path | None = None,
+    *,
+    key: str | None = None,
+    **run_options: Any,
 ) -> dict[str, Any]:
     """Run one configuration and write its series; never raises: a failure becomes its row.
 
-    `run_options` go to `run_paper_scene` (backend, gui, observer).
+    With a store `key`, the run's record (row, error, traceback) is written last, atomically, so a
+    killed sweep leaves only whole results. `run_options` go to `run_paper_scene`.
     """
     # Imported here so that a worker process loads libsumo only when it runs.
     from scenarios.runner import run_paper_scene
 
+    traceback_text = ""
     try:
         result = run_paper_scene(config, cache_dir, **run_options)
         write_series(out_dir, result.run_id, result.series)
-        return result.summary
+        row = result.summary
     except Exception as error:  # fault isolation: one bad run must not take the sweep down
-        return failed_row(config, error)
+        row = failed_row(config, error)
+        traceback_text = traceback.format_exc()
+    if key is not None:
+        write_record(out_dir, key, row, config.to_dict(), traceback_text)
+    return row
 
 
 def default_jobs() -> int:
@@ -65,24 +82,69 @@ def default_jobs() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-ProgressCallback = Callable[[int, int, dict[str, Any], float], None]
+@dataclass
+class SweepProgress:
+    """Runs done / failed / skipped with rate and ETA: a bar redrawn in place on a terminal, a plain
+    line every `every_s` seconds (and at the end) otherwise, nothing when quiet.
+    """
 
+    total: int = 0
+    skipped: int = 0
+    done: int = 0
+    failed: int = 0
+    quiet: bool = False
+    every_s: float = 2.0
+    stream: TextIO = field(default_factory=lambda: sys.stderr)
+    _started: float = field(default_factory=time.perf_counter)
+    _last_line: float = -math.inf
 
-def print_progress(done: int, total: int, row: dict[str, Any], elapsed_s: float) -> None:
-    """One line per finished run on stderr, with the rate and an ETA."""
-    status = (
-        "FAILED " + str(row["error"])
-        if row.get("error")
-        else (f"collision={'yes' if row['collision'] else 'no'} first_ttc={row['first_ttc_s']:.3f}s")
-    )
-    rate = done / elapsed_s if elapsed_s > 0 else 0.0
-    eta = (total - done) / rate if rate > 0 else 0.0
-    print(
-        f"[{done}/{total}] {row['speed_mph']:g} mph {row['strategy']}: {status}"
-        f"  ({elapsed_s:.1f} s, ETA {eta:.0f} s)",
-        file=sys.stderr,
-        flush=True,
-    )
+    def start(self, total: int, skipped: int) -> None:
+        """The sweep's size and how many runs the store already holds."""
+        self.total, self.skipped = total, skipped
+        self._started = time.perf_counter()
+        self._show(force=True)
+
+    def finished(self, row: dict[str, Any]) -> None:
+        """One run ended (its final attempt)."""
+        self.done += 1
+        if row.get("error"):
+            self.failed += 1
+            if not self.quiet and not self._tty:
+                print(f"run {row['run_id']} failed: {row['error']}", file=self.stream, flush=True)
+        self._show()
+
+    def close(self) -> None:
+        """The last line."""
+        self._show(force=True)
+        if not self.quiet and self._tty:
+            print(file=self.stream, flush=True)
+
+    @property
+    def _tty(self) -> bool:
+        return bool(getattr(self.stream, "isatty", lambda: False)())
+
+    def _show(self, force: bool = False) -> None:
+        if self.quiet:
+            return
+        now = time.perf_counter()
+        if not self._tty and not force and now - self._last_line < self.every_s:
+            return
+        self._last_line = now
+        elapsed = now - self._started
+        todo = self.total - self.skipped
+        rate = self.done / elapsed if elapsed > 0 else 0.0
+        eta = (todo - self.done) / rate if rate > 0 else math.nan
+        count = f"[{self.skipped + self.done}/{self.total}]"
+        text = (
+            f"{count} {self.done} done, {self.failed} failed, {self.skipped} skipped"
+            f"  {rate:.2f} runs/s, ETA {'-' if math.isnan(eta) else f'{eta:.0f} s'}"
+        )
+        if self._tty:
+            width = 24
+            filled = round(width * (self.skipped + self.done) / max(self.total, 1))
+            print(f"\r[{'#' * filled}{'.' * (width - filled)}] {text}", end="", file=self.stream, flush=True)
+        else:
+            print(text, file=self.stream, flush=True)
 
 
 def run_many(
@@ -90,40 +152,127 @@ def run_many(
     out_dir: Path,
     jobs: int,
     cache_dir: Path | None = None,
-    progress: ProgressCallback | None = None,
+    progress: SweepProgress | None = None,
     backend: str = "libsumo",
+    force: bool = False,
+    retries: int = 0,
 ) -> list[dict[str, Any]]:
-    """Run every configuration (in `jobs` processes; in this process if jobs == 1) on `backend`."""
+    """Run every configuration not yet in the store of `out_dir` (all of them with `force`), in
+    `jobs` worker processes (in this process if jobs == 1), and return every run's row in the order
+    of `configs`, from the store.
+
+    A run that fails is run again up to `retries` times. A worker process that dies is replaced, and
+    the runs it may have been running go back in the queue (each at most retries + 2 times in all:
+    which of the runs in flight killed it cannot be told).
+    """
     if jobs < 1:
         raise ConfigError("--jobs", jobs, "must be an integer >= 1")
+    if retries < 0:
+        raise ConfigError("--retries", retries, "must be an integer >= 0")
     ids = [c.run_id() for c in configs]
     if len(set(ids)) != len(ids):
         raise ConfigError("sweep", ids, "two runs have the same configuration")
-    if configs:
+    keys = [run_key(c.digest()) for c in configs]
+    pending = [i for i, key in enumerate(keys) if force or not finished_ok(out_dir, key)]
+    progress = progress if progress is not None else SweepProgress(quiet=True)
+    progress.start(len(configs), len(configs) - len(pending))
+    if pending:
         # Build the network once, before the workers start, so they do not all race to build it.
         from sumo_net import build_network
 
-        build_network(configs[0].road, cache_dir)
-    rows: list[dict[str, Any]] = []
-    start = time.perf_counter()
-    if jobs == 1 or len(configs) <= 1:
-        for config in configs:
-            rows.append(execute_run(config, out_dir, cache_dir, backend=backend))
-            if progress:
-                progress(len(rows), len(configs), rows[-1], time.perf_counter() - start)
-        return rows
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(configs)), mp_context=context) as pool:
-        futures = {
-            pool.submit(execute_run, config, out_dir, cache_dir, backend=backend): config
-            for config in configs
-        }
-        for future in as_completed(futures):
-            try:
-                row = future.result()
-            except Exception as error:  # the worker process itself died
-                row = failed_row(futures[future], error)
-            rows.append(row)
-            if progress:
-                progress(len(rows), len(configs), row, time.perf_counter() - start)
+        for road in {configs[i].road for i in pending}:
+            build_network(road, cache_dir)
+    queue = deque(pending)
+    attempts: dict[int, int] = collections.defaultdict(int)
+
+    def settle(i: int, row: dict[str, Any]) -> None:
+        if row.get("error") and attempts[i] <= retries:
+            queue.append(i)
+        else:
+            progress.finished(row)
+
+    if jobs == 1 or len(pending) <= 1:
+        while queue:
+            i = queue.popleft()
+            attempts[i] += 1
+            settle(i, execute_run(configs[i], out_dir, cache_dir, key=keys[i], backend=backend))
+    else:
+        _run_in_pool(configs, keys, out_dir, jobs, cache_dir, backend, queue, attempts, settle, retries)
+    progress.close()
+    rows = []
+    for config, key in zip(configs, keys, strict=True):
+        record = read_record(out_dir, key)
+        rows.append(
+            record_row(record) if record is not None else failed_row(config, RuntimeError("no result"))
+        )
     return rows
+
+
+def _run_in_pool(
+    configs: Sequence[RunConfig],
+    keys: list[str],
+    out_dir: Path,
+    jobs: int,
+    cache_dir: Path | None,
+    backend: str,
+    queue: deque[int],
+    attempts: dict[int, int],
+    settle: Callable[[int, dict[str, Any]], None],
+    retries: int,
+) -> None:
+    """Keep `jobs` workers busy with at most 2 x jobs runs in flight, until the queue is empty."""
+    context = multiprocessing.get_context("spawn")
+
+    def new_pool() -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(max_workers=jobs, mp_context=context)
+
+    pool = new_pool()
+    in_flight: dict[Future[dict[str, Any]], int] = {}
+    try:
+        while queue or in_flight:
+            while queue and len(in_flight) < 2 * jobs:
+                i = queue.popleft()
+                attempts[i] += 1
+                future = pool.submit(
+                    execute_run, configs[i], out_dir, cache_dir, key=keys[i], backend=backend
+                )
+                in_flight[future] = i
+            finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+            broken = False
+            for future in finished:
+                i = in_flight.pop(future)
+                try:
+                    settle(i, future.result())
+                except BrokenProcessPool:
+                    broken = True
+                    _worker_died(i, configs, keys, out_dir, attempts, queue, settle, retries)
+            if broken:
+                # Every run still in flight went down with the pool: requeue them on a new one.
+                for i in list(in_flight.values()):
+                    _worker_died(i, configs, keys, out_dir, attempts, queue, settle, retries)
+                in_flight.clear()
+                pool.shutdown(wait=False, cancel_futures=True)
+                pool = new_pool()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _worker_died(
+    i: int,
+    configs: Sequence[RunConfig],
+    keys: list[str],
+    out_dir: Path,
+    attempts: dict[int, int],
+    queue: deque[int],
+    settle: Callable[[int, dict[str, Any]], None],
+    retries: int,
+) -> None:
+    """A run whose worker process died: again, or recorded as failed after retries + 2 attempts."""
+    if attempts[i] < retries + 2:
+        queue.append(i)
+        return
+    error = RuntimeError("the worker process running it died")
+    row = failed_row(configs[i], error)
+    write_record(out_dir, keys[i], row, configs[i].to_dict(), "worker process died (killed or crashed)")
+    attempts[i] = retries + 1  # settle must record it, not queue it again
+    settle(i, row)

@@ -1,0 +1,132 @@
+"""The crash-safe result store of a sweep: one record per finished run, keyed by its configuration.
+
+Layout inside an output folder:
+    store/<key>.json          a finished run: status ("ok" or "failed"), summary row, error and
+                              traceback, configuration; written last, atomically (aside, renamed)
+    runs/<run_id>.parquet     its per-step series, written atomically before the record
+    summary.csv, summary.parquet   consolidated from the records of the sweep's runs
+
+The key hashes the run's fully resolved configuration and the package version, so a changed
+parameter or a new release never reuses an old result. A record is the single proof that a run
+finished: a sweep killed at any moment leaves whole records only, and resuming reruns exactly the
+runs without one. Reading the store into pandas: `read_records(folder)` or
+`pandas.read_parquet(folder / "summary.parquet")`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Iterable
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from analysis.io import atomic_write, write_summary, write_text_atomic
+from analysis.summary import SUMMARY_COLUMNS
+
+STORE_DIR = "store"
+SUMMARY_PARQUET = "summary.parquet"
+STATUS_OK, STATUS_FAILED = "ok", "failed"
+
+
+def package_version() -> str:
+    """The installed version of this package (part of every run's key)."""
+    try:
+        return version("v2v-sim")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree
+        return "unknown"
+
+
+def run_key(config_digest: str, package: str | None = None) -> str:
+    """The store key of a run: its configuration's digest and the package version, hashed."""
+    text = f"{config_digest}|{package if package is not None else package_version()}"
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def record_path(out_dir: Path, key: str) -> Path:
+    """Where a run's record lives."""
+    return out_dir / STORE_DIR / f"{key}.json"
+
+
+def _clean(value: Any) -> Any:
+    """JSON for a summary value: NaN as null, numpy scalars as Python ones."""
+    if hasattr(value, "item"):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_record(
+    out_dir: Path,
+    key: str,
+    row: dict[str, Any],
+    config: dict[str, Any],
+    traceback_text: str = "",
+) -> Path:
+    """Write a run's record atomically (after its series, if any)."""
+    status = STATUS_FAILED if row.get("error") else STATUS_OK
+    document = {
+        "key": key,
+        "status": status,
+        "row": {name: _clean(row.get(name)) for name in SUMMARY_COLUMNS},
+        "traceback": traceback_text,
+        "config": config,
+        "package_version": package_version(),
+    }
+    path = record_path(out_dir, key)
+    write_text_atomic(path, json.dumps(document, sort_keys=True) + "\n")
+    return path
+
+
+def read_record(out_dir: Path, key: str) -> dict[str, Any] | None:
+    """A run's record, or None if the run has not finished."""
+    path = record_path(out_dir, key)
+    try:
+        return dict(json.loads(path.read_text()))
+    except FileNotFoundError:
+        return None
+
+
+def finished_ok(out_dir: Path, key: str) -> bool:
+    """Whether the run finished without error (and so is skipped when the sweep runs again)."""
+    record = read_record(out_dir, key)
+    return record is not None and record["status"] == STATUS_OK
+
+
+def record_row(record: dict[str, Any]) -> dict[str, Any]:
+    """The summary row a record holds (NaN where JSON has null)."""
+    return {name: (math.nan if value is None else value) for name, value in record["row"].items()}
+
+
+def consolidate(out_dir: Path, keys: Iterable[str]) -> pd.DataFrame:
+    """Write summary.csv and summary.parquet from the records of `keys` (missing ones skipped)."""
+    rows = []
+    for key in keys:
+        record = read_record(out_dir, key)
+        if record is not None:
+            rows.append(record_row(record))
+    write_summary(out_dir, rows)
+    table = pd.read_csv(out_dir / "summary.csv", keep_default_na=True, dtype={"error": str})
+    atomic_write(out_dir / SUMMARY_PARQUET, lambda tmp: table.to_parquet(tmp, index=False))
+    return table
+
+
+def read_records(out_dir: Path) -> pd.DataFrame:
+    """Every record in the store as a table: status, traceback and the summary row's columns."""
+    rows = []
+    for path in sorted((out_dir / STORE_DIR).glob("*.json")):
+        record = json.loads(path.read_text())
+        rows.append(
+            {
+                "key": record["key"],
+                "status": record["status"],
+                "traceback": record["traceback"],
+                **record_row(record),
+            }
+        )
+    return pd.DataFrame(rows)
