@@ -1,0 +1,93 @@
+"""The result store: resuming skips finished runs, a SIGKILLed sweep resumes to the same summary,
+failures are recorded with their traceback and do not stop the others."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from analysis.store import STORE_DIR, read_records, run_key
+from scenarios.config import RunConfig, apply_overrides
+from scenarios.sweep import SweepProgress, run_many
+
+GRID = """name = "store-test"
+[base.run]
+strategy = "v2v"
+[grid.scene]
+av_speed_mph = [30, 40, 50]
+[grid.v2v]
+latency_s = [0.1, 0.4]
+"""
+
+
+def _config(speed: float, **tables: dict) -> RunConfig:
+    return apply_overrides(RunConfig(), {"scene": {"av_speed_mph": speed}, **tables})
+
+
+def test_a_second_run_skips_what_the_store_holds_and_force_reruns(tmp_path) -> None:
+    configs = [_config(30), _config(40)]
+    first = run_many(configs, tmp_path, jobs=1)
+    again = SweepProgress(quiet=True)
+    second = run_many(configs, tmp_path, jobs=1, progress=again)
+    assert again.skipped == 2 and again.done == 0 and second == first
+    forced = SweepProgress(quiet=True)
+    assert run_many(configs, tmp_path, jobs=1, progress=forced, force=True) == first
+    assert forced.done == 2 and forced.skipped == 0
+    records = read_records(tmp_path)
+    assert len(records) == 2 and (records["status"] == "ok").all()
+    # The key changes with the configuration and with the package version.
+    assert run_key(configs[0].digest()) != run_key(configs[1].digest())
+    assert run_key(configs[0].digest(), "0.1.0") != run_key(configs[0].digest(), "0.2.0")
+
+
+def test_a_failed_run_is_recorded_with_its_traceback_and_the_others_go_on(tmp_path) -> None:
+    # A road limit below the cars' departure speed: SUMO refuses to insert the transmitter.
+    bad = apply_overrides(RunConfig(), {"road": {"speed_limit_mps": 10.0}, "scene": {"av_speed_mph": 45}})
+    progress = SweepProgress(quiet=True)
+    rows = run_many([bad, _config(40)], tmp_path, jobs=2, progress=progress, retries=1)
+    assert "Departure speed" in rows[0]["error"] and rows[1]["error"] == ""
+    assert progress.failed == 1 and progress.done == 2
+    record = json.loads((tmp_path / STORE_DIR / f"{run_key(bad.digest())}.json").read_text())
+    assert record["status"] == "failed" and "Traceback" in record["traceback"]
+    # A failed run is not "finished": the next sweep tries it again.
+    again = SweepProgress(quiet=True)
+    run_many([bad, _config(40)], tmp_path, jobs=1, progress=again)
+    assert again.skipped == 1 and again.done == 1
+
+
+def _sweep(definition: Path, out: Path, jobs: int) -> subprocess.Popen[str]:
+    command = [sys.executable, "-m", "scenarios.cli", "sweep", str(definition), "--out", str(out),
+               "--jobs", str(jobs), "--quiet"]  # fmt: skip
+    return subprocess.Popen(command, text=True, start_new_session=True, stderr=subprocess.PIPE)
+
+
+def test_a_sweep_killed_mid_way_resumes_to_the_summary_of_one_never_killed(tmp_path) -> None:
+    definition = tmp_path / "grid.toml"
+    definition.write_text(GRID)
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    assert _sweep(definition, whole, jobs=2).wait(timeout=300) == 0
+    victim = _sweep(definition, killed, jobs=2)
+    deadline = time.monotonic() + 120
+    while len(list((killed / STORE_DIR).glob("*.json"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(victim.pid, signal.SIGKILL)  # the sweep and its workers, at once
+    victim.wait(timeout=30)
+    finished_before = len(list((killed / STORE_DIR).glob("*.json")))
+    assert 2 <= finished_before < 6, finished_before  # killed mid-way
+    assert not (killed / "summary.csv").exists()
+    resumed = _sweep(definition, killed, jobs=2)
+    assert resumed.wait(timeout=300) == 0
+    assert (killed / "summary.csv").read_bytes() == (whole / "summary.csv").read_bytes()
+    assert len(list((killed / STORE_DIR).glob("*.json"))) == 6
+    assert pd.read_parquet(killed / "summary.parquet").equals(pd.read_parquet(whole / "summary.parquet"))
+    # No temporary files left behind by the kill are read as results.
+    assert sorted(p.name for p in (killed / "runs").glob("*.parquet")) == sorted(
+        p.name for p in (whole / "runs").glob("*.parquet")
+    )
