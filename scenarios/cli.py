@@ -133,6 +133,11 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--jobs", type=_positive_int("--jobs"), help="worker processes (default: cores)")
     sweep.add_argument("--dry-run", action="store_true", help="list the runs and their count; run nothing")
     sweep.add_argument(
+        "--scheduler",
+        help="run on Dask distributed: tcp://HOST:PORT of a running scheduler, or local (a LocalCluster"
+        " of --jobs single-threaded workers)",
+    )
+    sweep.add_argument(
         "--force", action="store_true", help="run again the runs the output folder already holds"
     )
     sweep.add_argument(
@@ -278,7 +283,9 @@ def _sweep(args: argparse.Namespace) -> int:
     jobs = args.jobs or default_jobs()
     started = time.perf_counter()
     if not args.quiet:
-        print(f"sweep {spec.name}: {len(configs)} runs on {jobs} processes -> {args.out}", file=sys.stderr)
+        where = f"Dask ({args.scheduler}, {jobs} workers)" if args.scheduler == "local" else args.scheduler
+        where = where or f"{jobs} processes"
+        print(f"sweep {spec.name}: {len(configs)} runs on {where} -> {args.out}", file=sys.stderr)
     progress = SweepProgress(quiet=args.quiet)
     rows = run_many(
         configs,
@@ -288,6 +295,7 @@ def _sweep(args: argparse.Namespace) -> int:
         backend=args.backend or "libsumo",
         force=args.force,
         retries=args.retries,
+        scheduler=args.scheduler,
     )
     consolidate(args.out, [run_key(config.digest()) for config in configs])
     write_manifest(

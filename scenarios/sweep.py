@@ -50,12 +50,12 @@ def execute_run(
     out_dir: Path,
     cache_dir: Path | None = None,
     *,
-    key: str | None = None,
+    store_key: str | None = None,
     **run_options: Any,
 ) -> dict[str, Any]:
     """Run one configuration and write its series; never raises: a failure becomes its row.
 
-    With a store `key`, the run's record (row, error, traceback) is written last, atomically, so a
+    With a `store_key`, the run's record (row, error, traceback) is written last, atomically, so a
     killed sweep leaves only whole results. `run_options` go to `run_paper_scene`.
     """
     # Imported here so that a worker process loads libsumo only when it runs.
@@ -69,8 +69,8 @@ def execute_run(
     except Exception as error:  # fault isolation: one bad run must not take the sweep down
         row = failed_row(config, error)
         traceback_text = traceback.format_exc()
-    if key is not None:
-        write_record(out_dir, key, row, config.to_dict(), traceback_text)
+    if store_key is not None:
+        write_record(out_dir, store_key, row, config.to_dict(), traceback_text)
     return row
 
 
@@ -156,6 +156,7 @@ def run_many(
     backend: str = "libsumo",
     force: bool = False,
     retries: int = 0,
+    scheduler: str | None = None,
 ) -> list[dict[str, Any]]:
     """Run every configuration not yet in the store of `out_dir` (all of them with `force`), in
     `jobs` worker processes (in this process if jobs == 1), and return every run's row in the order
@@ -164,6 +165,9 @@ def run_many(
     A run that fails is run again up to `retries` times. A worker process that dies is replaced, and
     the runs it may have been running go back in the queue (each at most retries + 2 times in all:
     which of the runs in flight killed it cannot be told).
+
+    `scheduler`: "tcp://HOST:PORT" sends the runs to a Dask distributed scheduler, "local" starts a
+    Dask LocalCluster of `jobs` single-threaded worker processes. Workers must see `out_dir`.
     """
     if jobs < 1:
         raise ConfigError("--jobs", jobs, "must be an integer >= 1")
@@ -191,11 +195,13 @@ def run_many(
         else:
             progress.finished(row)
 
-    if jobs == 1 or len(pending) <= 1:
+    if scheduler is not None:
+        _run_on_dask(scheduler, configs, keys, out_dir, jobs, cache_dir, backend, queue, attempts, settle)
+    elif jobs == 1 or len(pending) <= 1:
         while queue:
             i = queue.popleft()
             attempts[i] += 1
-            settle(i, execute_run(configs[i], out_dir, cache_dir, key=keys[i], backend=backend))
+            settle(i, execute_run(configs[i], out_dir, cache_dir, store_key=keys[i], backend=backend))
     else:
         _run_in_pool(configs, keys, out_dir, jobs, cache_dir, backend, queue, attempts, settle, retries)
     progress.close()
@@ -203,9 +209,81 @@ def run_many(
     for config, key in zip(configs, keys, strict=True):
         record = read_record(out_dir, key)
         rows.append(
-            record_row(record) if record is not None else failed_row(config, RuntimeError("no result"))
+            record_row(record)
+            if record is not None
+            else failed_row(config, RuntimeError("no record was written for this run (internal error)"))
         )
     return rows
+
+
+def _run_on_dask(
+    scheduler: str,
+    configs: Sequence[RunConfig],
+    keys: list[str],
+    out_dir: Path,
+    jobs: int,
+    cache_dir: Path | None,
+    backend: str,
+    queue: deque[int],
+    attempts: dict[int, int],
+    settle: Callable[[int, dict[str, Any]], None],
+) -> None:
+    """Run the queue on Dask distributed. A worker that dies has its runs rescheduled by Dask; a run
+    that kills workers repeatedly comes back as KilledWorker and is recorded as failed.
+    """
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ConfigError(
+            "--scheduler", scheduler, "needs Dask distributed: pip install 'v2v-sim[dask]'"
+        ) from None
+    cluster = None
+    try:
+        if scheduler == "local":
+            # One thread per worker: libsumo holds one simulation per process.
+            cluster = LocalCluster(
+                n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None
+            )
+            client = Client(cluster)
+        else:
+            client = Client(scheduler, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as error:
+        if cluster is not None:
+            cluster.close()
+        raise ConfigError("--scheduler", scheduler, f"cannot connect: {error}") from None
+    try:
+
+        def submit(i: int) -> Any:
+            attempts[i] += 1
+            return client.submit(
+                execute_run, configs[i], out_dir, cache_dir, store_key=keys[i], backend=backend,
+                key=f"run-{keys[i]}-{attempts[i]}", pure=False,
+            )  # fmt: skip
+
+        index: dict[Any, int] = {}
+        running = as_completed()
+        while queue:
+            i = queue.popleft()
+            future = submit(i)
+            index[future] = i
+            running.add(future)
+        for future in running:
+            i = index.pop(future)
+            try:
+                row = future.result()
+            except Exception as error:  # KilledWorker and the like: the run's workers kept dying
+                row = failed_row(configs[i], error)
+                write_record(out_dir, keys[i], row, configs[i].to_dict(), traceback.format_exc())
+            settle(i, row)
+            while queue:  # retries of failed runs
+                j = queue.popleft()
+                again = submit(j)
+                index[again] = j
+                running.add(again)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def _run_in_pool(
@@ -234,7 +312,7 @@ def _run_in_pool(
                 i = queue.popleft()
                 attempts[i] += 1
                 future = pool.submit(
-                    execute_run, configs[i], out_dir, cache_dir, key=keys[i], backend=backend
+                    execute_run, configs[i], out_dir, cache_dir, store_key=keys[i], backend=backend
                 )
                 in_flight[future] = i
             finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
