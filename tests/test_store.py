@@ -91,3 +91,35 @@ def test_a_sweep_killed_mid_way_resumes_to_the_summary_of_one_never_killed(tmp_p
     assert sorted(p.name for p in (killed / "runs").glob("*.parquet")) == sorted(
         p.name for p in (whole / "runs").glob("*.parquet")
     )
+
+
+def _workers_of(pid: int) -> list[int]:
+    """The multiprocessing worker processes among a process's children (not its resource tracker)."""
+    try:
+        children = (Path(f"/proc/{pid}/task/{pid}/children").read_text()).split()
+    except FileNotFoundError:
+        return []
+    workers = []
+    for child in children:
+        try:
+            command = Path(f"/proc/{child}/cmdline").read_bytes().replace(b"\0", b" ")
+        except FileNotFoundError:
+            continue
+        if b"spawn_main" in command:
+            workers.append(int(child))
+    return workers
+
+
+def test_a_worker_that_dies_is_replaced_and_its_runs_rerun(tmp_path) -> None:
+    definition = tmp_path / "grid.toml"
+    definition.write_text(GRID)
+    whole, hit = tmp_path / "whole", tmp_path / "hit"
+    assert _sweep(definition, whole, jobs=2).wait(timeout=300) == 0
+    sweep = _sweep(definition, hit, jobs=2)
+    deadline = time.monotonic() + 120
+    while not (len(list((hit / STORE_DIR).glob("*.json"))) >= 1 and _workers_of(sweep.pid)):
+        assert time.monotonic() < deadline and sweep.poll() is None
+        time.sleep(0.05)
+    os.kill(_workers_of(sweep.pid)[0], signal.SIGKILL)  # one worker only: the sweep must go on
+    assert sweep.wait(timeout=300) == 0, sweep.stderr.read() if sweep.stderr else ""
+    assert (hit / "summary.csv").read_bytes() == (whole / "summary.csv").read_bytes()
