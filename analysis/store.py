@@ -67,8 +67,9 @@ def write_record(
     row: dict[str, Any],
     config: dict[str, Any],
     traceback_text: str = "",
+    series_file: Path | None = None,
 ) -> Path:
-    """Write a run's record atomically (after its series, if any)."""
+    """Write a run's record atomically, after its series (whose SHA-256 it keeps, if any)."""
     status = STATUS_FAILED if row.get("error") else STATUS_OK
     document = {
         "key": key,
@@ -77,6 +78,7 @@ def write_record(
         "traceback": traceback_text,
         "config": config,
         "package_version": package_version(),
+        "series_sha256": _sha256(series_file) if series_file is not None else None,
     }
     path = record_path(out_dir, key)
     write_text_atomic(path, json.dumps(document, sort_keys=True) + "\n")
@@ -92,10 +94,19 @@ def read_record(out_dir: Path, key: str) -> dict[str, Any] | None:
         return None
 
 
-def finished_ok(out_dir: Path, key: str) -> bool:
-    """Whether the run finished without error (and so is skipped when the sweep runs again)."""
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def finished_ok(out_dir: Path, key: str, run_id: str) -> bool:
+    """Whether the run finished without error and its series is the one its record was written
+    with (so it is skipped when the sweep runs again); a missing or replaced series means no.
+    """
     record = read_record(out_dir, key)
-    return record is not None and record["status"] == STATUS_OK
+    if record is None or record["status"] != STATUS_OK:
+        return False
+    series = out_dir / "runs" / f"{run_id}.parquet"
+    return series.is_file() and record.get("series_sha256") == _sha256(series)
 
 
 def record_row(record: dict[str, Any]) -> dict[str, Any]:
@@ -103,13 +114,8 @@ def record_row(record: dict[str, Any]) -> dict[str, Any]:
     return {name: (math.nan if value is None else value) for name, value in record["row"].items()}
 
 
-def consolidate(out_dir: Path, keys: Iterable[str]) -> pd.DataFrame:
-    """Write summary.csv and summary.parquet from the records of `keys` (missing ones skipped)."""
-    rows = []
-    for key in keys:
-        record = read_record(out_dir, key)
-        if record is not None:
-            rows.append(record_row(record))
+def consolidate(out_dir: Path, rows: Iterable[dict[str, Any]]) -> pd.DataFrame:
+    """Write summary.csv and summary.parquet from a sweep's rows (one per run, from the store)."""
     write_summary(out_dir, rows)
     table = pd.read_csv(out_dir / "summary.csv", keep_default_na=True, dtype={"error": str})
     atomic_write(out_dir / SUMMARY_PARQUET, lambda tmp: table.to_parquet(tmp, index=False))

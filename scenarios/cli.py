@@ -91,6 +91,8 @@ def parse_speeds(text: str) -> list[float]:
         raise ConfigError(field, text, "must be start:stop:step or a comma-separated list of mph") from None
     if not speeds or any(not math.isfinite(s) or s <= 0 for s in speeds):
         raise ConfigError(field, text, "speeds must be positive numbers")
+    if len(set(speeds)) != len(speeds):
+        raise ConfigError(field, text, "lists a speed twice")
     return speeds
 
 
@@ -259,7 +261,7 @@ def _check_scene(config: Any) -> None:
 def _sweep(args: argparse.Namespace) -> int:
     from analysis.io import write_manifest
     from analysis.report import build_report
-    from analysis.store import consolidate, run_key
+    from analysis.store import consolidate
     from scenarios.sweep import SweepProgress, default_jobs, run_many
     from scenarios.sweep_spec import resolve_sweep
 
@@ -297,7 +299,7 @@ def _sweep(args: argparse.Namespace) -> int:
         retries=args.retries,
         scheduler=args.scheduler,
     )
-    consolidate(args.out, [run_key(config.digest()) for config in configs])
+    consolidate(args.out, rows)
     write_manifest(
         args.out,
         {

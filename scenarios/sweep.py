@@ -7,6 +7,8 @@ on any worker and give the same rows; the summary is sorted before it is written
 from __future__ import annotations
 
 import collections
+import contextlib
+import logging
 import math
 import multiprocessing
 import os
@@ -22,7 +24,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from analysis.io import write_series
-from analysis.store import finished_ok, read_record, record_row, run_key, write_record
+from analysis.store import finished_ok, package_version, read_record, record_row, run_key, write_record
 from analysis.summary import SUMMARY_COLUMNS
 from scenarios.config import RunConfig
 from v2v_controller.validation import ConfigError
@@ -62,15 +64,16 @@ def execute_run(
     from scenarios.runner import run_paper_scene
 
     traceback_text = ""
+    series_file: Path | None = None
     try:
         result = run_paper_scene(config, cache_dir, **run_options)
-        write_series(out_dir, result.run_id, result.series)
+        series_file = write_series(out_dir, result.run_id, result.series)
         row = result.summary
     except Exception as error:  # fault isolation: one bad run must not take the sweep down
         row = failed_row(config, error)
         traceback_text = traceback.format_exc()
     if store_key is not None:
-        write_record(out_dir, store_key, row, config.to_dict(), traceback_text)
+        write_record(out_dir, store_key, row, config.to_dict(), traceback_text, series_file)
     return row
 
 
@@ -142,7 +145,12 @@ class SweepProgress:
         if self._tty:
             width = 24
             filled = round(width * (self.skipped + self.done) / max(self.total, 1))
-            print(f"\r[{'#' * filled}{'.' * (width - filled)}] {text}", end="", file=self.stream, flush=True)
+            print(
+                f"\r[{'#' * filled}{'.' * (width - filled)}] {text}\x1b[K",
+                end="",
+                file=self.stream,
+                flush=True,
+            )
         else:
             print(text, file=self.stream, flush=True)
 
@@ -173,11 +181,15 @@ def run_many(
         raise ConfigError("--jobs", jobs, "must be an integer >= 1")
     if retries < 0:
         raise ConfigError("--retries", retries, "must be an integer >= 0")
-    ids = [c.run_id() for c in configs]
-    if len(set(ids)) != len(ids):
-        raise ConfigError("sweep", ids, "two runs have the same configuration")
-    keys = [run_key(c.digest()) for c in configs]
-    pending = [i for i, key in enumerate(keys) if force or not finished_ok(out_dir, key)]
+    seen: set[str] = set()
+    for config in configs:
+        if config.run_id() in seen:
+            raise ConfigError("sweep", config.run_id(), "two runs have the same configuration")
+        seen.add(config.run_id())
+    out_dir = out_dir.resolve()  # workers elsewhere (Dask) must find the same folder
+    package = package_version()
+    keys = [run_key(c.digest(), package) for c in configs]
+    pending = [i for i, key in enumerate(keys) if force or not finished_ok(out_dir, key, configs[i].run_id())]
     progress = progress if progress is not None else SweepProgress(quiet=True)
     progress.start(len(configs), len(configs) - len(pending))
     if pending:
@@ -185,7 +197,9 @@ def run_many(
         from sumo_net import build_network
 
         for road in {configs[i].road for i in pending}:
-            build_network(road, cache_dir)
+            # A road netconvert rejects is not the sweep's failure: its runs fail and are recorded.
+            with contextlib.suppress(Exception):
+                build_network(road, cache_dir)
     queue = deque(pending)
     attempts: dict[int, int] = collections.defaultdict(int)
 
@@ -197,7 +211,7 @@ def run_many(
 
     if scheduler is not None:
         _run_on_dask(scheduler, configs, keys, out_dir, jobs, cache_dir, backend, queue, attempts, settle)
-    elif jobs == 1 or len(pending) <= 1:
+    elif jobs == 1:
         while queue:
             i = queue.popleft()
             attempts[i] += 1
@@ -242,12 +256,16 @@ def _run_on_dask(
         if scheduler == "local":
             # One thread per worker: libsumo holds one simulation per process.
             cluster = LocalCluster(
-                n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None
+                n_workers=jobs,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
             )
             client = Client(cluster)
         else:
             client = Client(scheduler, timeout="10s")
-    except (OSError, TimeoutError, ValueError) as error:
+    except Exception as error:  # unreachable, refused, or a scheme without its configuration (tls://)
         if cluster is not None:
             cluster.close()
         raise ConfigError("--scheduler", scheduler, f"cannot connect: {error}") from None
@@ -257,7 +275,7 @@ def _run_on_dask(
             attempts[i] += 1
             return client.submit(
                 execute_run, configs[i], out_dir, cache_dir, store_key=keys[i], backend=backend,
-                key=f"run-{keys[i]}-{attempts[i]}", pure=False,
+                pure=False,
             )  # fmt: skip
 
         index: dict[Any, int] = {}
@@ -316,41 +334,63 @@ def _run_in_pool(
                 )
                 in_flight[future] = i
             finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
-            broken = False
+            suspects = []
             for future in finished:
                 i = in_flight.pop(future)
                 try:
                     settle(i, future.result())
                 except BrokenProcessPool:
-                    broken = True
-                    _worker_died(i, configs, keys, out_dir, attempts, queue, settle, retries)
-            if broken:
-                # Every run still in flight went down with the pool: requeue them on a new one.
-                for i in list(in_flight.values()):
-                    _worker_died(i, configs, keys, out_dir, attempts, queue, settle, retries)
+                    suspects.append(i)
+            if suspects:
+                # A worker died and took the pool down. Keep what finished; which of the others
+                # killed it cannot be told, so each runs alone to find out.
+                for future, i in list(in_flight.items()):
+                    if future.done() and future.exception() is None:
+                        settle(i, future.result())
+                    else:
+                        suspects.append(i)
                 in_flight.clear()
                 pool.shutdown(wait=False, cancel_futures=True)
+                for i in sorted(suspects):
+                    _run_alone(
+                        i, configs, keys, out_dir, cache_dir, backend, attempts, settle, retries, context
+                    )
                 pool = new_pool()
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _worker_died(
+def _run_alone(
     i: int,
     configs: Sequence[RunConfig],
     keys: list[str],
     out_dir: Path,
+    cache_dir: Path | None,
+    backend: str,
     attempts: dict[int, int],
-    queue: deque[int],
     settle: Callable[[int, dict[str, Any]], None],
     retries: int,
+    context: Any,
 ) -> None:
-    """A run whose worker process died: again, or recorded as failed after retries + 2 attempts."""
-    if attempts[i] < retries + 2:
-        queue.append(i)
+    """Run one suspect in a worker of its own: a death now is its own doing; after retries + 1 such
+    deaths it is recorded as failed. Its attempt in the broken pool is not held against it.
+    """
+    deaths = 0
+    while True:
+        with ProcessPoolExecutor(max_workers=1, mp_context=context) as alone:
+            future = alone.submit(
+                execute_run, configs[i], out_dir, cache_dir, store_key=keys[i], backend=backend
+            )
+            try:
+                row = future.result()
+            except BrokenProcessPool:
+                deaths += 1
+                if deaths <= retries:
+                    continue
+                row = failed_row(configs[i], RuntimeError("the worker process running it died"))
+                write_record(
+                    out_dir, keys[i], row, configs[i].to_dict(), "worker process died (killed or crashed)"
+                )
+                attempts[i] = retries + 1  # recorded: settle must not queue it again
+        settle(i, row)
         return
-    error = RuntimeError("the worker process running it died")
-    row = failed_row(configs[i], error)
-    write_record(out_dir, keys[i], row, configs[i].to_dict(), "worker process died (killed or crashed)")
-    attempts[i] = retries + 1  # settle must record it, not queue it again
-    settle(i, row)

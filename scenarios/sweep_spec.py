@@ -134,8 +134,10 @@ def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
         for field, values in fields.items():
             if not isinstance(values, list) or not values:
                 raise ConfigError(f"grid.{table}.{field}", values, "must be a non-empty list of values")
-            if len(set(map(repr, values))) != len(values):
-                raise ConfigError(f"grid.{table}.{field}", values, "lists a value twice")
+            # Compare the values as the configuration holds them (45 and 45.0 are the same speed).
+            digests = [apply_overrides(base, {table: {field: value}}, source).digest() for value in values]
+            if len(set(digests)) != len(digests):
+                raise ConfigError(f"grid.{table}.{field}", values, "lists the same value twice")
             grid.append((f"{table}.{field}", tuple(values)))
     spec = SweepSpec(name, description, base, tuple(grid), replications)
     spec.configs()  # validate every value now, naming the key, before anything runs

@@ -123,3 +123,69 @@ def test_a_worker_that_dies_is_replaced_and_its_runs_rerun(tmp_path) -> None:
     os.kill(_workers_of(sweep.pid)[0], signal.SIGKILL)  # one worker only: the sweep must go on
     assert sweep.wait(timeout=300) == 0, sweep.stderr.read() if sweep.stderr else ""
     assert (hit / "summary.csv").read_bytes() == (whole / "summary.csv").read_bytes()
+
+
+CRASHER = """
+import os
+if os.environ.get("V2V_TEST_CRASH_SPEED"):
+    import scenarios.runner as runner
+    _run = runner.run_paper_scene
+    def run_paper_scene(config, *args, **kwargs):
+        with open(os.environ["V2V_TEST_CALLS"], "a") as calls:
+            calls.write(f"{config.scene.av_speed_mph:g}\\n")
+        if config.scene.av_speed_mph == float(os.environ["V2V_TEST_CRASH_SPEED"]):
+            if os.environ["V2V_TEST_CRASH_MODE"] == "exit":
+                os._exit(3)  # the worker process dies
+            raise RuntimeError("injected failure")
+        return _run(config, *args, **kwargs)
+    runner.run_paper_scene = run_paper_scene
+"""
+
+
+def _injected_sweep(tmp_path: Path, mode: str, *options: str) -> tuple[int, pd.DataFrame, list[str]]:
+    """A 5-speed sweep in which the 30 mph run fails (mode "raise") or kills its worker ("exit"),
+    injected through a sitecustomize module that every process of the sweep imports.
+    """
+    hook = tmp_path / "hook"
+    hook.mkdir(exist_ok=True)
+    (hook / "sitecustomize.py").write_text(CRASHER)
+    definition = tmp_path / "grid.toml"
+    definition.write_text('name = "crash"\n[grid.scene]\nav_speed_mph = [20, 30, 40, 50, 60]\n')
+    calls = tmp_path / f"calls-{mode}.log"
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(hook), os.environ.get("PYTHONPATH", "")]),
+        "V2V_TEST_CRASH_SPEED": "30",
+        "V2V_TEST_CRASH_MODE": mode,
+        "V2V_TEST_CALLS": str(calls),
+    }
+    out = tmp_path / f"out-{mode}"
+    command = [
+        sys.executable,
+        "-m",
+        "scenarios.cli",
+        "sweep",
+        str(definition),
+        "--out",
+        str(out),
+        "--quiet",
+        *options,
+    ]
+    done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=300, check=False)
+    return done.returncode, pd.read_csv(out / "summary.csv"), calls.read_text().split()
+
+
+def test_a_run_that_kills_its_worker_fails_alone(tmp_path) -> None:
+    code, summary, calls = _injected_sweep(tmp_path, "exit", "--jobs", "2")
+    assert code == 1
+    failed = summary[summary["error"].notna()]
+    assert failed["speed_mph"].tolist() == [30.0] and "worker process" in failed["error"].iloc[0]
+    assert summary["error"].isna().sum() == 4  # the runs that shared its pool are not blamed
+    assert calls.count("30") >= 2  # it was run again on its own to find out
+
+
+def test_retries_run_a_failed_run_again(tmp_path) -> None:
+    code, summary, calls = _injected_sweep(tmp_path, "raise", "--jobs", "1", "--retries", "2")
+    assert code == 1
+    assert calls.count("30") == 3 and calls.count("40") == 1  # 1 + 2 retries; the others once
+    assert "injected failure" in summary.loc[summary["speed_mph"] == 30.0, "error"].iloc[0]

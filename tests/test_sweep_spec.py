@@ -53,6 +53,7 @@ def test_grid_is_a_product_in_file_order_with_replications_last() -> None:
         ({"grid": {"nope": {"x": [1]}}}, "grid.nope"),
         ({"grid": {"v2v": {"latency_s": []}}}, "grid.v2v.latency_s"),
         ({"grid": {"v2v": {"latency_s": [0.1, 0.1]}}}, "grid.v2v.latency_s"),
+        ({"grid": {"scene": {"av_speed_mph": [45, 45.0]}}}, "grid.scene.av_speed_mph"),
         ({"grid": {"v2v": {"loss_probability": [0.5, 2.0]}}}, "v2v.loss_probability"),
         ({"grid": {"v2v": {"no_such_key": [1]}}}, "v2v.no_such_key"),
         ({"base": {"run": {"strategy": "brake_harder"}}}, "run.strategy"),
