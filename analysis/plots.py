@@ -14,9 +14,9 @@ from matplotlib.figure import Figure
 from analysis.io import atomic_write
 from v2v_controller.ttc import NO_TTC_S
 
-COLOURS = {"v2v": "tab:blue", "no_v2v": "tab:orange"}
-STYLES = {"v2v": "-", "no_v2v": "--"}
-LABELS = {"v2v": "with V2V", "no_v2v": "without V2V"}
+COLOURS = {"v2v": "tab:blue", "no_v2v": "tab:orange", "v2v_full_brake": "tab:green"}
+STYLES = {"v2v": "-", "no_v2v": "--", "v2v_full_brake": ":"}
+LABELS = {"v2v": "with V2V", "no_v2v": "without V2V", "v2v_full_brake": "with V2V, full braking"}
 
 
 def _save(figure: Figure, path: Path) -> Path:

@@ -131,3 +131,18 @@ def test_same_seed_gives_identical_results() -> None:
     assert first.summary == pytest.approx(second.summary, nan_ok=True)
     other = run_paper_scene(dataclasses.replace(config, run=dataclasses.replace(config.run, seed=7)))
     assert other.summary["messages_delivered"] != first.summary["messages_delivered"]
+
+
+def test_full_braking_strategy_applies_p_max_at_the_first_decision(runs) -> None:
+    full = run_paper_scene(_config(45, "v2v_full_brake"))
+    series = full.series
+    decided = series[series["brake_decision"]]
+    assert not decided.empty and (decided["pressure_bar"] == full.config.braking.p_max_bar).all()
+    assert not full.summary["collision"]
+    # Same information as v2v (the same first decision), harder braking: the full deceleration, and
+    # at 45 mph a larger closest gap (measured true from 15 to 70 mph; not at 10 mph, 1.78 < 1.90 m).
+    proportional = runs["v2v"]
+    assert full.summary["detected_time_s"] == proportional.summary["detected_time_s"]
+    assert full.summary["max_decel_mps2"] == pytest.approx(full.config.braking.max_decel_mps2)
+    assert full.summary["max_decel_mps2"] > proportional.summary["max_decel_mps2"]
+    assert full.summary["min_gap_m"] >= proportional.summary["min_gap_m"]

@@ -189,6 +189,8 @@ class AVController:
                 if best is None or ttc < best_ttc:
                     best, best_ttc = item, ttc
         commanded = brake_pressure_bar(best_ttc, self.braking.ttc_max_s, self.braking.p_max_bar)
+        if commanded is not None and self.strategy.braking_law == "full":
+            commanded = self.braking.p_max_bar
         decision = commanded is not None
         pressure = commanded if commanded is not None else 0.0
         applied = self._actuator.update(time_s, pressure if self.braking.enabled else 0.0)
