@@ -130,12 +130,14 @@ class RunConfig:
         return {name: dataclasses.asdict(getattr(self, name)) for name in TABLES}
 
     def digest(self) -> str:
-        """A stable hash of the fully resolved configuration. A one-crossing road hashes as before
-        extra crossings existed, so earlier run ids stay valid.
+        """A stable hash of the fully resolved configuration. Keys added after results were published
+        are left out while they hold the value that reproduces the earlier behaviour, so earlier run
+        ids stay valid (see _ADDED_KEYS).
         """
         content = self.to_dict()
-        if not self.road.extra_crossings_x_m:
-            del content["road"]["extra_crossings_x_m"]
+        for (table, key), inert in _ADDED_KEYS.items():
+            if content[table].get(key) == inert:
+                del content[table][key]
         canonical = json.dumps(content, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()[:12]
 
@@ -143,6 +145,12 @@ class RunConfig:
         """A readable, unique name: speed, strategy and the configuration's digest."""
         return f"{self.scene.av_speed_mph:g}mph_{self.run.strategy}_{self.digest()[:8]}"
 
+
+# Keys added after the first published results, with the value that behaves as before they existed.
+_ADDED_KEYS: dict[tuple[str, str], Any] = {
+    ("road", "extra_crossings_x_m"): (),
+    ("sensor", "mount_height_m"): None,
+}
 
 TABLES: dict[str, type] = {
     "run": RunSettings,

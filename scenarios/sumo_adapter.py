@@ -166,8 +166,9 @@ class SumoSession:
         self._sumo: Any = None
         self._workdir: Path | None = None
         self._time_s = 0.0
-        self._sizes: dict[str, tuple[float, float]] = {}
+        self._sizes: dict[str, tuple[float, float, float]] = {}
         self._ped_sizes: dict[str, tuple[float, float]] = {}
+        self._ped_heights: dict[str, float] = {}
         self._ped_previous: dict[str, tuple[float, float]] = {}
         self._placed: set[str] = set()
         self._subscribed_persons: set[str] = set()
@@ -263,6 +264,15 @@ class SumoSession:
         """Ids of the vehicles in the network now."""
         return tuple(self._sumo.vehicle.getIDList())
 
+    def _read_size(self, vehicle_id: str) -> tuple[float, float, float]:
+        """A vehicle's length, width and height (m), read once: its type's."""
+        vehicle = self._sumo.vehicle
+        return (
+            float(vehicle.getLength(vehicle_id)),
+            float(vehicle.getWidth(vehicle_id)),
+            float(vehicle.getHeight(vehicle_id)),
+        )
+
     def watch_near_pedestrians(self, radius_m: float, vehicle_ids: tuple[str, ...]) -> None:
         """From now on read only `vehicle_ids` (e.g. the AVs) and the vehicles within `radius_m` of a
         placed pedestrian (a context subscription around each pedestrian), instead of every vehicle.
@@ -293,14 +303,14 @@ class SumoSession:
                 values.update(own)  # the watched vehicles' own subscriptions carry the acceleration
                 for vid in values:
                     if vid not in self._sizes:
-                        self._sizes[vid] = (float(vehicle.getLength(vid)), float(vehicle.getWidth(vid)))
+                        self._sizes[vid] = self._read_size(vid)
         else:
             new = [vid for vid in vehicle.getIDList() if vid not in values]
         if not new:
             return values
         values = dict(values)
         for vid in new:
-            self._sizes[vid] = (float(vehicle.getLength(vid)), float(vehicle.getWidth(vid)))
+            self._sizes[vid] = self._read_size(vid)
             values[vid] = {
                 _VAR_POSITION: vehicle.getPosition(vid),
                 _VAR_ANGLE: vehicle.getAngle(vid),
@@ -351,8 +361,11 @@ class SumoSession:
                 )
                 self._ped_previous[pid] = (x, y)
                 length, width = self._ped_sizes[pid]
+                height = self._ped_heights.get(pid)
+                if height is None:
+                    height = self._ped_heights[pid] = float(person.getHeight(pid))
                 pedestrians.append(
-                    PedestrianState(pid, x, y, vx, vy, float(state[_VAR_ANGLE]), length, width)
+                    PedestrianState(pid, x, y, vx, vy, float(state[_VAR_ANGLE]), length, width, height)
                 )
         return WorldSnapshot(time_s=self._time_s, vehicles=tuple(vehicles), pedestrians=tuple(pedestrians))
 

@@ -118,6 +118,37 @@ def segment_hits_box(
     """Whether the segment (sx, sy)-(ex, ey) crosses or touches one rectangle: the scalar twin of
     `segments_hit_boxes_pairwise` (the same Liang-Barsky clipping, same tolerance).
     """
+    return segment_box_span(sx, sy, ex, ey, cx, cy, ax, ay, half_length, half_width) is not None
+
+
+def sight_line_blocked(
+    span: tuple[float, float], from_height_m: float, to_height_m: float, box_height_m: float
+) -> bool:
+    """Whether a box of `box_height_m` (standing on the ground) blocks a sight line that rises or
+    falls linearly from `from_height_m` to `to_height_m` and crosses the box's footprint over the
+    segment parameters `span` (t_low, t_high): it does if the line is at or below the box's top
+    anywhere over the footprint, i.e. at either end of the span.
+    """
+    t_low, t_high = span
+    rise = to_height_m - from_height_m
+    return min(from_height_m + t_low * rise, from_height_m + t_high * rise) <= box_height_m
+
+
+def segment_box_span(
+    sx: float,
+    sy: float,
+    ex: float,
+    ey: float,
+    cx: float,
+    cy: float,
+    ax: float,
+    ay: float,
+    half_length: float,
+    half_width: float,
+) -> tuple[float, float] | None:
+    """Where the segment crosses the rectangle, as the parameters (t_low, t_high) in [0, 1] of its
+    entry and exit (Liang-Barsky), or None if it misses it.
+    """
     rx, ry = sx - cx, sy - cy
     dx, dy = ex - sx, ey - sy
     t_low, t_high = 0.0, 1.0
@@ -127,7 +158,7 @@ def segment_hits_box(
     ):
         if abs(d) < _EPS:
             if abs(p) > half:
-                return False
+                return None
             continue
         t1 = (-half - p) / d
         t2 = (half - p) / d
@@ -138,8 +169,8 @@ def segment_hits_box(
         if t2 < t_high:
             t_high = t2
         if t_low > t_high:
-            return False
-    return True
+            return None
+    return t_low, t_high
 
 
 def segments_hit_boxes_pairwise(
@@ -153,6 +184,18 @@ def segments_hit_boxes_pairwise(
     """Whether segment i crosses (or touches) rectangle i, for every i (all arrays of length M):
     `segment_hits_box` elementwise, the same Liang-Barsky clipping.
     """
+    return segment_box_spans_pairwise(starts, ends, centres, axes, half_lengths, half_widths)[0]
+
+
+def segment_box_spans_pairwise(
+    starts: FloatArray,
+    ends: FloatArray,
+    centres: FloatArray,
+    axes: FloatArray,
+    half_lengths: FloatArray,
+    half_widths: FloatArray,
+) -> tuple[BoolArray, FloatArray, FloatArray]:
+    """`segment_box_span` elementwise: (hit, t_low, t_high); the spans mean something where hit."""
     rel = starts - centres
     direction = ends - starts
     p_u = rel[:, 0] * axes[:, 0] + rel[:, 1] * axes[:, 1]
@@ -170,7 +213,7 @@ def segments_hit_boxes_pairwise(
         t2 = (half - p) / safe
         t_low = np.maximum(t_low, np.where(parallel, -np.inf, np.minimum(t1, t2)))
         t_high = np.minimum(t_high, np.where(parallel, np.inf, np.maximum(t1, t2)))
-    return np.asarray(inside & (t_low <= t_high))
+    return np.asarray(inside & (t_low <= t_high)), t_low, t_high
 
 
 def _project(corners: FloatArray, axis: FloatArray) -> tuple[float, float]:

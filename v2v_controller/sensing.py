@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from v2v_controller.geometry import BoolArray, FloatArray, IntArray, segments_hit_boxes_pairwise
+from v2v_controller.geometry import BoolArray, FloatArray, IntArray, segment_box_spans_pairwise
 from v2v_controller.sensor import (
     Detection,
     PedestrianSensor,
@@ -44,11 +44,12 @@ class FleetArrays(NamedTuple):
     width: FloatArray
     reach: FloatArray
     origin: FloatArray
+    height: FloatArray
 
 
 def fleet_arrays(vehicles: tuple[VehicleState, ...], config: SensorConfig) -> FleetArrays:
     """The vehicles as arrays, with the same arithmetic as VehicleState.centre and sensor_origin."""
-    _, xs, ys, headings, _, _, lengths, widths = zip(*vehicles, strict=True)
+    _, xs, ys, headings, _, _, lengths, widths, heights = zip(*vehicles, strict=True)
     unit = np.array([heading_unit(h) for h in headings])
     front = np.column_stack([xs, ys])
     length = np.array(lengths)
@@ -61,6 +62,7 @@ def fleet_arrays(vehicles: tuple[VehicleState, ...], config: SensorConfig) -> Fl
         width=width,
         reach=0.5 * np.sqrt(length * length + width * width),
         origin=front + unit * config.mount_forward_m + left * config.mount_lateral_m,
+        height=np.array(heights, dtype=float),
     )
 
 
@@ -82,9 +84,10 @@ def visible_shares_batch(
     count = config.outline_points
     if pairs == 0:
         return np.zeros(0)
-    unit, centre, length, width, reach, origin = (
-        fleet if fleet is not None else fleet_arrays(vehicles, config)
-    )
+    fleet = fleet if fleet is not None else fleet_arrays(vehicles, config)
+    unit, centre, length, width, reach, origin = fleet[:6]
+    ped_height = np.array([ped.height_m for ped in pedestrians], dtype=float)
+    ped_of_ray = np.repeat(ped_rows, count)
     outline = np.array([ped_outline(ped, count) for ped in pedestrians])  # (P, K, 2)
     ped_centre = np.array([(ped.x_m, ped.y_m) for ped in pedestrians])
     ped_reach = np.array([ped_radius_m(ped) for ped in pedestrians])
@@ -131,7 +134,7 @@ def visible_shares_batch(
         boxes_flat = np.concatenate(box_index)
         keep = in_view[rays_flat]
         rays_flat, boxes_flat = rays_flat[keep], boxes_flat[keep]
-        hit = segments_hit_boxes_pairwise(
+        hit, t_low, t_high = segment_box_spans_pairwise(
             starts[rays_flat],
             ends[rays_flat],
             centre[boxes_flat],
@@ -139,6 +142,14 @@ def visible_shares_batch(
             length[boxes_flat] / 2.0,
             width[boxes_flat] / 2.0,
         )
+        if config.mount_height_m is not None:
+            # Height-aware: blocked only where the line is at or below the box's top (either end
+            # of its span over the footprint); unknown heights block as in the 2-D model.
+            h0 = config.mount_height_m
+            rise = ped_height[ped_of_ray[rays_flat]] - h0
+            lowest = np.minimum(h0 + t_low * rise, h0 + t_high * rise)
+            box_h = fleet.height[boxes_flat]
+            hit &= np.isnan(box_h) | np.isnan(rise) | (lowest <= box_h)
         visible[rays_flat[hit]] = False
     return np.asarray(visible.reshape(pairs, count).mean(axis=1))
 

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from v2v_controller.geometry import BoolArray, outline_points_xy, segment_hits_box
+from v2v_controller.geometry import BoolArray, outline_points_xy, segment_box_span, sight_line_blocked
 from v2v_controller.validation import (
     require_finite,
     require_in_range,
@@ -43,6 +43,11 @@ class SensorConfig:
     - outline_points = 8: the 4 corners and 4 edge midpoints of the body (as Artery tests corners).
     - detection_latency_s = 0.1: the time a camera-radar tracker needs to confirm a new object
       (a few frames); the paper assumes ideal sensors, which is 0. The same for every vehicle.
+    - mount_height_m = None: the paper's 2-D occlusion, in which any vehicle between the sensor and
+      the pedestrian blocks the view. A height (m) turns on height-aware occlusion: a sight line
+      runs from the mount height to the top of the pedestrian (its height), and a vehicle blocks it
+      only where its height reaches the line over its footprint. Vehicles or pedestrians of unknown
+      height (NaN) fall back to the 2-D test.
     """
 
     range_m: float = 150.0
@@ -53,6 +58,7 @@ class SensorConfig:
     visible_share: float = 0.5
     outline_points: int = 8
     detection_latency_s: float = 0.1
+    mount_height_m: float | None = None
 
     def __post_init__(self) -> None:
         require_positive("sensor.range_m", self.range_m)
@@ -67,6 +73,8 @@ class SensorConfig:
             require_positive("sensor.visible_share", self.visible_share)
         require_int("sensor.outline_points", self.outline_points, 1)
         require_non_negative("sensor.detection_latency_s", self.detection_latency_s)
+        if self.mount_height_m is not None:
+            require_positive("sensor.mount_height_m", self.mount_height_m)
 
 
 class Detection(NamedTuple):
@@ -127,7 +135,8 @@ def visible_mask(
     """Which of the pedestrian's outline points the observer sees (pure Python: fast for few rays).
 
     A point is seen if it is within range, within the field of view, and the segment from the sensor
-    to it crosses no occluder's footprint. Only occluders that come within (their half-diagonal +
+    to it crosses no occluder's footprint (or, with sensor.mount_height_m, passes over every occluder
+    whose footprint it crosses). Only occluders that come within (their half-diagonal +
     the pedestrian's) of the sight line to the pedestrian's centre are tested: every other one
     provably misses every sight line to the body.
     """
@@ -151,13 +160,22 @@ def visible_mask(
         reach = 0.5 * math.sqrt(other.length_m * other.length_m + other.width_m * other.width_m)
         if point_segment_distance_m(cx, cy, ox, oy, ped.x_m, ped.y_m) <= reach + ped_r:
             ax, ay = other.unit
-            boxes.append((cx, cy, ax, ay, other.length_m / 2.0, other.width_m / 2.0))
+            boxes.append((cx, cy, ax, ay, other.length_m / 2.0, other.width_m / 2.0, other.height_m))
     if not boxes:
         return mask
+    mount_h, ped_h = config.mount_height_m, ped.height_m
     for i, (px, py) in enumerate(points):
         if mask[i]:
-            for box in boxes:
-                if segment_hits_box(ox, oy, px, py, *box):
+            for cx, cy, ax, ay, half_l, half_w, box_h in boxes:
+                span = segment_box_span(ox, oy, px, py, cx, cy, ax, ay, half_l, half_w)
+                if span is None:
+                    continue
+                if (
+                    mount_h is None
+                    or math.isnan(box_h)
+                    or math.isnan(ped_h)
+                    or sight_line_blocked(span, mount_h, ped_h, box_h)
+                ):
                     mask[i] = False
                     break
     return mask

@@ -28,7 +28,9 @@ class VehicleState(NamedTuple):
 
     A NamedTuple (immutable, typed) rather than a frozen dataclass: a crowded step builds hundreds,
     and a tuple is built five times faster. `speed_mps` and `accel_mps2` are NaN where they were not
-    read (vehicles read only as sensors and occluders, see SumoSession.watch_near_pedestrians).
+    read (vehicles read only as sensors and occluders, see SumoSession.watch_near_pedestrians);
+    `height_m` is NaN where unknown (the 2-D occlusion model then takes the vehicle as tall enough
+    to block any sight line).
     """
 
     vehicle_id: str
@@ -39,6 +41,7 @@ class VehicleState(NamedTuple):
     accel_mps2: float
     length_m: float
     width_m: float
+    height_m: float = math.nan
 
     @property
     def unit(self) -> tuple[float, float]:
@@ -62,7 +65,7 @@ class PedestrianState(NamedTuple):
     """A pedestrian at one instant: body centre (m), velocity (m/s), heading (deg), body size (m).
 
     `length_m` is the body's extent along the heading and `width_m` across it (SUMO's person
-    defaults are 0.215 m and 0.478 m).
+    defaults are 0.215 m and 0.478 m); `height_m` its standing height (NaN where unknown).
     """
 
     ped_id: str
@@ -73,6 +76,7 @@ class PedestrianState(NamedTuple):
     heading_deg: float
     length_m: float
     width_m: float
+    height_m: float = math.nan
 
 
 @dataclass(frozen=True)
