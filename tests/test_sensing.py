@@ -130,6 +130,10 @@ def test_suite_over_time_equals_separate_sensors(period_s: float) -> None:
     found = 0
     for snapshot in _moving_scenes(4, 60):
         together = suite.observe(snapshot)
+        present = {vehicle.vehicle_id for vehicle in snapshot.vehicles}
+        for vehicle_id, sensor in alone.items():
+            if vehicle_id not in present:
+                assert sensor.observe(snapshot) is None  # away: sees nothing
         for vehicle in snapshot.vehicles:
             sensor = alone.setdefault(vehicle.vehicle_id, PedestrianSensor(vehicle.vehicle_id, config))
             expected = sensor.observe(snapshot)  # None (not due), [] or the detections
@@ -138,3 +142,21 @@ def test_suite_over_time_equals_separate_sensors(period_s: float) -> None:
             assert suite.sensors[vehicle.vehicle_id].next_update_s == sensor.next_update_s
             found += len(expected or [])
     assert found > 0
+
+
+def test_a_vehicle_that_leaves_and_returns_confirms_afresh() -> None:
+    """Out of the snapshot (gone, or outside the region read around pedestrians) it saw nothing."""
+    config = SensorConfig(detection_latency_s=0.04)
+    observer = VehicleState("av", 0.0, 0.0, 90.0, 10.0, 0.0, 4.5, 1.8)
+    ped = PedestrianState("p", 30.0, 0.0, 0.0, 1.2, 0.0, 0.215, 0.478)
+    suite = SensorSuite(config, equipped=None)
+
+    def step(t: float, present: bool) -> list:
+        vehicles = (observer,) if present else ()
+        return suite.observe(WorldSnapshot(time_s=t, vehicles=vehicles, pedestrians=(ped,))).get("av", [])
+
+    assert step(1.00, True) == [] and step(1.02, True) == []  # confirming
+    assert step(1.04, True)  # confirmed after 0.04 s
+    step(1.06, False)  # gone for a step
+    assert step(1.08, True) == []  # back: must confirm again
+    assert step(1.12, True)

@@ -163,6 +163,7 @@ class SensorSuite:
         self.config = config
         self._equipped = None if equipped is None else frozenset(equipped)
         self.sensors: dict[str, PedestrianSensor] = {}
+        self._tracking: set[str] = set()
 
     def observe(self, snapshot: WorldSnapshot) -> dict[str, list[Detection]]:
         """Update every due sensor: {vehicle id: confirmed detections} for those that updated with
@@ -171,6 +172,13 @@ class SensorSuite:
         time_s = snapshot.time_s
         equipped = self._equipped
         sensors = self.sensors
+        if self._tracking:
+            # A vehicle that left the snapshot (the network, or the region read around pedestrians,
+            # beyond the range of every one) would have seen nothing: it confirms afresh on return.
+            present = {vehicle.vehicle_id for vehicle in snapshot.vehicles}
+            for vehicle_id in self._tracking - present:
+                sensors[vehicle_id].visible_since_s = {}
+                sensors[vehicle_id].last_shares = {}
         due_rows = []
         for row, vehicle in enumerate(snapshot.vehicles):
             vehicle_id = vehicle.vehicle_id
@@ -197,6 +205,7 @@ class SensorSuite:
                 sensor.last_shares = {}
             else:
                 result[vehicle_id] = sensor.update(time_s, peds, seen or {})
+        self._tracking = {vid for vid in self._tracking | set(result) if sensors[vid].visible_since_s}
         return result
 
     def _shares(self, snapshot: WorldSnapshot, due_rows: list[int]) -> dict[int, dict[str, float]]:

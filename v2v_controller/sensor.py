@@ -228,7 +228,13 @@ class PedestrianSensor:
         (between update instants, or the observer has left the simulation).
         """
         observer = snapshot.vehicle(self.observer_id)
-        if observer is None or not self.due(snapshot.time_s):
+        if observer is None:
+            # Away (gone, or outside the region read around pedestrians): it sees nothing, so a
+            # pedestrian must be confirmed afresh when it is back.
+            self.visible_since_s = {}
+            self.last_shares = {}
+            return None
+        if not self.due(snapshot.time_s):
             return None
         shares = {
             ped.ped_id: visible_share(observer, ped, snapshot.vehicles, self.config)
