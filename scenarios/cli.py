@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 import time
 from collections.abc import Sequence
@@ -42,7 +41,7 @@ def _number(field: str) -> Any:
     return parse
 
 
-def _positive_int(field: str) -> Any:
+def _int_at_least(field: str, minimum: int) -> Any:
     def parse(text: str) -> int:
         try:
             value = int(text)
@@ -50,23 +49,8 @@ def _positive_int(field: str) -> Any:
             raise argparse.ArgumentTypeError(
                 f"{field}: invalid value {text!r} (must be an integer)"
             ) from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{field}: invalid value {text!r} (must be >= 1)")
-        return value
-
-    return parse
-
-
-def _non_negative_int(field: str) -> Any:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"{field}: invalid value {text!r} (must be an integer)"
-            ) from None
-        if value < 0:
-            raise argparse.ArgumentTypeError(f"{field}: invalid value {text!r} (must be >= 0)")
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{field}: invalid value {text!r} (must be >= {minimum})")
         return value
 
     return parse
@@ -132,7 +116,7 @@ def _parser() -> argparse.ArgumentParser:
         "--speeds",
         help="replace the grid's speeds (mph): start:stop:step (inclusive) or a list, e.g. 10:70:5",
     )
-    sweep.add_argument("--jobs", type=_positive_int("--jobs"), help="worker processes (default: cores)")
+    sweep.add_argument("--jobs", type=_int_at_least("--jobs", 1), help="worker processes (default: cores)")
     sweep.add_argument("--dry-run", action="store_true", help="list the runs and their count; run nothing")
     sweep.add_argument(
         "--scheduler",
@@ -144,7 +128,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument(
         "--retries",
-        type=_non_negative_int("--retries"),
+        type=_int_at_least("--retries", 0),
         default=0,
         help="run a failed run again up to N times",
     )
@@ -166,9 +150,9 @@ def _parser() -> argparse.ArgumentParser:
     animate.add_argument("--out", type=Path, help="output file, .gif or .mp4 (default: DIR/<run_id>.gif)")
     animate.add_argument("--start-s", type=_number("--start-s"), help="first instant shown (s)")
     animate.add_argument("--end-s", type=_number("--end-s"), help="last instant shown (s)")
-    animate.add_argument("--fps", type=_positive_int("--fps"), default=25, help="frames per second")
+    animate.add_argument("--fps", type=_int_at_least("--fps", 1), default=25, help="frames per second")
     animate.add_argument(
-        "--frame-step", type=_positive_int("--frame-step"), default=2, help="simulation steps per frame"
+        "--frame-step", type=_int_at_least("--frame-step", 1), default=2, help="simulation steps per frame"
     )
     animate.add_argument("--quiet", action="store_true", help="no progress lines")
     return parser
@@ -233,14 +217,9 @@ def _run(args: argparse.Namespace) -> int:
 def _gui_options(args: argparse.Namespace) -> dict[str, Any]:
     """Backend, sumo-gui settings and the overlay that draws what the AV knows."""
     from scenarios.gui_overlay import GuiOverlay
-    from scenarios.sumo_adapter import GuiOptions, has_display
+    from scenarios.sumo_adapter import GuiOptions, require_display
 
-    if not has_display():
-        raise ConfigError(
-            "--gui",
-            f"DISPLAY={os.environ.get('DISPLAY', '')}",
-            "no X display found: set DISPLAY or run under xvfb-run",
-        )
+    require_display()
     return {"backend": "traci", "gui": GuiOptions(delay_ms=args.gui_delay_ms), "observer": GuiOverlay()}
 
 

@@ -105,6 +105,16 @@ def has_display() -> bool:
     return bool(display)
 
 
+def require_display() -> None:
+    """ConfigError (field --gui, exit 2) unless an X display is reachable."""
+    if not has_display():
+        raise ConfigError(
+            "--gui",
+            f"DISPLAY={os.environ.get('DISPLAY', '')}",
+            "no X display found: set DISPLAY or run under xvfb-run",
+        )
+
+
 def _start_libsumo(command: list[str]) -> Any:
     try:
         import libsumo
@@ -152,12 +162,8 @@ class SumoSession:
             raise ConfigError("--backend", backend, "must be one of " + ", ".join(BACKENDS))
         if gui is not None and backend != "traci":
             raise ConfigError("--gui", backend, "sumo-gui runs only with the traci backend")
-        if gui is not None and not has_display():
-            raise ConfigError(
-                "--gui",
-                f"DISPLAY={os.environ.get('DISPLAY', '')}",
-                "no X display found: set DISPLAY or run under xvfb-run",
-            )
+        if gui is not None:
+            require_display()
         self._net_path = net_path
         self._routes_xml = routes_xml
         self._options = options

@@ -47,6 +47,15 @@ def failed_row(config: RunConfig, error: BaseException) -> dict[str, Any]:
     return row
 
 
+def _record_failure(
+    out_dir: Path, key: str, config: RunConfig, error: BaseException, traceback_text: str
+) -> dict[str, Any]:
+    """Record a run that failed outside `execute_run` (its worker died); return its row."""
+    row = failed_row(config, error)
+    write_record(out_dir, key, row, config.to_dict(), traceback_text)
+    return row
+
+
 def execute_run(
     config: RunConfig,
     out_dir: Path,
@@ -290,8 +299,7 @@ def _run_on_dask(
             try:
                 row = future.result()
             except Exception as error:  # KilledWorker and the like: the run's workers kept dying
-                row = failed_row(configs[i], error)
-                write_record(out_dir, keys[i], row, configs[i].to_dict(), traceback.format_exc())
+                row = _record_failure(out_dir, keys[i], configs[i], error, traceback.format_exc())
             settle(i, row)
             while queue:  # retries of failed runs
                 j = queue.popleft()
@@ -387,9 +395,9 @@ def _run_alone(
                 deaths += 1
                 if deaths <= retries:
                     continue
-                row = failed_row(configs[i], RuntimeError("the worker process running it died"))
-                write_record(
-                    out_dir, keys[i], row, configs[i].to_dict(), "worker process died (killed or crashed)"
+                died = RuntimeError("the worker process running it died")
+                row = _record_failure(
+                    out_dir, keys[i], configs[i], died, "worker process died (killed or crashed)"
                 )
                 attempts[i] = retries + 1  # recorded: settle must not queue it again
         settle(i, row)

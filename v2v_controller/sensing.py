@@ -27,7 +27,7 @@ from v2v_controller.sensor import (
     sensor_origin,
     visible_share,
 )
-from v2v_controller.world import TIME_EPS_S, PedestrianState, VehicleState, WorldSnapshot, heading_unit
+from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot, heading_unit
 
 # Above this many (sensor, pedestrian) pairs in one step, the numpy pass is cheaper than Python.
 BATCH_MIN_PAIRS = 8
@@ -187,7 +187,7 @@ class SensorSuite:
             sensor = sensors.get(vehicle_id)
             if sensor is None:
                 sensor = sensors[vehicle_id] = PedestrianSensor(vehicle_id, self.config)
-            if sensor.next_update_s is None or time_s + TIME_EPS_S >= sensor.next_update_s:
+            if sensor.due(time_s):
                 due_rows.append(row)
         shares = self._shares(snapshot, due_rows)
         peds = snapshot.pedestrians
