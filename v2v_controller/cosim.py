@@ -54,7 +54,10 @@ class CoSimulation:
     ) -> None:
         self.setup = setup
         self.channel = V2VChannel(channel, rng)
-        self.suite = SensorSuite(sensor, setup.sensor_ids)
+        # One generator for the run: the channel draws from generators it spawns from it, the sensors
+        # (misses and errors, if enabled; an ideal sensor draws nothing) from it directly, so sensor
+        # realism leaves the channel's draws as they were.
+        self.suite = SensorSuite(sensor, setup.sensor_ids, rng=rng)
         self.controllers = {
             av: AVController(
                 av,

@@ -6,6 +6,11 @@ Few pairs go through the pure-Python path (`sensor.visible_mask`); many go throu
 numpy pass (`visible_shares_batch`). Both compute the same test with the same floating-point
 operations (sqrt of a sum of squares, not hypot, whose last bit differs between math and numpy), so
 they agree bit for bit; a test holds them equal.
+
+Either way, every detection comes out of `PedestrianSensor.update`, which applies the configured
+misses and errors (sensor.detection_probability, position_sigma_m, velocity_sigma_mps): the suite
+updates its sensors in snapshot order, so with the same generator it draws exactly what sensors run
+one by one in that order draw, and with an ideal sensor (the default) it draws nothing.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from v2v_controller.sensor import (
     cos_half_fov,
     ped_outline,
     ped_radius_m,
+    require_rng,
     sensor_origin,
     visible_share,
 )
@@ -157,10 +163,20 @@ def visible_shares_batch(
 class SensorSuite:
     """The sensors of every equipped vehicle (`equipped` ids, or every vehicle if None), with
     their trackers. A vehicle's sensor is created the first time the vehicle is in a snapshot.
+    `rng`: the run's generator, shared by every sensor; required if the sensor draws random numbers
+    (SensorConfig.draws_random). Sensors draw in the order they update: the snapshot's.
     """
 
-    def __init__(self, config: SensorConfig, equipped: Iterable[str] | None) -> None:
+    def __init__(
+        self,
+        config: SensorConfig,
+        equipped: Iterable[str] | None,
+        *,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        require_rng(config, rng)
         self.config = config
+        self.rng = rng
         self._equipped = None if equipped is None else frozenset(equipped)
         self.sensors: dict[str, PedestrianSensor] = {}
         self._tracking: set[str] = set()
@@ -186,7 +202,7 @@ class SensorSuite:
                 continue
             sensor = sensors.get(vehicle_id)
             if sensor is None:
-                sensor = sensors[vehicle_id] = PedestrianSensor(vehicle_id, self.config)
+                sensor = sensors[vehicle_id] = PedestrianSensor(vehicle_id, self.config, rng=self.rng)
             if sensor.due(time_s):
                 due_rows.append(row)
         shares = self._shares(snapshot, due_rows)

@@ -6,6 +6,12 @@ to the point crosses no other vehicle's footprint. A detection needs the visible
 outline to stay at or above a threshold for a confirmation time (the detection latency a real
 tracker needs); afterwards every sensor update that still sees the pedestrian reports its position,
 velocity and the measurement time.
+
+Sensor realism (off by default: the paper assumes ideal sensors): a report can be missed (each with
+probability 1 - sensor.detection_probability; the tracker still follows visibility) and carries
+independent zero-mean Gaussian error on x, y (sensor.position_sigma_m) and vx, vy
+(sensor.velocity_sigma_mps). The draws come from the run's one seeded numpy Generator, in the order
+the detections are produced; an ideal sensor draws nothing.
 """
 
 from __future__ import annotations
@@ -48,6 +54,14 @@ class SensorConfig:
       runs from the mount height to the top of the pedestrian (its height), and a vehicle blocks it
       only where its height reaches the line over its footprint. Vehicles or pedestrians of unknown
       height (NaN) fall back to the 2-D test.
+    - position_sigma_m = 0: exact positions, as the paper assumes ideal sensors. A value (m) is the
+      standard deviation of independent zero-mean Gaussian error added to each reported x and y.
+    - velocity_sigma_mps = 0: exact velocities (ideal sensors). A value (m/s) is the same for each
+      reported vx and vy.
+    - detection_probability = 1: every update that would report a confirmed pedestrian reports it
+      (ideal sensors). Below 1, each such report is made with this probability (an independent
+      Bernoulli draw per update and pedestrian); a missed report leaves the confirmation tracker as
+      it is (it still follows visibility), only the report is dropped.
     """
 
     range_m: float = 150.0
@@ -59,6 +73,9 @@ class SensorConfig:
     outline_points: int = 8
     detection_latency_s: float = 0.1
     mount_height_m: float | None = None
+    position_sigma_m: float = 0.0
+    velocity_sigma_mps: float = 0.0
+    detection_probability: float = 1.0
 
     def __post_init__(self) -> None:
         require_positive("sensor.range_m", self.range_m)
@@ -75,6 +92,29 @@ class SensorConfig:
         require_non_negative("sensor.detection_latency_s", self.detection_latency_s)
         if self.mount_height_m is not None:
             require_positive("sensor.mount_height_m", self.mount_height_m)
+        require_non_negative("sensor.position_sigma_m", self.position_sigma_m)
+        require_non_negative("sensor.velocity_sigma_mps", self.velocity_sigma_mps)
+        probability = require_in_range("sensor.detection_probability", self.detection_probability, 0.0, 1.0)
+        if probability == 0.0:
+            require_positive("sensor.detection_probability", self.detection_probability)
+
+    @property
+    def draws_random(self) -> bool:
+        """Whether the sensor draws random numbers: some position or velocity error, or a detection
+        probability below 1 (an ideal sensor, the default, draws none).
+        """
+        return (
+            self.position_sigma_m > 0.0 or self.velocity_sigma_mps > 0.0 or self.detection_probability < 1.0
+        )
+
+
+def require_rng(config: SensorConfig, rng: np.random.Generator | None) -> None:
+    """Raise ValueError if the sensor draws random numbers but has no generator to draw them from."""
+    if rng is None and config.draws_random:
+        raise ValueError(
+            "sensor noise (sensor.position_sigma_m, sensor.velocity_sigma_mps > 0) or "
+            "sensor.detection_probability < 1 needs a seeded random generator: pass rng="
+        )
 
 
 class Detection(NamedTuple):
@@ -206,11 +246,20 @@ def visible_share(
 
 
 class PedestrianSensor:
-    """One vehicle's sensor with its tracker state (when each pedestrian became visible)."""
+    """One vehicle's sensor with its tracker state (when each pedestrian became visible).
 
-    def __init__(self, observer_id: str, config: SensorConfig) -> None:
+    `rng`: the run's generator, required if the sensor draws random numbers
+    (SensorConfig.draws_random); sensors that share it draw in the order they update.
+    """
+
+    def __init__(
+        self, observer_id: str, config: SensorConfig, *, rng: np.random.Generator | None = None
+    ) -> None:
+        require_rng(config, rng)
         self.observer_id = observer_id
         self.config = config
+        self.rng = rng
+        self._noisy = config.draws_random
         self.visible_since_s: dict[str, float] = {}
         """When each pedestrian it is confirming or tracking first became visible (s)."""
         self.next_update_s: float | None = None
@@ -246,7 +295,8 @@ class PedestrianSensor:
         self, time_s: float, pedestrians: tuple[PedestrianState, ...], shares: dict[str, float]
     ) -> list[Detection]:
         """One sensor update at `time_s` (the caller checked `due`) from each pedestrian's visible
-        share (a pedestrian missing from `shares` has share 0): the confirmed detections.
+        share (a pedestrian missing from `shares` has share 0): the confirmed detections, in the
+        order of `pedestrians` (with the configured misses and errors, drawn in that order).
         """
         self.next_update_s = time_s + self.config.update_period_s
         if not shares and not self.visible_since_s:
@@ -268,17 +318,44 @@ class PedestrianSensor:
             since = tracked.setdefault(ped.ped_id, time_s)
             if time_s - since + TIME_EPS_S < config.detection_latency_s:
                 continue
+            if self._noisy:
+                measured = self._measure(ped)
+                if measured is None:
+                    continue  # missed: the tracker keeps confirming it, only this report is dropped
+                x_m, y_m, vx_mps, vy_mps = measured
+            else:
+                x_m, y_m, vx_mps, vy_mps = ped.x_m, ped.y_m, ped.vx_mps, ped.vy_mps
             detections.append(
                 Detection(
                     observer_id=self.observer_id,
                     object_id=ped.ped_id,
                     object_class="pedestrian",
-                    x_m=ped.x_m,
-                    y_m=ped.y_m,
-                    vx_mps=ped.vx_mps,
-                    vy_mps=ped.vy_mps,
+                    x_m=x_m,
+                    y_m=y_m,
+                    vx_mps=vx_mps,
+                    vy_mps=vy_mps,
                     measurement_time_s=time_s,
                     visible_share=share,
                 )
             )
         return detections
+
+    def _measure(self, ped: PedestrianState) -> tuple[float, float, float, float] | None:
+        """The reported (x, y, vx, vy) of a confirmed pedestrian, or None if this report is missed.
+        Draws, each only if enabled: the Bernoulli report (one uniform), then the position error
+        (two normals), then the velocity error (two normals); a missed report draws no errors.
+        """
+        rng = self.rng
+        assert rng is not None  # checked in __init__
+        config = self.config
+        probability = config.detection_probability
+        if probability < 1.0 and rng.random() >= probability:
+            return None
+        x_m, y_m, vx_mps, vy_mps = ped.x_m, ped.y_m, ped.vx_mps, ped.vy_mps
+        if config.position_sigma_m > 0.0:
+            dx, dy = rng.normal(0.0, config.position_sigma_m, 2).tolist()
+            x_m, y_m = x_m + dx, y_m + dy
+        if config.velocity_sigma_mps > 0.0:
+            dvx, dvy = rng.normal(0.0, config.velocity_sigma_mps, 2).tolist()
+            vx_mps, vy_mps = vx_mps + dvx, vy_mps + dvy
+        return x_m, y_m, vx_mps, vy_mps
