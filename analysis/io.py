@@ -1,7 +1,7 @@
 """Result files: written atomically (aside, then renamed), read back for reports.
 
 Layout of an output folder:
-    summary.csv              one row per run (analysis.summary.SUMMARY_COLUMNS)
+    summary.csv              one row per run (analysis.summary.SUMMARY_COLUMNS or DENSITY_COLUMNS)
     manifest.json            configuration(s), seeds, package versions
     runs/<run_id>.parquet    per-step series of each run
 """
@@ -19,7 +19,7 @@ from typing import Any
 
 import pandas as pd
 
-from analysis.summary import SUMMARY_COLUMNS
+from analysis.summary import table_columns
 
 SUMMARY_FILE = "summary.csv"
 MANIFEST_FILE = "manifest.json"
@@ -67,8 +67,11 @@ def read_series(out_dir: Path, run_id: str) -> pd.DataFrame:
 
 
 def write_summary(out_dir: Path, rows: Iterable[dict[str, Any]]) -> Path:
-    """Write summary.csv: rows sorted by speed then strategy, columns in SUMMARY_COLUMNS order."""
-    table = pd.DataFrame(list(rows), columns=list(SUMMARY_COLUMNS))
+    """Write summary.csv: rows sorted by speed then strategy, columns in SUMMARY_COLUMNS order (or
+    DENSITY_COLUMNS for density runs; see analysis.summary.table_columns).
+    """
+    rows = list(rows)
+    table = pd.DataFrame(rows, columns=list(table_columns(rows)))
     table = table.sort_values(["speed_mph", "strategy", "run_id"], kind="mergesort").reset_index(drop=True)
     path = out_dir / SUMMARY_FILE
     atomic_write(path, lambda tmp: table.to_csv(tmp, index=False, lineterminator="\n"))

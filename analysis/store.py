@@ -26,7 +26,7 @@ from typing import Any
 import pandas as pd
 
 from analysis.io import atomic_write, write_summary, write_text_atomic
-from analysis.summary import SUMMARY_COLUMNS
+from analysis.summary import row_columns
 
 STORE_DIR = "store"
 SUMMARY_PARQUET = "summary.parquet"
@@ -74,7 +74,7 @@ def write_record(
     document = {
         "key": key,
         "status": status,
-        "row": {name: _clean(row.get(name)) for name in SUMMARY_COLUMNS},
+        "row": {name: _clean(row.get(name)) for name in row_columns(row)},
         "traceback": traceback_text,
         "config": config,
         "package_version": package_version(),

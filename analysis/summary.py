@@ -20,6 +20,39 @@ SUMMARY_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 
 
+DENSITY_COLUMNS: tuple[str, ...] = (
+    "run_id", "scenario", "speed_mph", "strategy", "latency_s", "latency_distribution",
+    "loss_probability", "seed", "flow_veh_per_h_per_lane", "equipped_share", "av_share",
+    "ped_rate_per_h", "parked_per_side", "height_aware", "vehicles_planned", "avs_planned",
+    "equipped_planned", "avs_seen", "max_vehicles", "pedestrians", "encounters", "conflicts",
+    "collisions", "collision_rate", "conflict_rate", "standstill_contacts", "impact_speed_mean_mps",
+    "impact_speed_max_mps", "min_ttc_s", "min_gap_m", "lead_time_mean_s", "v2v_first_share",
+    "braking_avs", "peak_decel_mps2", "mean_peak_decel_mps2", "peak_jerk_mps3", "hard_braking_s",
+    "brake_episodes", "followed_episodes", "follower_min_gap_m", "follower_min_ttc_s",
+    "follower_max_drac_mps2", "rear_end_conflicts", "rear_end_conflict_rate", "rear_end_collisions",
+    "av_rear_end_collisions", "human_ped_contacts", "v2v_age_mean_s", "messages_sent",
+    "messages_delivered", "messages_lost", "messages_out_of_range", "steps", "end_time_s", "error",
+)  # fmt: skip
+"""The summary row of a `density` run (scenarios.density_metrics defines each measure)."""
+
+
+def row_columns(row: dict[str, Any]) -> tuple[str, ...]:
+    """The columns of a summary row: the density scenario's, or the paper scene's."""
+    return DENSITY_COLUMNS if row.get("scenario") == "density" else SUMMARY_COLUMNS
+
+
+def table_columns(rows: list[dict[str, Any]]) -> tuple[str, ...]:
+    """The columns of a summary of `rows`: the paper's when every row is a paper run (the file
+    it always was), the density columns when every row is a density run, else both (in order).
+    """
+    kinds = {row_columns(row) for row in rows}
+    if kinds == {DENSITY_COLUMNS}:
+        return DENSITY_COLUMNS
+    if DENSITY_COLUMNS not in kinds:
+        return SUMMARY_COLUMNS
+    return SUMMARY_COLUMNS[:-1] + tuple(c for c in DENSITY_COLUMNS if c not in SUMMARY_COLUMNS) + ("error",)
+
+
 def _first(series: pd.DataFrame, mask: pd.Series, column: str) -> float:
     hits = series.loc[mask, column]
     return float(hits.iloc[0]) if len(hits) else math.nan

@@ -192,6 +192,8 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(
             "--backend", "libsumo", "sumo-gui runs only through TraCI: drop --backend or use traci"
         )
+    if args.gui and config.run.scenario != "paper":
+        raise ConfigError("--gui", config.run.scenario, "sumo-gui draws the paper scene only (run.scenario)")
     run_options: dict[str, Any] = {"backend": args.backend or "libsumo"}
     if args.gui:
         run_options.update(_gui_options(args))
@@ -204,7 +206,15 @@ def _run(args: argparse.Namespace) -> int:
     if row.get("error"):
         print(f"v2v-sim: run {row['run_id']} failed: {row['error']}", file=sys.stderr)
         return EXIT_FAILED
-    if not args.quiet:
+    if not args.quiet and config.run.scenario == "density":
+        print(
+            f"{row['run_id']}: {row['pedestrians']} pedestrians, {row['avs_seen']} AVs,"
+            f" {row['encounters']} encounters, {row['collisions']} collisions,"
+            f" {row['braking_avs']} braking AVs, {row['rear_end_conflicts']} rear-end conflicts"
+            f" ({time.perf_counter() - started:.1f} s)"
+        )
+        print(f"wrote {args.out}")
+    elif not args.quiet:
         print(
             f"{row['run_id']}: detected {row['detected_time_s']:.2f} s ({row['detected_source']}), "
             f"first TTC {row['first_ttc_s']:.3f} s, collision {'YES' if row['collision'] else 'NO'}, "
@@ -234,7 +244,8 @@ def _check_scene(config: Any) -> None:
             config.scene.av_speed_mph,
             f"cars would exceed road.speed_limit_mps = {config.road.speed_limit_mps:g}; SUMO refuses",
         )
-    paper_timeline(config, read_geometry(build_network(config.road)))
+    if config.run.scenario == "paper":
+        paper_timeline(config, read_geometry(build_network(config.road)))
 
 
 def _sweep(args: argparse.Namespace) -> int:

@@ -1,6 +1,7 @@
 """The run configuration: frozen, validated dataclasses, loaded from TOML with units in the key names.
 
-Tables: [run], [scene], [road], [sensor], [v2v], [braking], [ttc]. Any key left out keeps its
+Tables: [run], [scene], [road], [sensor], [v2v], [braking], [ttc], [density] (read only when
+run.scenario = "density"). Any key left out keeps its
 default; an unknown table or key, a wrong type or an out-of-range value raises ConfigError naming
 the dotted key and the value.
 """
@@ -16,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from scenarios.density import DensityConfig
 from sumo_net.spec import FT_TO_M, RoadSpec
 from v2v_controller.braking import BrakingConfig
 from v2v_controller.channel import ChannelConfig
@@ -33,6 +35,10 @@ from v2v_controller.validation import (
 )
 
 MPH_TO_MPS = 0.44704
+
+SCENARIOS: tuple[str, ...] = ("paper", "density")
+"""Scenario families: the paper's case study (one AV, one transmitter, one pedestrian) and random
+multilane traffic (scenarios.density). Their runners are registered in scenarios.registry."""
 
 
 @dataclass(frozen=True)
@@ -99,14 +105,16 @@ class SceneConfig:
 
 @dataclass(frozen=True)
 class RunSettings:
-    """[run]: strategy, seed and the simulation step (the paper's 0.02 s)."""
+    """[run]: scenario family, strategy, seed and the simulation step (the paper's 0.02 s)."""
 
     strategy: str = "v2v"
     seed: int = 0
     step_length_s: float = 0.02
     max_duration_s: float = 300.0
+    scenario: str = "paper"
 
     def __post_init__(self) -> None:
+        require_choice("run.scenario", self.scenario, SCENARIOS)
         require_choice("run.strategy", self.strategy, STRATEGIES)
         require_int("run.seed", self.seed, 0)
         require_positive("run.step_length_s", self.step_length_s)
@@ -124,6 +132,7 @@ class RunConfig:
     v2v: ChannelConfig = field(default_factory=ChannelConfig)
     braking: BrakingConfig = field(default_factory=BrakingConfig)
     ttc: TTCConfig = field(default_factory=TTCConfig)
+    density: DensityConfig = field(default_factory=DensityConfig)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Plain nested dict (TOML tables) of every value."""
@@ -135,6 +144,10 @@ class RunConfig:
         ids stay valid (see _ADDED_KEYS).
         """
         content = self.to_dict()
+        if self.run.scenario == "paper":
+            # The paper scene reads no [density] table; its run ids predate the scenario families.
+            del content["density"]
+            del content["run"]["scenario"]
         for (table, key), inert in _ADDED_KEYS.items():
             if content[table].get(key) == inert:
                 del content[table][key]
@@ -142,14 +155,18 @@ class RunConfig:
         return hashlib.sha256(canonical.encode()).hexdigest()[:12]
 
     def run_id(self) -> str:
-        """A readable, unique name: speed, strategy and the configuration's digest."""
-        return f"{self.scene.av_speed_mph:g}mph_{self.run.strategy}_{self.digest()[:8]}"
+        """A readable, unique name: (scenario,) speed, strategy and the configuration's digest."""
+        prefix = "" if self.run.scenario == "paper" else f"{self.run.scenario}_"
+        return f"{prefix}{self.scene.av_speed_mph:g}mph_{self.run.strategy}_{self.digest()[:8]}"
 
 
 # Keys added after the first published results, with the value that behaves as before they existed.
 _ADDED_KEYS: dict[tuple[str, str], Any] = {
     ("road", "extra_crossings_x_m"): (),
     ("sensor", "mount_height_m"): None,
+    ("sensor", "position_sigma_m"): 0.0,
+    ("sensor", "velocity_sigma_mps"): 0.0,
+    ("sensor", "detection_probability"): 1.0,
 }
 
 TABLES: dict[str, type] = {
@@ -160,6 +177,7 @@ TABLES: dict[str, type] = {
     "v2v": ChannelConfig,
     "braking": BrakingConfig,
     "ttc": TTCConfig,
+    "density": DensityConfig,
 }
 
 

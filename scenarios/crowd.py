@@ -19,7 +19,7 @@ import numpy as np
 
 from scenarios.sumo_adapter import Backend, SumoOptions, SumoSession
 from sumo_net import RoadSpec, build_network, read_geometry
-from sumo_net.geometry import CrossingInfo, RoadGeometry
+from sumo_net.geometry import CrossingInfo, RoadGeometry, edge_at
 from v2v_controller.braking import BrakingConfig
 from v2v_controller.channel import ChannelConfig
 from v2v_controller.controller import TTCConfig
@@ -102,7 +102,7 @@ def crowd_routes_xml(spec: CrowdSpec, geometry: RoadGeometry) -> str:
                 along = (
                     spec.margin_m + (spec.per_lane - 1 - k) * spec.spacing_m + (lane - 1) * spec.spacing_m / 2
                 )
-                edge = _edge_at(route, direction, along, geometry)
+                edge = edge_at(geometry, route, direction, along)
                 start, _ = geometry.edge_spans_m[edge]
                 origin = geometry.edge_spans_m[route[0]][0]
                 x = origin + direction * along
@@ -121,25 +121,6 @@ def crowd_routes_xml(spec: CrowdSpec, geometry: RoadGeometry) -> str:
     lines += [line for _, line in sorted(departures, key=lambda item: item[0])]
     lines.append("</routes>")
     return "\n".join(lines) + "\n"
-
-
-def _edge_at(route: tuple[str, ...], direction: int, along_m: float, geometry: RoadGeometry) -> str:
-    """The edge of `route` that holds the point `along_m` from the route's start (not within 3 m
-    of a junction, so that a departure never lands on an internal lane).
-    """
-    origin = geometry.edge_spans_m[route[0]][0]
-    x = origin + direction * along_m
-    for edge in route:
-        start, end = geometry.edge_spans_m[edge]
-        low, high = min(start, end), max(start, end)
-        if low + 3.0 <= x <= high - 3.0:
-            return edge
-    # On a junction: move to the next edge's start.
-    for edge in route:
-        start, _ = geometry.edge_spans_m[edge]
-        if direction * (start - x) >= 0:
-            return edge
-    return route[-1]
 
 
 def pedestrian_position(

@@ -30,6 +30,10 @@ from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 # Speed mode 34 = bit 1 (respect max acceleration) + bit 5 (disregard right of way inside the
 # junction); safe-speed, max-deceleration and right-of-way checks off: the controller alone brakes.
 CONTROLLED_SPEED_MODE = 34
+# Speed mode 35 = 34 + bit 0 (safe speed): the controller's command, but never faster than SUMO's
+# car following allows behind the leader (traffic, where the AV also has a leader to mind).
+FOLLOWING_SPEED_MODE = 35
+_DEFAULT_SPEED_MODE, _DEFAULT_LANE_CHANGE_MODE = 31, 1621  # SUMO's defaults
 
 Backend = Literal["libsumo", "traci"]
 BACKENDS: tuple[Backend, ...] = ("libsumo", "traci")
@@ -180,6 +184,8 @@ class SumoSession:
         self._subscribed_persons: set[str] = set()
         self._watch_radius_m: float | None = None
         self._watch_ids: frozenset[str] = frozenset()
+        self._prune = False
+        self._min_gaps: dict[str, float] = {}
 
     def __enter__(self) -> SumoSession:
         self._workdir = Path(tempfile.mkdtemp(prefix="v2v-sumo-"))
@@ -245,26 +251,47 @@ class SumoSession:
         except Exception as error:
             raise SumoError(f"SUMO step failed: {error}") from error
         self._time_s = float(self._sumo.simulation.getTime())
+        if self._prune:
+            # Continuous traffic: forget the vehicles that have left (their sizes are all we keep).
+            for vid in self._sumo.simulation.getArrivedIDList():
+                self._sizes.pop(vid, None)
+                self._min_gaps.pop(vid, None)
         return self._time_s
+
+    def prune_arrivals(self) -> None:
+        """From now on drop what is kept per vehicle when it leaves the network (one extra call per
+        step; for roads where traffic keeps flowing in and out).
+        """
+        self._prune = True
 
     @property
     def time_s(self) -> float:
         """Current simulation time (s), as of the last step."""
         return self._time_s
 
-    def take_control(self, vehicle_id: str) -> None:
-        """Hand the vehicle's longitudinal control to the project: SUMO's own checks off, no lane changes."""
-        self._sumo.vehicle.setSpeedMode(vehicle_id, CONTROLLED_SPEED_MODE)
+    def take_control(self, vehicle_id: str, speed_mode: int = CONTROLLED_SPEED_MODE) -> None:
+        """Hand the vehicle's longitudinal control to the project: SUMO's own checks off (all of
+        them with the default mode; all but the safe speed behind a leader with
+        FOLLOWING_SPEED_MODE), no lane changes.
+        """
+        self._sumo.vehicle.setSpeedMode(vehicle_id, speed_mode)
         self._sumo.vehicle.setLaneChangeMode(vehicle_id, 0)
 
     def release_control(self, vehicle_id: str) -> None:
-        """Give the vehicle back to SUMO's own driver model (speed mode 31, SUMO's default)."""
+        """Give the vehicle back to SUMO's own driver model (SUMO's default speed and lane-change
+        modes).
+        """
         self._sumo.vehicle.setSpeed(vehicle_id, -1.0)
-        self._sumo.vehicle.setSpeedMode(vehicle_id, 31)
+        self._sumo.vehicle.setSpeedMode(vehicle_id, _DEFAULT_SPEED_MODE)
+        self._sumo.vehicle.setLaneChangeMode(vehicle_id, _DEFAULT_LANE_CHANGE_MODE)
 
     def hold_lane(self, vehicle_id: str) -> None:
         """No lane changes for a SUMO-driven vehicle (the scene has none)."""
         self._sumo.vehicle.setLaneChangeMode(vehicle_id, 0)
+
+    def vehicle_count(self) -> int:
+        """How many vehicles are in the network now."""
+        return int(self._sumo.vehicle.getIDCount())
 
     def vehicle_ids(self) -> tuple[str, ...]:
         """Ids of the vehicles in the network now."""
@@ -386,10 +413,15 @@ class SumoSession:
         depart_pos_m: float,
         type_id: str,
         size_m: tuple[float, float],
+        height_m: float | None = None,
     ) -> None:
-        """Insert a pedestrian now, walking `edges`; place it with `place_pedestrian` in the same step."""
+        """Insert a pedestrian now, walking `edges`; place it with `place_pedestrian` in the same
+        step. `height_m` None keeps its type's height.
+        """
         self._sumo.person.add(ped_id, edges[0], depart_pos_m, depart=-3, typeID=type_id)
         self._sumo.person.appendWalkingStage(ped_id, list(edges), arrivalPos=1.0)
+        if height_m is not None:
+            self._sumo.person.setHeight(ped_id, height_m)
         self._ped_sizes[ped_id] = size_m
 
     def place_pedestrian(
@@ -402,6 +434,29 @@ class SumoSession:
                 ped_id, _CMD_GET_VEHICLE_VARIABLE, self._watch_radius_m, _CONTEXT_VARS
             )
         self._placed.add(ped_id)
+
+    def remove_pedestrian(self, ped_id: str) -> None:
+        """Take a placed pedestrian out of the simulation (it has crossed)."""
+        self._sumo.person.remove(ped_id)
+        self._placed.discard(ped_id)
+        self._subscribed_persons.discard(ped_id)
+        self._ped_previous.pop(ped_id, None)
+        self._ped_sizes.pop(ped_id, None)
+        self._ped_heights.pop(ped_id, None)
+
+    def follower(self, vehicle_id: str, horizon_m: float) -> tuple[str, float, float] | None:
+        """The vehicle behind `vehicle_id` in its lane within `horizon_m`: (id, bumper-to-bumper gap
+        in m, speed in m/s), or None. (SUMO's getFollower measures from the follower's front plus
+        its minGap; the gap here adds that minGap back.)
+        """
+        vehicle = self._sumo.vehicle
+        follower_id, distance_m = vehicle.getFollower(vehicle_id, horizon_m)
+        if not follower_id or distance_m < -1e6:
+            return None
+        min_gap = self._min_gaps.get(follower_id)
+        if min_gap is None:
+            min_gap = self._min_gaps[follower_id] = float(vehicle.getMinGap(follower_id))
+        return follower_id, float(distance_m) + min_gap, float(vehicle.getSpeed(follower_id))
 
     def contacts(self) -> list[ContactEvent]:
         """Contacts SUMO found in the last step (each overlap is reported again every step)."""

@@ -25,14 +25,17 @@ from typing import Any, TextIO
 
 from analysis.io import write_series
 from analysis.store import finished_ok, package_version, read_record, record_row, run_key, write_record
-from analysis.summary import SUMMARY_COLUMNS
+from analysis.summary import DENSITY_COLUMNS, SUMMARY_COLUMNS
 from scenarios.config import RunConfig
 from v2v_controller.validation import ConfigError
 
 
 def failed_row(config: RunConfig, error: BaseException) -> dict[str, Any]:
     """A summary row for a run that failed: its identity, NaN results and the error."""
-    row: dict[str, Any] = dict.fromkeys(SUMMARY_COLUMNS, math.nan)
+    density = config.run.scenario == "density"
+    row: dict[str, Any] = dict.fromkeys(DENSITY_COLUMNS if density else SUMMARY_COLUMNS, math.nan)
+    if density:
+        row["scenario"] = "density"
     row.update(
         run_id=config.run_id(),
         speed_mph=config.scene.av_speed_mph,
@@ -67,15 +70,16 @@ def execute_run(
     """Run one configuration and write its series; never raises: a failure becomes its row.
 
     With a `store_key`, the run's record (row, error, traceback) is written last, atomically, so a
-    killed sweep leaves only whole results. `run_options` go to `run_paper_scene`.
+    killed sweep leaves only whole results. `run_options` go to the scenario's runner
+    (scenarios.registry).
     """
-    # Imported here so that a worker process loads libsumo only when it runs.
-    from scenarios.runner import run_paper_scene
+    # Imported here so that a worker process loads the runners (and SUMO) only when it runs.
+    from scenarios.registry import runner_for
 
     traceback_text = ""
     series_file: Path | None = None
     try:
-        result = run_paper_scene(config, cache_dir, **run_options)
+        result = runner_for(config.run.scenario)(config, cache_dir, **run_options)
         series_file = write_series(out_dir, result.run_id, result.series)
         row = result.summary
     except Exception as error:  # fault isolation: one bad run must not take the sweep down

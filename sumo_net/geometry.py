@@ -160,3 +160,22 @@ def read_geometry(net_path: Path) -> RoadGeometry:
         edge_spans_m={edge_id: _span(net.getEdge(edge_id)) for edge_id in (*eastbound, *westbound)},
         pedestrian_route=main.pedestrian_route,
     )
+
+
+def edge_at(geometry: RoadGeometry, route: tuple[str, ...], direction: int, along_m: float) -> str:
+    """The edge of `route` that holds the point `along_m` from the route's start (not within 3 m
+    of a junction, so that a departure never lands on an internal lane).
+    """
+    origin = geometry.edge_spans_m[route[0]][0]
+    x = origin + direction * along_m
+    for edge in route:
+        start, end = geometry.edge_spans_m[edge]
+        low, high = min(start, end), max(start, end)
+        if low + 3.0 <= x <= high - 3.0:
+            return edge
+    # On a junction: move to the next edge's start.
+    for edge in route:
+        start, _ = geometry.edge_spans_m[edge]
+        if direction * (start - x) >= 0:
+            return edge
+    return route[-1]

@@ -36,7 +36,7 @@ def test_defaults() -> None:
 
 def test_to_dict_has_every_table() -> None:
     tables = RunConfig().to_dict()
-    assert set(tables) == {"run", "scene", "road", "sensor", "v2v", "braking", "ttc"}
+    assert set(tables) == {"run", "scene", "road", "sensor", "v2v", "braking", "ttc", "density"}
     assert tables["scene"]["av_speed_mph"] == 45.0
 
 

@@ -159,6 +159,25 @@ class AVController:
             speed,
         )
 
+    def path_clear(self, snapshot: WorldSnapshot, lookahead_m: float, margin_m: float = 0.5) -> bool:
+        """Whether no pedestrian the AV knows of (own sensor, or V2V under its strategy) stands in
+        its path: from its rear to `lookahead_m` beyond its front bumper, within half its width plus
+        `margin_m` of its centreline. An AV that has braked resumes only on a clear path; True when
+        the AV is not in the snapshot.
+        """
+        av = snapshot.vehicle(self.av_id)
+        if av is None or not (self._own or self._v2v):
+            return True
+        ux, uy = av.unit
+        half_width = av.width_m / 2.0 + margin_m
+        for item in self._usable(snapshot.time_s).values():
+            dx, dy = item.x_m - av.x_m, item.y_m - av.y_m
+            ahead = dx * ux + dy * uy
+            lateral = -dx * uy + dy * ux
+            if -av.length_m <= ahead <= lookahead_m and abs(lateral) <= half_width:
+                return False
+        return True
+
     def decide(
         self,
         snapshot: WorldSnapshot,

@@ -1,0 +1,113 @@
+"""Aggregation over replications (seeds): means with t confidence intervals, pooled rates with
+Wilson score intervals. Pure pandas and numpy.
+
+Two kinds of measure:
+- a per-run quantity (peak deceleration, a follower's smallest TTC, the lead time): the mean over
+  the runs that have it, with a two-sided 95 % Student-t interval (n - 1 degrees of freedom);
+- a rate of events among trials (collisions per encounter, rear-end conflicts per braking episode):
+  pooled over the runs (sum of events / sum of trials) with a 95 % Wilson score interval. Pooling
+  treats trials as independent, which they are nearly (one pedestrian rarely meets two AVs), and
+  it is exact where a per-run rate is undefined (a run without encounters).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+Z_95 = 1.959963984540054
+"""The standard normal's 97.5 % quantile."""
+
+# Student-t 97.5 % quantiles for 1-30 degrees of freedom (beyond: interpolated in 1/df to Z_95).
+_T_975 = (
+    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
+    2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,
+    2.045, 2.042,
+)  # fmt: skip
+
+
+def t_975(df: int) -> float:
+    """Student's t 97.5 % quantile for `df` >= 1 degrees of freedom (3 decimals; beyond 30, the
+    1/df interpolation between t(30) and the normal, within 0.002 of the exact value).
+    """
+    if df < 1:
+        raise ValueError(f"degrees of freedom must be >= 1, not {df}")
+    if df <= len(_T_975):
+        return _T_975[df - 1]
+    weight = len(_T_975) / df
+    return Z_95 + (_T_975[-1] - Z_95) * weight
+
+
+def mean_ci(values: Sequence[float] | np.ndarray) -> tuple[float, float, float, int]:
+    """(mean, low, high, n) over the finite values; the interval is NaN for fewer than 2."""
+    data = np.asarray(values, dtype=float)
+    data = data[np.isfinite(data)]
+    n = int(data.size)
+    if n == 0:
+        return math.nan, math.nan, math.nan, 0
+    mean = float(data.mean())
+    if n < 2:
+        return mean, math.nan, math.nan, n
+    half = t_975(n - 1) * float(data.std(ddof=1)) / math.sqrt(n)
+    return mean, mean - half, mean + half, n
+
+
+def wilson_ci(events: float, trials: float) -> tuple[float, float, float]:
+    """(rate, low, high) of `events` in `trials` with the 95 % Wilson score interval; NaN without trials."""
+    if trials <= 0:
+        return math.nan, math.nan, math.nan
+    p = events / trials
+    z2 = Z_95 * Z_95
+    centre = (p + z2 / (2 * trials)) / (1 + z2 / trials)
+    half = Z_95 * math.sqrt(p * (1 - p) / trials + z2 / (4 * trials * trials)) / (1 + z2 / trials)
+    return p, max(0.0, centre - half), min(1.0, centre + half)
+
+
+RATES: dict[str, tuple[str, str]] = {
+    "collision_rate": ("collisions", "encounters"),
+    "conflict_rate": ("conflicts", "encounters"),
+    "rear_end_conflict_rate": ("rear_end_conflicts", "followed_episodes"),
+}
+"""Pooled rates: name -> (events column, trials column)."""
+
+MEANS: tuple[str, ...] = (
+    "peak_decel_mps2", "mean_peak_decel_mps2", "peak_jerk_mps3", "hard_braking_s", "follower_min_gap_m",
+    "follower_min_ttc_s", "follower_max_drac_mps2", "lead_time_mean_s", "v2v_first_share",
+    "impact_speed_mean_mps", "min_ttc_s", "v2v_age_mean_s", "encounters", "collisions",
+    "rear_end_collisions", "human_ped_contacts", "messages_delivered", "messages_lost",
+)  # fmt: skip
+"""Per-run measures averaged over seeds."""
+
+
+def aggregate(summary: pd.DataFrame, by: Sequence[str]) -> pd.DataFrame:
+    """One row per group of `by` (e.g. speed, strategy, latency): the runs (ok and failed), every
+    pooled rate as `<rate>`, `<rate>_low`, `<rate>_high` with its events and trials, and every mean
+    as `<measure>_mean`, `_low`, `_high`. Failed runs (a non-empty error) are left out of the numbers.
+    """
+    ok = summary[summary["error"].fillna("").astype(str) == ""]
+    groups = summary.groupby(list(by), sort=True, dropna=False)
+    rows = []
+    for key, group in groups:
+        key = key if isinstance(key, tuple) else (key,)
+        runs = ok.loc[ok.index.intersection(group.index)]
+        row: dict[str, float | int | str] = dict(zip(by, key, strict=True))
+        row["runs"] = len(group)
+        row["failed"] = len(group) - len(runs)
+        for name, (events_col, trials_col) in RATES.items():
+            if events_col not in runs or trials_col not in runs:
+                continue
+            events = float(runs[events_col].fillna(0).sum())
+            trials = float(runs[trials_col].fillna(0).sum())
+            rate, low, high = wilson_ci(events, trials)
+            row.update({name: rate, f"{name}_low": low, f"{name}_high": high})
+            row[f"{name}_events"], row[f"{name}_trials"] = int(events), int(trials)
+        for name in MEANS:
+            if name not in runs:
+                continue
+            mean, low, high, n = mean_ci(runs[name].to_numpy(dtype=float))
+            row.update({f"{name}_mean": mean, f"{name}_low": low, f"{name}_high": high, f"{name}_n": n})
+        rows.append(row)
+    return pd.DataFrame(rows)

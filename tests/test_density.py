@@ -1,0 +1,217 @@
+"""The density scenario: the plan it draws, its configuration errors, parked occluders, the hand-back
+rule, and small seeded runs on real libsumo (equipped vehicles detect, AVs brake, results repeat)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from analysis.summary import DENSITY_COLUMNS
+from scenarios.config import RunConfig, apply_overrides
+from scenarios.density import (
+    DensityConfig,
+    crossing_path,
+    density_routes_xml,
+    parked_vehicles,
+    pedestrian_at,
+    plan_density,
+)
+from scenarios.density_run import run_density
+from scenarios.sumo_adapter import SumoOptions, SumoSession
+from sumo_net import RoadSpec, build_network, read_geometry
+from v2v_controller.braking import BrakingConfig
+from v2v_controller.channel import ChannelConfig
+from v2v_controller.controller import AVController, TTCConfig
+from v2v_controller.sensor import Detection, SensorConfig, visible_share
+from v2v_controller.strategy import get_strategy
+from v2v_controller.validation import ConfigError
+from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
+
+ROAD = RoadSpec(length_m=1200.0, crossing_x_m=600.0)
+
+
+@pytest.fixture(scope="module")
+def geometry():
+    return read_geometry(build_network(ROAD))
+
+
+def _config(**density: object) -> RunConfig:
+    values = {"duration_s": 40.0, "ped_rate_per_h": 360.0, "av_share": 0.3, **density}
+    return apply_overrides(
+        RunConfig(),
+        {
+            "run": {"scenario": "density", "seed": 3},
+            "scene": {"av_speed_mph": 30.0},
+            "road": {"length_m": ROAD.length_m, "crossing_x_m": ROAD.crossing_x_m},
+            "density": values,
+        },
+    )
+
+
+def test_plan_is_seeded_and_follows_the_configured_rates(geometry) -> None:
+    config = DensityConfig(flow_veh_per_h_per_lane=900.0, duration_s=600.0, ped_rate_per_h=600.0)
+    a = plan_density(config, geometry, 13.4, 1.2192, np.random.default_rng(7))
+    b = plan_density(config, geometry, 13.4, 1.2192, np.random.default_rng(7))
+    c = plan_density(config, geometry, 13.4, 1.2192, np.random.default_rng(8))
+    assert a == b and a != c
+    # Entries after t = 0 over 600 s in 4 lanes at 900 veh/h/lane: 600 expected (Poisson-like).
+    entering = [v for v in a.vehicles if v.depart_s > 0.0]
+    assert abs(len(entering) - 600) < 4 * math.sqrt(600)
+    # No two entries of a lane closer than the minimum headway.
+    for lane in {(v.direction, v.lane_index) for v in a.vehicles}:
+        times = sorted(v.depart_s for v in entering if (v.direction, v.lane_index) == lane)
+        assert min(np.diff(times)) >= config.min_headway_s - 1e-9
+    # Roles: AVs av_share, equipped equipped_share of the rest.
+    roles = [v.role for v in a.vehicles]
+    n = len(roles)
+    assert abs(roles.count("av") / n - 0.1) < 4 * math.sqrt(0.1 * 0.9 / n)
+    others = n - roles.count("av")
+    assert abs(roles.count("equipped") / others - 0.5) < 4 * math.sqrt(0.25 / others)
+    # Pedestrians: Poisson arrivals at 600/h over the ~585 s they may start in.
+    assert abs(len(a.pedestrians) - 600 * 585 / 3600) < 4 * math.sqrt(97.5)
+    assert all(p.start_s >= config.ped_start_s for p in a.pedestrians)
+    children = sum(p.child for p in a.pedestrians)
+    assert 0 < children < len(a.pedestrians)
+
+
+def test_vehicles_on_the_road_at_start_are_listed_leaders_first(geometry) -> None:
+    plan = plan_density(DensityConfig(), geometry, 20.0, 1.2192, np.random.default_rng(1))
+    xml = density_routes_xml(plan, geometry)
+    assert xml.count("<vehicle ") == len(plan.vehicles)
+    at_start = [v for v in plan.vehicles if v.depart_s == 0.0]
+    assert at_start, "a stationary road starts with vehicles on it"
+    order = [line for line in xml.splitlines() if 'depart="0.00"' in line]
+    alongs = {v.vehicle_id: v.along_m for v in at_start}
+    listed = [alongs[line.split('id="')[1].split('"')[0]] for line in order]
+    assert listed == sorted(listed, reverse=True)
+    assert 'jmIgnoreJunctionFoeProb="1"' in xml  # AVs do not see pedestrians through SUMO
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "needle"),
+    [
+        ("vehicle_mix", [0.5, 0.5], "density.vehicle_mix"),
+        ("vehicle_mix", [0.5, 0.5, 0.5, 0.5], "add up to 1"),
+        ("flow_veh_per_h_per_lane", 4000.0, "density.flow_veh_per_h_per_lane"),
+        ("av_share", 1.5, "density.av_share"),
+        ("parked_type", "bus", "density.parked_type"),
+        ("parked_per_side", -1, "density.parked_per_side"),
+    ],
+)
+def test_bad_density_values_name_the_key(key: str, value: object, needle: str) -> None:
+    with pytest.raises(ConfigError, match=needle.replace(".", r"\.")):
+        apply_overrides(RunConfig(), {"density": {key: value}})
+
+
+def test_paper_run_ids_do_not_change_with_the_density_table() -> None:
+    # The paper scene ignores [density]; its ids are those published before the scenario families.
+    assert RunConfig().run_id() == "45mph_v2v_e24f3513"
+    assert apply_overrides(RunConfig(), {"density": {"av_share": 0.5}}).run_id() == "45mph_v2v_e24f3513"
+    assert _config().run_id().startswith("density_30mph_v2v_")
+
+
+def test_a_parked_suv_hides_a_child_stepping_out(geometry) -> None:
+    crossing = geometry.crossings[0]
+    config = DensityConfig(parked_per_side=1, parked_type="suv")
+    parked = parked_vehicles(config, geometry)
+    assert len(parked) == 2  # one per approach kerb
+    # An eastbound AV in the outside lane, 40 m before the crossing.
+    lane_y = geometry.eastbound_lanes[1].centre_y_m
+    av = VehicleState("av", crossing.x_m - 40.0, lane_y, 90.0, 13.0, 0.0, 4.88, 1.84, 1.44)
+    start_y, _ = crossing_path(crossing, +1)
+    child = PedestrianState("p", crossing.x_m, start_y + 0.5, 0.0, 1.2, 0.0, 0.215, 0.478, 1.2)
+    sensor = SensorConfig(mount_height_m=1.9)
+    assert visible_share(av, child, [av], sensor) == 1.0
+    assert visible_share(av, child, [av, *parked], sensor) == 0.0
+    # Once in the lane, past the parked car's side, the child is in view again.
+    out = child._replace(y_m=crossing.south_y_m + 1.0)
+    assert visible_share(av, out, [av, *parked], sensor) == 1.0
+
+
+def test_pedestrian_walks_sidewalk_to_sidewalk(geometry) -> None:
+    crossing = geometry.crossings[0]
+    plan = plan_density(DensityConfig(ped_rate_per_h=600.0), geometry, 13.4, 1.2192, np.random.default_rng(2))
+    ped = plan.pedestrians[0]
+    start, end = crossing_path(crossing, ped.direction)
+    assert pedestrian_at(ped, crossing, ped.start_s - 0.01) is None
+    assert pedestrian_at(ped, crossing, ped.start_s)[1] == pytest.approx(start)
+    walk_s = abs(end - start) / ped.speed_mps
+    assert pedestrian_at(ped, crossing, ped.start_s + walk_s - 1e-6)[1] == pytest.approx(end, abs=1e-5)
+    assert pedestrian_at(ped, crossing, ped.start_s + walk_s + 0.01) is None
+
+
+def test_an_av_resumes_only_on_a_clear_path() -> None:
+    controller = AVController(
+        "av", get_strategy("v2v", "strategy"), BrakingConfig(), TTCConfig(), ChannelConfig(),
+        SensorConfig(), 13.0, 0.02,
+    )  # fmt: skip
+    av = VehicleState("av", 100.0, 0.0, 90.0, 0.0, 0.0, 4.5, 1.8)
+    snapshot = WorldSnapshot(10.0, (av,), ())
+    assert controller.path_clear(snapshot, 20.0)
+    for y_m, clear in ((0.0, False), (1.3, False), (1.5, True), (-1.3, False)):
+        own = [Detection("av", "p", "pedestrian", 105.0, y_m, 0.0, 1.2, 10.0, 1.0)]
+        controller.decide(snapshot, own, [])
+        assert controller.path_clear(snapshot, 20.0) is clear, y_m
+    own = [Detection("av", "p", "pedestrian", 125.5, 0.0, 0.0, 1.2, 10.0, 1.0)]  # beyond 20 m ahead
+    controller.decide(snapshot, own, [])
+    assert controller.path_clear(snapshot, 20.0)
+
+
+def test_sumo_follower_gap_is_the_bumper_to_bumper_distance(geometry) -> None:
+    route = " ".join(geometry.eastbound_route)
+    xml = f"""<routes>
+  <vType id="car" length="4.88" width="1.84" minGap="2.5" sigma="0" speedDev="0"/>
+  <vType id="truck" length="8.5" width="2.5" minGap="3.0" sigma="0" speedDev="0"/>
+  <vehicle id="lead" type="car" depart="0" departLane="1" departPos="300" departSpeed="10">
+    <route edges="{route}"/></vehicle>
+  <vehicle id="back" type="truck" depart="0" departLane="1" departPos="260" departSpeed="10">
+    <route edges="{route}"/></vehicle>
+</routes>"""
+    with SumoSession(build_network(ROAD), xml, SumoOptions(0.02, 1)) as sim:
+        sim.step()
+        found = sim.follower("lead", 150.0)
+        lead_x = sim.api.vehicle.getPosition("lead")[0]
+        back_x = sim.api.vehicle.getPosition("back")[0]
+    assert found is not None and found[0] == "back"
+    assert found[1] == pytest.approx(lead_x - 4.88 - back_x, abs=1e-6)
+    assert found[2] == pytest.approx(10.0, abs=0.1)
+
+
+@pytest.fixture(scope="module")
+def small_run():
+    return run_density(_config())
+
+
+def test_small_density_run_detects_brakes_and_measures(small_run) -> None:
+    row = small_run.summary
+    assert tuple(row) == DENSITY_COLUMNS
+    assert row["error"] == ""
+    assert row["messages_delivered"] > 0, "equipped vehicles broadcast what they see"
+    assert row["encounters"] > 0 and row["braking_avs"] > 0, "AVs meet pedestrians and brake"
+    assert row["followed_episodes"] > 0 and math.isfinite(row["follower_min_gap_m"])
+    assert 0.0 < row["peak_decel_mps2"] <= 9.0 + 1e-6
+    events = small_run.series
+    assert set(events["kind"]) == {"encounter", "av", "episode"}
+    assert (events["kind"] == "encounter").sum() == row["encounters"]
+
+
+def test_density_run_repeats_exactly_and_the_cull_is_exact(small_run) -> None:
+    again = run_density(_config())
+    unculled = run_density(_config(), watch=False)
+    first = json.dumps(small_run.summary, sort_keys=True, default=str)
+    assert json.dumps(again.summary, sort_keys=True, default=str) == first
+    assert json.dumps(unculled.summary, sort_keys=True, default=str) == first
+    assert small_run.series.equals(again.series)
+
+
+def test_strategies_share_the_scene() -> None:
+    # Same seed: the same traffic and pedestrians, whatever the strategy.
+    base = _config(duration_s=20.0)
+    other = dataclasses.replace(base, run=dataclasses.replace(base.run, strategy="no_v2v"))
+    a, b = run_density(base).summary, run_density(other).summary
+    assert a["vehicles_planned"] == b["vehicles_planned"] and a["pedestrians"] == b["pedestrians"]
+    assert a["avs_planned"] == b["avs_planned"]
