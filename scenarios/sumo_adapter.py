@@ -52,6 +52,11 @@ class SumoError(RuntimeError):
     """SUMO refused or failed a run (bad input it rejects, an aborted simulation)."""
 
 
+SUMO_SEED_MODULUS = 2**31
+"""SUMO reads --seed as a signed 32-bit integer; the run's seed (any integer >= 0, e.g. a
+replication's 32-bit derived seed) is taken modulo 2^31 for it. Seeds below 2^31 pass unchanged."""
+
+
 @dataclass(frozen=True)
 class SumoOptions:
     """Command-line options for SUMO that matter to the results."""
@@ -66,7 +71,7 @@ class SumoOptions:
         return [
             "--step-length", f"{self.step_length_s}",
             "--step-method.ballistic", "true",
-            "--seed", str(self.seed),
+            "--seed", str(self.seed % SUMO_SEED_MODULUS),
             "--collision.check-junctions", "true",
             "--collision.action", "warn",
             "--intermodal-collision.action", "warn",

@@ -34,3 +34,14 @@ def test_unknown_backend_and_gui_without_traci_are_config_errors(tmp_path) -> No
         SumoSession(tmp_path / "x.net.xml", "", None, backend="sumo")  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="--gui"):
         SumoSession(tmp_path / "x.net.xml", "", None, backend="libsumo", gui=GuiOptions())  # type: ignore[arg-type]
+
+
+def test_a_replication_seed_above_2_31_starts_sumo() -> None:
+    # Replications derive 32-bit seeds; SUMO's --seed is a signed 32-bit integer.
+    from scenarios.sumo_adapter import SumoOptions, SumoSession
+    from sumo_net import RoadSpec, build_network
+
+    options = SumoOptions(0.02, 3031610183)
+    assert options.arguments()[options.arguments().index("--seed") + 1] == str(3031610183 - 2**31)
+    with SumoSession(build_network(RoadSpec()), "<routes/>\n", options) as sim:
+        assert sim.step() > 0.0
