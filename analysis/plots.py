@@ -5,9 +5,11 @@ global backend switch, no display needed). Each function writes one PNG atomical
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
+from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -136,4 +138,142 @@ def sweep_overview(summary: pd.DataFrame, path: Path) -> Path:
         axis.set_xlabel("AV speed (mph)")
         axis.grid(alpha=0.3)
     axes[0].legend(loc="best")
+    return _save(figure, path)
+
+
+# Extension figures (the report of the sensitivity sweeps). Each takes an aggregated table with a
+# rate column and its `_low` / `_high` Wilson bounds (analysis.aggregate).
+
+
+def rate_lines(
+    table: pd.DataFrame,
+    x: str,
+    rate: str,
+    series: str,
+    path: Path,
+    *,
+    x_label: str,
+    y_label: str,
+    title: str,
+    markers: dict[float, float] | None = None,
+    series_label: str = "{}",
+    bands: bool = True,
+) -> Path:
+    """One line per value of `series` (e.g. speed), `rate` against `x`, with its 95 % band (unless
+    `bands` is False, e.g. for a deterministic scene run once per point, where a one-trial interval
+    says nothing). `markers` {series value: x}: a marker at each series' tolerance (at rate 0).
+    """
+    figure = Figure(figsize=(8.5, 5.0))
+    axes = figure.add_subplot()
+    values = sorted(table[series].unique(), key=lambda v: (isinstance(v, str), v))
+    colours = _palette(values)
+    for value in values:
+        part = table[table[series] == value].sort_values(x)
+        colour = colours[value]
+        axes.plot(part[x], part[rate], "-o", ms=3.5, color=colour, label=series_label.format(value))
+        if bands and f"{rate}_low" in part:
+            axes.fill_between(part[x], part[f"{rate}_low"], part[f"{rate}_high"], color=colour, alpha=0.12)
+        if markers and value in markers and np.isfinite(markers[value]):
+            axes.plot([markers[value]], [0.0], marker="v", ms=9, color=colour, markeredgecolor="black")
+    axes.set_xlabel(x_label)
+    axes.set_ylabel(y_label)
+    axes.set_title(title)
+    axes.set_ylim(-0.03, 1.03 if table[f"{rate}_high"].max() > 0.5 else None)
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=8, ncol=2 if len(values) > 6 else 1, loc="best")
+    return _save(figure, path)
+
+
+def _palette(values: list[Any]) -> dict[Any, Any]:
+    """A colour per value: strategies keep their colours, numbers run along viridis."""
+    if all(v in COLOURS for v in values):
+        return {v: COLOURS[v] for v in values}
+    cmap = colormaps["viridis"]
+    count = max(1, len(values) - 1)
+    return {v: cmap(0.9 * k / count) for k, v in enumerate(values)}
+
+
+def rate_heatmap(
+    table: pd.DataFrame, x: str, y: str, rate: str, path: Path, *, x_label: str, y_label: str, title: str
+) -> Path:
+    """`rate` over the grid of `x` (columns) and `y` (rows), each cell annotated with its value."""
+    grid = table.pivot_table(index=y, columns=x, values=rate, aggfunc="first").sort_index()
+    figure = Figure(figsize=(1.0 + 0.75 * max(4, grid.shape[1]), 1.2 + 0.42 * max(4, grid.shape[0])))
+    axes = figure.add_subplot()
+    image = axes.imshow(
+        grid.to_numpy(dtype=float), cmap="magma_r", vmin=0.0, vmax=1.0, aspect="auto", origin="lower"
+    )
+    axes.set_xticks(range(grid.shape[1]), [f"{v:g}" for v in grid.columns])
+    axes.set_yticks(range(grid.shape[0]), [f"{v:g}" for v in grid.index])
+    for i in range(grid.shape[0]):
+        for j in range(grid.shape[1]):
+            value = grid.iat[i, j]
+            if np.isfinite(value):
+                axes.text(j, i, f"{value:.2f}", ha="center", va="center", fontsize=7,
+                          color="white" if value > 0.55 else "black")  # fmt: skip
+    axes.set_xlabel(x_label)
+    axes.set_ylabel(y_label)
+    axes.set_title(title)
+    figure.colorbar(image, ax=axes, label=rate.replace("_", " "))
+    return _save(figure, path)
+
+
+def strategy_panels(table: pd.DataFrame, path: Path, *, title: str) -> Path:
+    """By strategy against speed: pedestrian collision rate, rear-end conflict rate (both pooled,
+    95 % Wilson bands), mean peak deceleration and mean smallest follower TTC (95 % t bands).
+    """
+    panels = (
+        ("collision_rate", "AV-pedestrian collisions per encounter"),
+        ("rear_end_conflict_rate", "rear-end conflicts per braking episode"),
+        ("peak_decel_mps2_mean", "peak deceleration of braking AVs (m/s$^2$)"),
+        ("follower_min_ttc_s_mean", "follower's smallest TTC (s)"),
+    )
+    figure = Figure(figsize=(12, 8.5))
+    grid = figure.add_gridspec(2, 2, hspace=0.3, wspace=0.22)
+    for k, (column, label) in enumerate(panels):
+        axes = figure.add_subplot(grid[k // 2, k % 2])
+        base = column.removesuffix("_mean")
+        for strategy in [s for s in ("no_v2v", "v2v", "v2v_full_brake") if s in set(table["strategy"])]:
+            part = table[table["strategy"] == strategy].sort_values("speed_mph")
+            axes.plot(part["speed_mph"], part[column], STYLES[strategy], marker="o", ms=3.5,
+                      color=COLOURS[strategy], label=LABELS[strategy])  # fmt: skip
+            low, high = f"{base}_low", f"{base}_high"
+            if low in part:
+                axes.fill_between(
+                    part["speed_mph"], part[low], part[high], color=COLOURS[strategy], alpha=0.12
+                )
+        axes.set_xlabel("speed (mph)")
+        axes.set_ylabel(label)
+        axes.grid(alpha=0.3)
+        if k == 0:
+            axes.legend(fontsize=8)
+    figure.suptitle(title)
+    return _save(figure, path)
+
+
+def grouped_bars(
+    table: pd.DataFrame, group: str, column: str, path: Path, *, x_label: str, y_label: str, title: str
+) -> Path:
+    """Bars of `column` (with its `_low` / `_high` interval) per value of `group`, one bar per strategy."""
+    figure = Figure(figsize=(8.5, 4.8))
+    axes = figure.add_subplot()
+    groups = sorted(table[group].unique())
+    strategies = [s for s in ("no_v2v", "v2v", "v2v_full_brake") if s in set(table["strategy"])]
+    width = 0.8 / max(1, len(strategies))
+    base = column.removesuffix("_mean")
+    for k, strategy in enumerate(strategies):
+        part = table[table["strategy"] == strategy].set_index(group).reindex(groups)
+        xs = np.arange(len(groups)) + (k - (len(strategies) - 1) / 2) * width
+        values = part[column].to_numpy(dtype=float)
+        errors = None
+        if f"{base}_low" in part:
+            errors = np.vstack([values - part[f"{base}_low"], part[f"{base}_high"] - values])
+            errors = np.where(np.isfinite(errors), np.maximum(errors, 0.0), 0.0)
+        axes.bar(xs, values, width, yerr=errors, capsize=3, color=COLOURS[strategy], label=LABELS[strategy])
+    axes.set_xticks(range(len(groups)), [f"{g:g}" for g in groups])
+    axes.set_xlabel(x_label)
+    axes.set_ylabel(y_label)
+    axes.set_title(title)
+    axes.grid(alpha=0.3, axis="y")
+    axes.legend(fontsize=8)
     return _save(figure, path)

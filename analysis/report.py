@@ -27,8 +27,8 @@ def build_report(out_dir: Path) -> list[Path]:
     paper's tables need one run per speed and strategy: for any other grid nothing is written.
     """
     summary = read_summary(out_dir)
-    if summary.duplicated(["speed_mph", "strategy"]).any():
-        return []
+    if "scenario" in summary.columns or summary.duplicated(["speed_mph", "strategy"]).any():
+        return []  # density runs, or a grid beyond speed x strategy: analysis.findings reports it
     ok = summary[summary["error"].fillna("") == ""]
     written = [out_dir / "table2.md"]
     write_text_atomic(written[0], table2_markdown(summary))

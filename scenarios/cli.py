@@ -134,8 +134,15 @@ def _parser() -> argparse.ArgumentParser:
     )
     common(sweep, out_required=False)
 
-    report = commands.add_parser("report", help="rebuild table2.md and the figures from saved results")
-    report.add_argument("dir", type=Path, help="an output folder of run or sweep")
+    report = commands.add_parser(
+        "report",
+        help="write report.md and report.html (figures embedded) with the findings of saved sweeps;"
+        " for the paper's grid also table2.md and its figures",
+    )
+    report.add_argument(
+        "dir", type=Path, help="an output folder of run or sweep, or a folder holding several sweep folders"
+    )
+    report.add_argument("--quiet", action="store_true", help="no progress lines")
 
     bench = commands.add_parser(
         "bench", help="measure steps/s against bare SUMO and TraCI, the scaling series and the sweep"
@@ -295,6 +302,7 @@ def _sweep(args: argparse.Namespace) -> int:
         {
             "command": "sweep",
             "sweep": spec.name,
+            "description": spec.description,
             "grid": {key: list(values) for key, values in spec.grid},
             "replications": spec.replications,
             "seed": base.run.seed,
@@ -303,6 +311,10 @@ def _sweep(args: argparse.Namespace) -> int:
         },
     )
     written = build_report(args.out)
+    if any(not row.get("error") for row in rows):
+        from analysis.findings import write_findings
+
+        written += write_findings(args.out)
     failed = [row for row in rows if row.get("error")]
     if not args.quiet:
         print(
@@ -322,11 +334,14 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
+    from analysis.findings import find_sweeps, write_findings
     from analysis.report import build_report
 
-    if not (args.dir / "summary.csv").is_file():
-        raise ConfigError("dir", str(args.dir), "holds no summary.csv")
-    for path in build_report(args.dir):
+    if not args.dir.is_dir() or not find_sweeps(args.dir):
+        raise ConfigError("dir", str(args.dir), "holds no summary.csv, neither itself nor in a subfolder")
+    written = build_report(args.dir) if (args.dir / "summary.csv").is_file() else []
+    written += write_findings(args.dir, None if args.quiet else lambda line: print(line, file=sys.stderr))
+    for path in written:
         print(f"wrote {path}")
     return EXIT_OK
 

@@ -1,0 +1,152 @@
+"""Aggregation over seeds and the findings report: interval formulas against known values, the
+latency tolerance, and the report written from small sweeps (a constructed paper-scene table and a
+real two-seed density sweep through the CLI)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis.aggregate import aggregate, mean_ci, t_975, wilson_ci
+from analysis.findings import find_sweeps, tolerance, write_findings
+from analysis.io import write_summary
+
+
+def test_t_quantiles_and_mean_interval() -> None:
+    assert t_975(1) == 12.706 and t_975(9) == 2.262 and t_975(30) == 2.042
+    assert 1.96 < t_975(1000) < 1.97 and t_975(60) == pytest.approx(2.000, abs=0.002)
+    mean, low, high, n = mean_ci([1.0, 2.0, 3.0, 4.0, math.nan])
+    half = 3.182 * np.std([1, 2, 3, 4], ddof=1) / 2.0
+    assert (mean, n) == (2.5, 4) and low == pytest.approx(2.5 - half) and high == pytest.approx(2.5 + half)
+    assert math.isnan(mean_ci([5.0])[1]) and mean_ci([])[3] == 0
+
+
+def test_wilson_interval_known_values() -> None:
+    # 0 of 10: [0, 0.2775]; 5 of 10: [0.2366, 0.7634] (the textbook Wilson score values).
+    rate, low, high = wilson_ci(0, 10)
+    assert rate == 0.0 and low == 0.0 and high == pytest.approx(0.2775, abs=1e-4)
+    rate, low, high = wilson_ci(5, 10)
+    assert low == pytest.approx(0.2366, abs=1e-4) and high == pytest.approx(0.7634, abs=1e-4)
+    assert all(math.isnan(v) for v in wilson_ci(0, 0))
+
+
+def test_aggregate_pools_events_over_runs_and_skips_failures() -> None:
+    summary = pd.DataFrame(
+        {
+            "speed_mph": [30.0] * 4,
+            "strategy": ["v2v"] * 4,
+            "collisions": [1, 0, 2, 9],
+            "encounters": [4, 0, 6, 9],
+            "conflicts": [1, 0, 3, 9],
+            "rear_end_conflicts": [0, 0, 1, 0],
+            "followed_episodes": [2, 0, 3, 0],
+            "peak_decel_mps2": [8.0, math.nan, 9.0, 1.0],
+            "error": ["", "", "", "SumoError: boom"],
+        }
+    )
+    row = aggregate(summary, ["speed_mph", "strategy"]).iloc[0]
+    assert row["runs"] == 4 and row["failed"] == 1
+    assert row["collision_rate"] == pytest.approx(3 / 10)
+    assert (row["collision_rate_events"], row["collision_rate_trials"]) == (3, 10)
+    assert row["rear_end_conflict_rate"] == pytest.approx(1 / 5)
+    assert row["peak_decel_mps2_mean"] == pytest.approx(8.5) and row["peak_decel_mps2_n"] == 2
+
+
+def test_tolerance_is_the_largest_value_before_the_first_collision() -> None:
+    table = pd.DataFrame(
+        {
+            "speed_mph": [30.0] * 4 + [70.0] * 4 + [80.0] * 2,
+            "latency_s": [0.0, 0.5, 1.0, 2.0] * 2 + [0.0, 0.5],
+            # 70 mph collides at 1.0 s, not at 2.0 s: the tolerance stops at the first collision.
+            "collision_rate": [0, 0, 0, 0, 0, 0, 1, 0, 1, 1],
+        }
+    )
+    tol = tolerance(table, "latency_s")
+    assert tol[30.0] == 2.0 and tol[70.0] == 0.5 and math.isnan(tol[80.0])
+
+
+def _paper_sweep(folder: Path) -> None:
+    rows = []
+    for speed in (30.0, 45.0, 70.0):
+        for latency in (0.0, 1.0, 2.0):
+            hit = speed == 70.0 and latency >= 1.0
+            rows.append(
+                {
+                    "run_id": f"{speed:g}mph_v2v_{int(latency * 10):02d}", "speed_mph": speed,
+                    "strategy": "v2v", "latency_s": latency, "latency_distribution": "fixed",
+                    "loss_probability": 0.0, "seed": 0, "collision": hit,
+                    "impact_speed_mps": 12.0 if hit else math.nan, "min_gap_m": 0.0 if hit else 2.0,
+                    "v2v_first_arrival_s": 5.0 + latency, "detected_time_s": 14.0 + latency / 2,
+                    "detected_source": "v2v", "error": "",
+                }
+            )  # fmt: skip
+    write_summary(folder, rows)
+    manifest = {"sweep": "latency", "description": "test", "replications": 1,
+                "grid": {"scene.av_speed_mph": [30, 45, 70], "v2v.latency_s": [0.0, 1.0, 2.0]}}  # fmt: skip
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+
+
+def test_report_of_a_paper_latency_sweep_states_the_tolerance(tmp_path: Path) -> None:
+    _paper_sweep(tmp_path / "latency")
+    written = write_findings(tmp_path)
+    text = (tmp_path / "report.md").read_text()
+    assert "up to 0 s of latency" in text and "smallest at 70 mph" in text
+    assert "no tested value causes a collision at 30-45 mph" in text
+    page = (tmp_path / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 2  # self-contained: lines and heatmap embedded
+    assert all(path.exists() for path in written)
+
+
+def test_report_refuses_a_folder_without_sweeps(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError):
+        write_findings(tmp_path)
+    done = subprocess.run(
+        [sys.executable, "-m", "scenarios.cli", "report", str(tmp_path)], capture_output=True, text=True
+    )
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1 and "dir" in done.stderr
+
+
+def test_density_sweep_through_the_cli_and_its_report(tmp_path: Path) -> None:
+    definition = tmp_path / "tiny.toml"
+    definition.write_text(
+        """name = "tiny_density"
+description = "two seeds, two strategies"
+replications = 2
+[base.run]
+scenario = "density"
+[base.road]
+length_m = 1000.0
+crossing_x_m = 500.0
+[base.scene]
+av_speed_mph = 30
+[base.density]
+duration_s = 30.0
+ped_rate_per_h = 600.0
+av_share = 0.3
+[grid.run]
+strategy = ["no_v2v", "v2v"]
+"""
+    )
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [sys.executable, "-m", "scenarios.cli", "sweep", str(definition), "--out", str(out),
+         "--jobs", "2", "--quiet"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    summary = pd.read_csv(out / "summary.csv", dtype={"error": str})
+    assert len(summary) == 4 and set(summary["scenario"]) == {"density"}
+    assert (summary["error"].fillna("") == "").all()
+    (sweep,) = find_sweeps(out)
+    assert sweep.grid == {"strategy": ["no_v2v", "v2v"]} and sweep.scenario == "density"
+    text = (out / "report.md").read_text()
+    assert "pedestrian collisions per encounter" in text
+    assert "Does proportional braking" not in text  # no full-braking runs to compare with
+    assert (out / "report.html").read_text().count("data:image/png;base64,") == 2
