@@ -215,3 +215,16 @@ def test_strategies_share_the_scene() -> None:
     a, b = run_density(base).summary, run_density(other).summary
     assert a["vehicles_planned"] == b["vehicles_planned"] and a["pedestrians"] == b["pedestrians"]
     assert a["avs_planned"] == b["avs_planned"]
+
+
+def test_sensor_realism_runs_seeded_in_traffic() -> None:
+    # Noisy, unreliable sensors (issue 5's sensor realism) on the same scene: fewer reports, other
+    # positions, and the same again with the same seed.
+    ideal = _config()
+    noisy = apply_overrides(
+        ideal, {"sensor": {"position_sigma_m": 0.5, "velocity_sigma_mps": 0.3, "detection_probability": 0.7}}
+    )
+    a, b, c = run_density(ideal).summary, run_density(noisy).summary, run_density(noisy).summary
+    assert b == c
+    assert b["messages_sent"] < a["messages_sent"], "missed reports are not broadcast"
+    assert a["vehicles_planned"] == b["vehicles_planned"]
