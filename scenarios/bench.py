@@ -46,6 +46,9 @@ class BenchPlan:
     scaling_steps: int = 150
     scaling_repetitions: int = 5
     sweep_speeds: str | None = None
+    density_sizes: tuple[tuple[int, int], ...] = ((200, 4), (1000, 20))
+    density_steps: int = 250
+    density_repetitions: int = 3
 
     @classmethod
     def quick(cls) -> BenchPlan:
@@ -56,6 +59,9 @@ class BenchPlan:
             scaling_steps=10,
             scaling_repetitions=1,
             sweep_speeds="45",
+            density_sizes=((200, 4),),
+            density_steps=10,
+            density_repetitions=1,
         )
 
 
@@ -238,6 +244,97 @@ def bench_scaling(
     return rows
 
 
+DENSITY_BENCH_SPEED_MPH = 30.0
+DENSITY_BENCH_FLOW = 1800.0
+DENSITY_BENCH_WARMUP_S = 15.0
+
+
+def density_bench_config(vehicles: int, pedestrians: int, steps: int) -> RunConfig:
+    """A density run with about `vehicles` on the road at once (1800 veh/h/lane at 30 mph: 149
+    vehicles per km over the four lanes, so the road is as long as that takes) and `pedestrians`
+    crossings, each with one pedestrian walking on average (Poisson arrivals at one per walk time);
+    10 % AVs, half the rest equipped, height-aware sensors. Runs the warm-up, then `steps` steps.
+    """
+    speed_mps = DENSITY_BENCH_SPEED_MPH * 0.44704
+    per_m = 4 * DENSITY_BENCH_FLOW / 3600.0 / speed_mps
+    length_m = round(vehicles / per_m + 200.0, 1)
+    xs = [round(length_m * (k + 0.5) / pedestrians, 1) for k in range(pedestrians)]
+    walk_s = (4 * 3.6576 + 2.0) / 1.2192  # kerb to kerb plus a metre of sidewalk each side
+    return apply_overrides(
+        RunConfig(),
+        {
+            "run": {"scenario": "density", "seed": 1},
+            "scene": {"av_speed_mph": DENSITY_BENCH_SPEED_MPH},
+            "road": {"length_m": length_m, "crossing_x_m": xs[0], "extra_crossings_x_m": xs[1:]},
+            "sensor": {"mount_height_m": 1.3},
+            "density": {
+                "flow_veh_per_h_per_lane": DENSITY_BENCH_FLOW,
+                "ped_rate_per_h": 3600.0 / walk_s,
+                "ped_start_s": 0.0,
+                "duration_s": DENSITY_BENCH_WARMUP_S + steps * 0.02,
+            },
+        },
+    )
+
+
+def bench_density(
+    sizes: tuple[tuple[int, int], ...], steps: int, repetitions: int, progress: Callable[[str], None]
+) -> list[dict[str, Any]]:
+    """The density scenario at each (vehicles, pedestrians): SUMO alone on the same traffic and
+    pedestrian moves, and the full co-simulation, interleaved; ms per step after the warm-up as
+    medians over steps, then over repetitions (as bench_scaling).
+    """
+    from scenarios.density_run import run_density
+
+    rows = []
+    for vehicles, pedestrians in sizes:
+        config = density_bench_config(vehicles, pedestrians, steps)
+        warm = round(DENSITY_BENCH_WARMUP_S / config.run.step_length_s)
+        sumo_ms, loop_ms, inside_ms, beside_ms, read = [], [], [], [], []
+        present: list[int] = []
+        walking: list[float] = []
+        for rep in range(repetitions):
+            progress(f"density {vehicles} vehicles, {pedestrians} crossings {rep + 1}/{repetitions}")
+            bare: list[tuple[float, float, int, int]] = []
+            full: list[tuple[float, float, int, int]] = []
+            run_density(config, controller=False, step_times=bare)
+            result = run_density(config, step_times=full)
+            bare, full = bare[warm:], full[warm:]
+            sumo_ms.append(1e3 * statistics.median(b[0] for b in bare))
+            loop_ms.append(1e3 * statistics.median(f[1] for f in full))
+            inside_ms.append(1e3 * statistics.median(f[0] for f in full))
+            beside_ms.append(1e3 * statistics.median(f[1] - f[0] for f in full))
+            read.append(statistics.mean(f[2] for f in full))
+            walking.append(statistics.mean(f[3] for f in full))
+            present.append(int(result.summary["max_vehicles"]))
+            summary = result.summary
+        added = [loop - bare for loop, bare in zip(loop_ms, sumo_ms, strict=True)]
+        ratios = [a / b for a, b in zip(added, sumo_ms, strict=True)]
+        rows.append(
+            {
+                "vehicles_target": vehicles,
+                "crossings": pedestrians,
+                "max_vehicles": max(present),
+                "pedestrians_crossed": int(summary["pedestrians"]),
+                "pedestrians_walking_per_step": statistics.mean(walking),
+                "avs": int(summary["avs_seen"]),
+                "road_length_m": config.road.length_m,
+                "steps": steps,
+                "repetitions": repetitions,
+                "sumo_ms_per_step": statistics.median(sumo_ms),
+                "controller_ms_per_step": statistics.median(added),
+                "controller_over_sumo": statistics.median(ratios),
+                "controller_over_sumo_min_max": [min(ratios), max(ratios)],
+                "split_within_cosim": {
+                    "sumo_step_ms": statistics.median(inside_ms),
+                    "rest_of_loop_ms": statistics.median(beside_ms),
+                },
+                "vehicles_read_per_step": statistics.mean(read),
+            }
+        )
+    return rows
+
+
 def bench_sweep(speeds: str | None, progress: Callable[[str], None]) -> dict[str, Any]:
     """Wall time of `v2v-sim sweep paper` (default jobs) in a fresh process, report included."""
     progress("sweep paper" + (f" --speeds {speeds}" if speeds else ""))
@@ -260,12 +357,18 @@ def run_bench(plan: BenchPlan, progress: Callable[[str], None]) -> dict[str, Any
     progress("paper scene profile")
     paper["profile_us_per_step"] = profile_paper(1 if plan == BenchPlan.quick() else 3)
     scaling = bench_scaling(plan.scaling_vehicles, plan.scaling_steps, plan.scaling_repetitions, progress)
+    density = bench_density(plan.density_sizes, plan.density_steps, plan.density_repetitions, progress)
     sweep = bench_sweep(plan.sweep_speeds, progress)
-    result: dict[str, Any] = {"paper": paper, "scaling": scaling, **sweep}
+    result: dict[str, Any] = {"paper": paper, "scaling": scaling, "density": density, **sweep}
     by_count = {row["vehicles"]: row for row in scaling}
     if 200 in by_count and 1000 in by_count:
         result["controller_growth_200_to_1000"] = (
             by_count[1000]["controller_ms_per_step"] / by_count[200]["controller_ms_per_step"]
+        )
+    by_size = {row["vehicles_target"]: row for row in density}
+    if 200 in by_size and 1000 in by_size:
+        result["density_growth_200_to_1000"] = (
+            by_size[1000]["controller_ms_per_step"] / by_size[200]["controller_ms_per_step"]
         )
     result["quick"] = plan == BenchPlan.quick()
     result["machine"] = _machine()
@@ -334,6 +437,31 @@ def format_table(result: dict[str, Any]) -> str:
         )
     if "controller_growth_200_to_1000" in result:
         growth = result["controller_growth_200_to_1000"]
+        lines.append(
+            f"  200 -> 1000 vehicles: controller cost x {growth:.2f}"
+            f" (target <= {TARGET_SCALING_200_TO_1000:g}: {verdict(growth <= TARGET_SCALING_200_TO_1000)})"
+        )
+    lines.append(
+        "density scenario (1800 veh/h/lane at 30 mph, 10 % AVs, half the rest equipped, one pedestrian"
+    )
+    lines.append("walking per crossing on average, height-aware sensors):")
+    lines.append("  vehicles  walking  road km  read/step  SUMO ms/step  controller ms/step  controller/SUMO")
+    for row in result.get("density", []):
+        lines.append(
+            f"  {row['max_vehicles']:8d}  {row['pedestrians_walking_per_step']:7.1f}"
+            f"  {row['road_length_m'] / 1000:7.1f}"
+            f"  {row['vehicles_read_per_step']:9.0f}  {row['sumo_ms_per_step']:12.3f}"
+            f"  {row['controller_ms_per_step']:18.3f}  {row['controller_over_sumo']:15.2f}"
+        )
+        if row["vehicles_target"] == 1000:
+            ratio = row["controller_over_sumo"]
+            ok = ratio <= TARGET_CONTROLLER_OVER_SUMO
+            lines.append(
+                f"  1000 vehicles, {row['crossings']} crossings: controller/SUMO {ratio:.2f}"
+                f" (target <= {TARGET_CONTROLLER_OVER_SUMO:g}: {verdict(ok)})"
+            )
+    if "density_growth_200_to_1000" in result:
+        growth = result["density_growth_200_to_1000"]
         lines.append(
             f"  200 -> 1000 vehicles: controller cost x {growth:.2f}"
             f" (target <= {TARGET_SCALING_200_TO_1000:g}: {verdict(growth <= TARGET_SCALING_200_TO_1000)})"

@@ -77,10 +77,15 @@ def run_density(
     *,
     backend: Backend = "libsumo",
     watch: bool = True,
+    controller: bool = True,
+    step_times: list[tuple[float, float, int, int]] | None = None,
 ) -> RunResult:
     """Run one density scenario; the result's series is its event table (EVENT_COLUMNS).
 
     `watch` False reads every vehicle every step (the same results, slower; for tests of the cull).
+    For benchmarks: `controller` False runs SUMO alone on the same traffic and pedestrian moves (no
+    reading, sensing or braking; the measures stay empty), and `step_times` collects, per step,
+    (SUMO's step s, the whole step s, vehicles read, pedestrians read). Neither changes a result.
     Raises ConfigError for a scene that does not fit, SumoError if SUMO fails.
     """
     net_path = build_network(config.road, cache_dir)
@@ -126,15 +131,21 @@ def run_density(
         net_path, density_routes_xml(plan, geometry), SumoOptions(step_s, config.run.seed), backend
     ) as sim:
         sim.prune_arrivals()
-        if watch:
+        if watch and controller:
             sim.watch_near_pedestrians(watch_radius_m(config), avs)
         loop_started = time.perf_counter()
         time_s = sim.time_s
         while time_s < density.duration_s - 1e-9:
             next_s = time_s + step_s
             _place_pedestrians(sim, pending, walking, geometry, next_s)
+            started = time.perf_counter()
             time_s = sim.step()
+            stepped = time.perf_counter()
             steps += 1
+            if not controller:
+                if step_times is not None:
+                    step_times.append((stepped - started, stepped - started, 0, 0))
+                continue
             snapshot = sim.snapshot()
             if plan.parked:
                 snapshot = WorldSnapshot(time_s, snapshot.vehicles + plan.parked, snapshot.pedestrians)
@@ -162,6 +173,15 @@ def run_density(
                 found = sim.follower(av_id, FOLLOWER_HORIZON_M) if av is not None else None
                 if av is not None and found is not None:
                     metrics.follower(av_id, found[0], found[1], found[2], av.speed_mps)
+            if step_times is not None:
+                step_times.append(
+                    (
+                        stepped - started,
+                        time.perf_counter() - started,
+                        len(snapshot.vehicles),
+                        len(snapshot.pedestrians),
+                    )
+                )
         loop_wall_s = time.perf_counter() - loop_started
     row = _summary_row(config, plan, metrics, cosim, steps, time_s)
     events = pd.DataFrame(metrics.events(), columns=list(EVENT_COLUMNS))
