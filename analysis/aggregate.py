@@ -5,9 +5,11 @@ Two kinds of measure:
 - a per-run quantity (peak deceleration, a follower's smallest TTC, the lead time): the mean over
   the runs that have it, with a two-sided 95 % Student-t interval (n - 1 degrees of freedom);
 - a rate of events among trials (collisions per encounter, rear-end conflicts per braking episode):
-  pooled over the runs (sum of events / sum of trials) with a 95 % Wilson score interval. Pooling
-  treats trials as independent, which they are nearly (one pedestrian rarely meets two AVs), and
-  it is exact where a per-run rate is undefined (a run without encounters).
+  pooled over the runs (sum of events / sum of trials, defined even where a run has no trials)
+  with a 95 % Wilson score interval on the effective number of trials. Trials within one run share
+  its traffic, so they are not independent: the design effect (Kish) of the runs as clusters, the
+  ratio estimator's variance over runs against the binomial one, shrinks the trials to
+  n / deff (deff >= 1). With one trial per run (the paper scene) it is the plain Wilson interval.
 """
 
 from __future__ import annotations
@@ -66,6 +68,28 @@ def wilson_ci(events: float, trials: float) -> tuple[float, float, float]:
     return p, max(0.0, centre - half), min(1.0, centre + half)
 
 
+def clustered_rate_ci(events: Sequence[float], trials: Sequence[float]) -> tuple[float, float, float, float]:
+    """(rate, low, high, deff) of events over trials pooled across runs (clusters), with the
+    Wilson interval on trials / deff; deff = 1 with fewer than 2 runs or no variance to compare.
+    """
+    e = np.asarray(events, dtype=float)
+    t = np.asarray(trials, dtype=float)
+    total_e, total_t = float(e.sum()), float(t.sum())
+    if total_t <= 0:
+        return math.nan, math.nan, math.nan, math.nan
+    p = total_e / total_t
+    deff = 1.0
+    n = int(e.size)
+    binomial = p * (1.0 - p) / total_t
+    if n >= 2 and binomial > 0.0:
+        residual = e - p * t
+        clustered = n / (n - 1) * float(np.sum(residual * residual)) / (total_t * total_t)
+        deff = max(1.0, clustered / binomial)
+    effective = total_t / deff
+    _, low, high = wilson_ci(p * effective, effective)
+    return p, low, high, deff
+
+
 RATES: dict[str, tuple[str, str]] = {
     "collision_rate": ("collisions", "encounters"),
     "conflict_rate": ("conflicts", "encounters"),
@@ -74,10 +98,11 @@ RATES: dict[str, tuple[str, str]] = {
 """Pooled rates: name -> (events column, trials column)."""
 
 MEANS: tuple[str, ...] = (
-    "peak_decel_mps2", "mean_peak_decel_mps2", "peak_jerk_mps3", "hard_braking_s", "follower_min_gap_m",
-    "follower_min_ttc_s", "follower_max_drac_mps2", "lead_time_mean_s", "v2v_first_share",
-    "impact_speed_mean_mps", "min_ttc_s", "v2v_age_mean_s", "encounters", "collisions",
-    "rear_end_collisions", "human_ped_contacts", "messages_delivered", "messages_lost",
+    "peak_decel_mps2", "mean_peak_decel_mps2", "peak_jerk_mps3", "hard_braking_mean_s",
+    "follower_min_gap_m", "follower_min_ttc_s", "follower_max_drac_mps2", "follower_contacts",
+    "lead_time_mean_s", "v2v_first_share", "impact_speed_mean_mps", "impact_speed_max_mps", "min_ttc_s",
+    "v2v_age_mean_s", "encounters", "collisions", "rear_end_collisions", "human_ped_contacts",
+    "messages_sent", "messages_delivered", "messages_lost", "depart_delay_mean_s",
 )  # fmt: skip
 """Per-run measures averaged over seeds."""
 
@@ -99,11 +124,11 @@ def aggregate(summary: pd.DataFrame, by: Sequence[str]) -> pd.DataFrame:
         for name, (events_col, trials_col) in RATES.items():
             if events_col not in runs or trials_col not in runs:
                 continue
-            events = float(runs[events_col].fillna(0).sum())
-            trials = float(runs[trials_col].fillna(0).sum())
-            rate, low, high = wilson_ci(events, trials)
-            row.update({name: rate, f"{name}_low": low, f"{name}_high": high})
-            row[f"{name}_events"], row[f"{name}_trials"] = int(events), int(trials)
+            events = runs[events_col].fillna(0).to_numpy(dtype=float)
+            trials = runs[trials_col].fillna(0).to_numpy(dtype=float)
+            rate, low, high, deff = clustered_rate_ci(events, trials)
+            row.update({name: rate, f"{name}_low": low, f"{name}_high": high, f"{name}_deff": deff})
+            row[f"{name}_events"], row[f"{name}_trials"] = int(events.sum()), int(trials.sum())
         for name in MEANS:
             if name not in runs:
                 continue

@@ -28,7 +28,7 @@ from typing import Any
 import pandas as pd
 
 from analysis import plots
-from analysis.aggregate import aggregate, mean_ci, wilson_ci
+from analysis.aggregate import aggregate, clustered_rate_ci, mean_ci, wilson_ci
 from analysis.io import MANIFEST_FILE, SUMMARY_FILE, read_summary, write_text_atomic
 
 COLUMN_OF: dict[str, str] = {
@@ -375,7 +375,7 @@ def paper_sensitivity_section(sweep: SweepData, param: str, figures: Path) -> Se
             f"{sweep.name}: in the paper scene V2V avoids every collision with up to {_quantity(param, worst)}"
             f" at every tested speed{' that has a tolerance' if never else ''}; the tolerance is"
             f" smallest at {worst_speeds} mph"
-            + (f", and no tested value causes a collision at {safe[0]:g}-{safe[-1]:g} mph." if safe else ".")
+            + (f", and no tested value causes a collision at {_speeds(safe)} mph." if safe else ".")
         )
         text.append(
             "Tolerance by speed: "
@@ -425,6 +425,18 @@ def paper_sensitivity_section(sweep: SweepData, param: str, figures: Path) -> Se
     return section
 
 
+def _speeds(speeds: Sequence[float]) -> str:
+    """Speeds as text: runs of the 5 mph grid as ranges (10-55), others listed."""
+    values = sorted(speeds)
+    groups: list[list[float]] = []
+    for v in values:
+        if groups and abs(v - groups[-1][-1] - 5.0) < 1e-9:
+            groups[-1].append(v)
+        else:
+            groups.append([v])
+    return ", ".join(f"{g[0]:g}-{g[-1]:g}" if len(g) > 2 else ", ".join(f"{x:g}" for x in g) for g in groups)
+
+
 def _reference_speed(table: pd.DataFrame) -> float:
     """45 mph (the paper's Figure 7 speed) if it was run, else the fastest speed run."""
     speeds = sorted(table["speed_mph"].unique())
@@ -435,9 +447,10 @@ def _reference_speed(table: pd.DataFrame) -> float:
 
 
 def _pooled(runs: pd.DataFrame, events: str, trials: str) -> tuple[float, float, float, int, int]:
-    e, t = int(runs[events].fillna(0).sum()), int(runs[trials].fillna(0).sum())
-    rate, low, high = wilson_ci(e, t)
-    return rate, low, high, e, t
+    e = runs[events].fillna(0).to_numpy(dtype=float)
+    t = runs[trials].fillna(0).to_numpy(dtype=float)
+    rate, low, high, _ = clustered_rate_ci(e, t)
+    return rate, low, high, int(e.sum()), int(t.sum())
 
 
 def _compare(a: tuple[float, float, float, int, int], b: tuple[float, float, float, int, int]) -> str:
@@ -474,15 +487,37 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
     rear = {s: _pooled(r, "rear_end_conflicts", "followed_episodes") for s, r in by.items()}
     bullets = []
     for s in by:
+        row = overall[overall["strategy"] == s].iloc[0]
+        runs = by[s]
+        impacts = runs["impact_speed_max_mps"].dropna()
         bullets.append(
-            f"`{s}`: pedestrian collisions per encounter {_rate_text(*ped[s])}; rear-end conflicts per"
-            f" braking episode {_rate_text(*rear[s])}; peak deceleration of braking AVs"
-            f" {_mean_text(overall[overall['strategy'] == s].iloc[0], 'peak_decel_mps2')} m/s^2;"
-            f" rear-end collisions in SUMO {int(by[s]['rear_end_collisions'].sum())}."
+            f"`{s}`: pedestrian collisions per encounter {_rate_text(*ped[s])}"
+            + (f", impact speeds up to {impacts.max():.1f} m/s" if len(impacts) else "")
+            + f"; conflicts (sphere TTC <= 1.5 s) per encounter {_row_rate(row, 'conflict_rate')};"
+            f" rear-end conflicts per braking episode {_rate_text(*rear[s])}, follower contacts"
+            f" {int(runs['follower_contacts'].sum())}, SUMO rear-end collisions"
+            f" {int(runs['rear_end_collisions'].sum())} (an AV hit: {int(runs['av_rear_end_collisions'].sum())});"
+            f" braking AVs: peak deceleration {_mean_text(row, 'peak_decel_mps2')} m/s^2, peak jerk"
+            f" {_mean_text(row, 'peak_jerk_mps3', 0)} m/s^3, {_mean_text(row, 'hard_braking_mean_s')} s above 4 m/s^2;"
+            f" smallest follower gap {_mean_text(row, 'follower_min_gap_m')} m; V2V per run: sent"
+            f" {_mean_text(row, 'messages_sent', 0)}, delivered {_mean_text(row, 'messages_delivered', 0)}, lost"
+            f" {_mean_text(row, 'messages_lost', 0)}; age of the V2V information behind brake decisions"
+            f" {_mean_text(row, 'v2v_age_mean_s')} s; pedestrians hit by human drivers"
+            f" {int(runs['human_ped_contacts'].sum())}."
         )
     headlines = []
     if "v2v" in by and "no_v2v" in by:
+        lower = []
+        for speed in sorted(ok["speed_mph"].unique()):
+            at = {k: _pooled(r[r["speed_mph"] == speed], "collisions", "encounters") for k, r in by.items()}
+            if _compare(at["v2v"], at["no_v2v"]) == "lower":
+                lower.append(float(speed))
         verdict = _compare(ped["v2v"], ped["no_v2v"])
+        verdict += (
+            f"; speed by speed, lower with V2V at {_speeds(lower)} mph"
+            if lower
+            else "; speed by speed, at no speed are the two intervals apart"
+        )
         headlines.append(
             f"Random traffic ({len(ok)} runs): with V2V the AVs hit {_rate_text(*ped['v2v'])} of the pedestrians they"
             f" met, without V2V {_rate_text(*ped['no_v2v'])}: {verdict}."
@@ -533,10 +568,11 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
 
 
 def density_param_section(sweep: SweepData, param: str, figures: Path) -> Section:
-    """Collision rate (and its company) against `param`, per speed or per strategy."""
+    """Collision rate (and its company) against `param`, one series per combination of the speeds
+    and strategies the sweep varies (or per strategy when both are fixed).
+    """
     ok = _ok(sweep.summary)
     label = NAMES.get(param, param)
-    group = "speed_mph" if len(sweep.grid.get("speed_mph", [])) > 1 else "strategy"
     keys = [k for k in ("speed_mph", "strategy", param) if k in ok.columns]
     table = aggregate(ok, keys)
     section = Section(sweep.title)
@@ -544,26 +580,34 @@ def density_param_section(sweep: SweepData, param: str, figures: Path) -> Sectio
     if table.empty:
         section.blocks.append(Para("No finished runs."))
         return section
-    series_label = "{:g} mph" if group == "speed_mph" else "{}"
+    varied = [k for k in ("speed_mph", "strategy") if table[k].nunique() > 1] or ["strategy"]
+
+    def name(row: pd.Series) -> str:
+        return ", ".join(f"{row[k]:g} mph" if k == "speed_mph" else str(row[k]) for k in varied)
+
+    table = table.assign(series=table.apply(name, axis=1))
+    strategies = sorted(table["strategy"].unique())
+    fixed = f" (strategy `{strategies[0]}`)" if len(strategies) == 1 else ""
     blocks: list[Block] = []
-    lines_table = table if group == "strategy" else table[table["strategy"] == table["strategy"].iloc[0]]
     lines = plots.rate_lines(
-        lines_table, param, "collision_rate", group, figures / f"{sweep.name}_lines.png",
+        table, param, "collision_rate", "series", figures / f"{sweep.name}_lines.png",
         x_label=label, y_label="AV-pedestrian collisions per encounter",
-        title=f"Random traffic: collisions per encounter against {label}", series_label=series_label,
+        title=f"Random traffic: collisions per encounter against {label}{fixed.replace('`', '')}",
     )  # fmt: skip
     blocks.append(
         Image(
             lines,
-            f"Collisions per AV-pedestrian encounter against {label} (pooled over seeds, 95 % Wilson bands).",
+            f"Collisions per AV-pedestrian encounter against {label}{fixed}, per {' and '.join(NAMES.get(k, k) for k in varied)}"
+            " (pooled over seeds, 95 % intervals with the runs' design effect).",
         )
     )
-    if group == "speed_mph" and table[param].nunique() > 1:
+    if varied == ["speed_mph"] and table[param].nunique() > 1:
         heat = plots.rate_heatmap(
-            lines_table, param, "speed_mph", "collision_rate", figures / f"{sweep.name}_heatmap.png",
-            x_label=label, y_label="speed (mph)", title=f"Random traffic: collisions per encounter, speed x {label}",
+            table, param, "speed_mph", "collision_rate", figures / f"{sweep.name}_heatmap.png",
+            x_label=label, y_label="speed (mph)",
+            title=f"Random traffic: collisions per encounter, speed x {label}{fixed.replace('`', '')}",
         )  # fmt: skip
-        blocks.append(Image(heat, f"Collisions per encounter over speed x {label}."))
+        blocks.append(Image(heat, f"Collisions per encounter over speed x {label}{fixed}."))
     rows = []
     for _, row in table.iterrows():
         rows.append(
@@ -576,20 +620,19 @@ def density_param_section(sweep: SweepData, param: str, figures: Path) -> Sectio
                 "V2V first": _mean_text(row, "v2v_first_share"),
                 "lead time (s)": _mean_text(row, "lead_time_mean_s"),
                 "rear-end conflicts / episodes": _pct(row.get("rear_end_conflict_rate", math.nan)),
+                "V2V delivered per run": _mean_text(row, "messages_delivered", 0),
             }
         )  # fmt: skip
     headlines = []
-    for value, part in table.groupby(group):
+    for series, part in table.groupby("series", sort=False):
         ordered = part.sort_values(param)
         first, last = ordered.iloc[0], ordered.iloc[-1]
         headlines.append(
-            f"{series_label.format(value)}: collisions per encounter "
-            f"{_row_rate(first, 'collision_rate')}"
-            f" at {label} {_value(first[param])}, "
-            f"{_row_rate(last, 'collision_rate')}"
-            f" at {_value(last[param])}."
-        )  # fmt: skip
-    section.headlines.append(f"{sweep.name}: " + " ".join(headlines))
+            f"{series}: collisions per encounter {_row_rate(first, 'collision_rate')} with"
+            f" {_quantity(param, float(first[param]))}, {_row_rate(last, 'collision_rate')} with"
+            f" {_quantity(param, float(last[param]))}."
+        )
+    section.headlines.append(f"{sweep.name}{fixed}: " + " ".join(headlines))
     section.blocks += [Bullets(tuple(headlines)), *blocks, Table(pd.DataFrame(rows))]
     return section
 

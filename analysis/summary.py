@@ -27,10 +27,12 @@ DENSITY_COLUMNS: tuple[str, ...] = (
     "equipped_planned", "avs_seen", "max_vehicles", "pedestrians", "encounters", "conflicts",
     "collisions", "collision_rate", "conflict_rate", "standstill_contacts", "impact_speed_mean_mps",
     "impact_speed_max_mps", "min_ttc_s", "min_gap_m", "lead_time_mean_s", "v2v_first_share",
-    "braking_avs", "peak_decel_mps2", "mean_peak_decel_mps2", "peak_jerk_mps3", "hard_braking_s",
+    "braking_avs", "peak_decel_mps2", "mean_peak_decel_mps2", "peak_jerk_mps3", "hard_braking_mean_s",
     "brake_episodes", "followed_episodes", "follower_min_gap_m", "follower_min_ttc_s",
-    "follower_max_drac_mps2", "rear_end_conflicts", "rear_end_conflict_rate", "rear_end_collisions",
-    "av_rear_end_collisions", "human_ped_contacts", "v2v_age_mean_s", "messages_sent",
+    "follower_max_drac_mps2", "follower_contacts", "rear_end_conflicts", "rear_end_conflict_rate",
+    "rear_end_collisions",
+    "av_rear_end_collisions", "human_ped_contacts", "v2v_age_mean_s", "vehicles_departed",
+    "depart_delay_mean_s", "depart_delay_max_s", "messages_sent",
     "messages_delivered", "messages_lost", "messages_out_of_range", "steps", "end_time_s", "error",
 )  # fmt: skip
 """The summary row of a `density` run (scenarios.density_metrics defines each measure)."""

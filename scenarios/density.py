@@ -57,6 +57,21 @@ VEHICLE_TYPES: dict[str, VehicleType] = {
 
 TYPE_NAMES: tuple[str, ...] = tuple(VEHICLE_TYPES)
 MIN_GAP_M = 2.5  # SUMO's default standstill gap
+DRIVER_TAU_S = 1.0  # SUMO's default car-following headway (Krauss tau)
+_INSERTION_MARGIN_S = 0.1
+
+
+def insertion_headway_s(leader: VehicleType, follower: VehicleType, speed_mps: float) -> float:
+    """The shortest front-to-front time headway (s) at which SUMO inserts `follower` behind
+    `leader`, both at `speed_mps`, without delaying it: the net gap must hold minGap + speed x tau,
+    plus the difference of their braking distances where the follower brakes worse (Krauss' safe
+    gap), plus 0.1 s to spare. Shorter headways would make SUMO hold vehicles back and the flow
+    driven fall below the flow planned.
+    """
+    extra_brake_m = max(0.0, speed_mps**2 / 2.0 * (1.0 / follower.decel_mps2 - 1.0 / leader.decel_mps2))
+    return DRIVER_TAU_S + (MIN_GAP_M + leader.length_m + extra_brake_m) / speed_mps + _INSERTION_MARGIN_S
+
+
 PED_LENGTH_M, PED_WIDTH_M = 0.215, 0.478  # SUMO's person defaults
 SIDEWALK_INSET_M = 1.0
 """A pedestrian waits this far behind the kerb line (on the sidewalk, where a car parked at the
@@ -72,7 +87,9 @@ class DensityConfig:
     - flow_veh_per_h_per_lane = 600: a moderate arterial flow, a third of a lane's capacity
       (~1,800 veh/h); the shipped density sweep covers 200-1,800.
     - min_headway_s = 1.0: the shift of the exponential headways (no two vehicles in a lane enter
-      closer than 1 s, roughly the shortest headways drivers keep).
+      closer than 1 s, roughly the shortest headways drivers keep), raised where SUMO needs more to
+      insert a vehicle behind its leader without delay (insertion_headway_s: about 1.65 s for two
+      cars at 30 mph); the mean headway stays 3600 / flow.
     - vehicle_mix = (0.55, 0.30, 0.10, 0.05): shares of car, SUV, van and truck (an assumption in the
       spirit of US traffic, where SUVs and pickups are now most new light vehicles; see
       VEHICLE_TYPES for each body).
@@ -217,8 +234,9 @@ def pedestrian_at(
     """
     start_y, end_y = crossing_path(crossing, ped.direction)
     walked = (time_s - ped.start_s) * ped.speed_mps
-    if walked < 0.0 or walked > abs(end_y - start_y):
+    if walked < -1e-9 or walked > abs(end_y - start_y):
         return None
+    walked = max(0.0, walked)  # a step time a rounding error short of the start is the start
     return crossing.x_m, start_y + ped.direction * walked, 0.0 if ped.direction > 0 else 180.0
 
 
@@ -239,9 +257,17 @@ def plan_density(
     inner lanes last; then crossings west to east), so the same seed gives the same plan.
     """
     mean_headway_s = 3600.0 / config.flow_veh_per_h_per_lane
-    shift_s = config.min_headway_s
     mix = np.asarray(config.vehicle_mix, dtype=float)
     mix = mix / mix.sum()
+    present = [VEHICLE_TYPES[name] for name, share in zip(TYPE_NAMES, mix, strict=True) if share > 0]
+    longest = max(insertion_headway_s(a, b, speed_mps) for a in present for b in present)
+    if max(longest, config.min_headway_s) >= mean_headway_s:
+        raise ConfigError(
+            "density.flow_veh_per_h_per_lane",
+            config.flow_veh_per_h_per_lane,
+            f"is above what SUMO can insert at {speed_mps:.2f} m/s with this vehicle mix"
+            f" (headways of at least {longest:.2f} s, i.e. below {3600.0 / longest:.0f} veh/h/lane)",
+        )
     vehicles: list[PlannedVehicle] = []
     for route, direction, lanes, tag in (
         (geometry.eastbound_route, +1, geometry.eastbound_lanes, "e"),
@@ -255,11 +281,18 @@ def plan_density(
             # Vehicles that entered up to route_length / speed before t = 0 are on the road now.
             t = -route_length_m / speed_mps
             count = 0
+            leader: VehicleType | None = None
             while True:
+                type_name = TYPE_NAMES[int(rng.choice(len(TYPE_NAMES), p=mix))]
+                body = VEHICLE_TYPES[type_name]
+                # Shifted exponential headways; the shift is at least what SUMO needs to insert.
+                shift_s = config.min_headway_s
+                if leader is not None:
+                    shift_s = max(shift_s, insertion_headway_s(leader, body, speed_mps))
                 t += shift_s + rng.exponential(mean_headway_s - shift_s)
                 if t > config.duration_s:
                     break
-                type_name = TYPE_NAMES[int(rng.choice(len(TYPE_NAMES), p=mix))]
+                leader = body
                 if rng.random() < config.av_share:
                     role = "av"
                 elif rng.random() < config.equipped_share:

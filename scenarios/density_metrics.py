@@ -3,8 +3,10 @@ SUMO's contacts and the followers' states): no SUMO calls here, so it is tested 
 
 Definitions (the README's "Density metrics" repeats them):
 - An encounter is an AV-pedestrian pair whose true sphere TTC (the paper's model, true positions and
-  velocities) falls to `ttc_max_s` (the braking threshold, 10 s) or below while the AV moves:
-  the pairs where braking could matter.
+  velocities) falls to `ttc_max_s` (the braking threshold, 10 s) or below while the AV moves and
+  the pedestrian is on the carriageway: the pairs where braking could matter. (The spheres measure
+  3.75 m together, so a pass at that distance is a near-zero TTC; from the sidewalk, every AV in the
+  outside lane would make one.)
 - A conflict is an encounter whose smallest true TTC is at or under `conflict_ttc_s` (1.5 s).
 - A collision is SUMO's contact between an AV and a pedestrian that begins while the AV moves
   (above `MOVING_MPS`); its impact speed is the AV's speed then. A contact that begins with the AV
@@ -12,11 +14,15 @@ Definitions (the README's "Density metrics" repeats them):
   apart, as a standstill contact, even if the AV moves off while they still touch.
 - Detection lead time: for an encounter, the AV's first own detection of the pedestrian minus its
   first V2V message about it (positive: V2V told it earlier).
-- Braking, per AV: peak deceleration, peak jerk (the change of SUMO's acceleration over one step)
-  and the time spent decelerating above 4 m/s^2.
+- Braking, per AV that braked: peak deceleration, peak jerk (the change of SUMO's acceleration over
+  one step) and the time spent decelerating above 4 m/s^2 (the row gives its mean over those AVs).
 - Secondary risk, per braking episode (from an AV's first brake decision until `follow_window_s`
   after it hands back to SUMO): its follower's smallest gap, smallest car-following TTC and largest
   DRAC (v2v_controller.surrogate); a rear-end conflict if TTC <= rear_ttc_s or DRAC > rear_drac_mps2.
+  The largest DRAC is over the episodes without contact (DRAC is infinite at contact); contacts
+  are counted as `follower_contacts`.
+- Insertion: vehicles SUMO inserted and how late (a realised flow below the planned one shows as
+  delays).
 - Rear-end collisions: SUMO's vehicle-vehicle contacts (each pair once), and those where an AV is hit.
 """
 
@@ -33,7 +39,7 @@ from v2v_controller.collision import footprint_clearance_many_m
 from v2v_controller.controller import INFO_V2V, AVDecision
 from v2v_controller.cosim import StepOutcome
 from v2v_controller.surrogate import FollowerWatch
-from v2v_controller.ttc import NO_TTC_S, time_to_collision_many
+from v2v_controller.ttc import NO_TTC_S, OverlapRule, time_to_collision_many
 from v2v_controller.world import PedestrianState, VehicleState
 
 MOVING_MPS = 0.1
@@ -106,6 +112,10 @@ class DensityMetrics:
     seen_vehicles: set[str] = field(default_factory=set)
     max_vehicles: int = 0
     peds_crossed: set[str] = field(default_factory=set)
+    kerb_y_m: tuple[float, float] = (-math.inf, math.inf)
+    overlap: OverlapRule = "tau_plus"
+    departed: int = 0
+    depart_delays_s: list[float] = field(default_factory=list)
 
     def _pair(self, av_id: str, ped_id: str) -> PairRecord:
         key = (av_id, ped_id)
@@ -179,9 +189,14 @@ class DensityMetrics:
         v_av = np.repeat(velocities, m, axis=0)
         x_ped = np.tile(ped_xy, (n, 1))
         v_ped = np.tile(ped_v, (n, 1))
-        ttc = time_to_collision_many(x_av, v_av, x_ped, v_ped, self.av_radius_m, self.ped_radius_m)
+        ttc = time_to_collision_many(
+            x_av, v_av, x_ped, v_ped, self.av_radius_m, self.ped_radius_m, self.overlap
+        )
         moving = np.repeat(speeds > MOVING_MPS, m)
-        relevant = moving & (ttc <= self.ttc_max_s) & (ttc < NO_TTC_S)
+        # Only a pedestrian on the carriageway (between the kerbs) counts: the spheres (3.75 m
+        # together) would make every AV passing one still on the sidewalk a near-zero TTC.
+        on_road = (x_ped[:, 1] >= self.kerb_y_m[0]) & (x_ped[:, 1] <= self.kerb_y_m[1])
+        relevant = moving & on_road & (ttc <= self.ttc_max_s) & (ttc < NO_TTC_S)
         for k in np.flatnonzero(relevant):
             av, ped = avs[k // m], peds[k % m]
             record = self._pair(av.vehicle_id, ped.ped_id)
@@ -237,6 +252,12 @@ class DensityMetrics:
                 record.impact_speed_mps = av_speed
             else:
                 record.standstill_contact = True
+
+    def departures(self, departed: Iterable[tuple[str, float]]) -> None:
+        """Vehicles SUMO inserted in the last step, with their insertion delay (s)."""
+        for _, delay_s in departed:
+            self.departed += 1
+            self.depart_delays_s.append(delay_s)
 
     def brake_started(self, av_id: str, time_s: float) -> None:
         """The AV's controller took over (first brake decision of an episode)."""
@@ -334,18 +355,22 @@ class DensityMetrics:
             "peak_decel_mps2": _max([a.peak_decel_mps2 for a in braking]),
             "mean_peak_decel_mps2": _mean([a.peak_decel_mps2 for a in braking]),
             "peak_jerk_mps3": _max([a.peak_jerk_mps3 for a in braking]),
-            "hard_braking_s": float(sum(a.hard_braking_s for a in self.avs.values())),
+            "hard_braking_mean_s": _mean([a.hard_braking_s for a in braking]),
             "brake_episodes": len(watches),
             "followed_episodes": len(followed),
             "follower_min_gap_m": _min([w.min_gap_m for w in followed]),
             "follower_min_ttc_s": _min([w.min_ttc_s for w in followed]),
             "follower_max_drac_mps2": _max([w.max_drac_mps2 for w in followed]),
+            "follower_contacts": sum(w.min_gap_m <= 0.0 for w in followed),
             "rear_end_conflicts": len(rear_conflicts),
             "rear_end_conflict_rate": len(rear_conflicts) / len(followed) if followed else math.nan,
             "rear_end_collisions": len(self.vehicle_contacts),
             "av_rear_end_collisions": len(av_hit),
             "human_ped_contacts": len(self.human_ped_contacts),
             "v2v_age_mean_s": _mean(self.v2v_ages_s),
+            "vehicles_departed": self.departed,
+            "depart_delay_mean_s": _mean(self.depart_delays_s),
+            "depart_delay_max_s": _max(self.depart_delays_s),
         }
 
     def events(self) -> list[dict[str, Any]]:
@@ -353,7 +378,11 @@ class DensityMetrics:
         episode): the run's detail table, saved as its series.
         """
         rows: list[dict[str, Any]] = []
-        for r in sorted(self.encounters(), key=lambda r: (r.encounter_s, r.av_id, r.ped_id)):
+
+        def first_s(r: PairRecord) -> float:
+            return r.collision_s if math.isnan(r.encounter_s) else r.encounter_s
+
+        for r in sorted(self.encounters(), key=lambda r: (first_s(r), r.av_id, r.ped_id)):
             rows.append(
                 {
                     "kind": "encounter", "av_id": r.av_id, "other_id": r.ped_id, "t_s": r.encounter_s,

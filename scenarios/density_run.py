@@ -40,7 +40,7 @@ from sumo_net import build_network, read_geometry
 from sumo_net.geometry import RoadGeometry
 from v2v_controller.cosim import ControllerSetup, CoSimulation
 from v2v_controller.strategy import get_strategy
-from v2v_controller.world import WorldSnapshot
+from v2v_controller.world import PedestrianState, WorldSnapshot
 
 FOLLOWER_HORIZON_M = 150.0
 """How far behind a braking AV its follower is looked for (m)."""
@@ -122,6 +122,8 @@ def run_density(
         follow_window_s=density.follow_window_s,
         rear_ttc_s=density.rear_ttc_s,
         rear_drac_mps2=density.rear_drac_mps2,
+        kerb_y_m=(geometry.crossing_south_y_m, geometry.crossing_north_y_m),
+        overlap=config.ttc.overlap,
     )
     pending: deque[PlannedPedestrian] = deque(plan.pedestrians)
     walking: dict[str, PlannedPedestrian] = {}
@@ -157,16 +159,25 @@ def run_density(
                         controlled.add(av_id)
                         metrics.brake_started(av_id, time_s)
                     sim.set_speed(av_id, decision.cmd_speed_mps)
-                elif (
-                    av_id in controlled
-                    and decision.applied_pressure_bar == 0.0
-                    and cosim.controllers[av_id].path_clear(snapshot, density.resume_clear_m)
-                ):
-                    sim.release_control(av_id)
-                    controlled.discard(av_id)
-                    metrics.brake_released(av_id, time_s)
+                elif av_id in controlled:
+                    if decision.applied_pressure_bar == 0.0 and cosim.controllers[av_id].path_clear(
+                        snapshot, density.resume_clear_m
+                    ):
+                        sim.release_control(av_id)
+                        controlled.discard(av_id)
+                        metrics.brake_released(av_id, time_s)
+                    else:
+                        # No decision, but still commanded: a lagging brake, or holding (eq. 17).
+                        sim.set_speed(av_id, decision.cmd_speed_mps)
+            metrics.observe(
+                time_s,
+                snapshot.vehicles,
+                _true_motion(snapshot.pedestrians, walking),
+                outcome,
+                sim.vehicle_count(),
+            )
             metrics.brake_decision_steps(outcome.decisions)
-            metrics.observe(time_s, snapshot.vehicles, snapshot.pedestrians, outcome, sim.vehicle_count())
+            metrics.departures(sim.departures())
             metrics.contacts(time_s, ((c.collider, c.victim, c.collider_speed_mps) for c in sim.contacts()))
             for av_id in metrics.watched_leaders(time_s):
                 av = snapshot.vehicle(av_id)
@@ -219,6 +230,19 @@ def _place_pedestrians(
             del walking[ped_id]
             continue
         sim.place_pedestrian(ped_id, crossing.edge_id, *state)
+
+
+def _true_motion(
+    pedestrians: tuple[PedestrianState, ...], walking: dict[str, PlannedPedestrian]
+) -> tuple[PedestrianState, ...]:
+    """The pedestrians with their true velocity (the plan's), not the one-step displacement the
+    snapshot carries for the sensors (zero in a pedestrian's first step): the measures' ground truth.
+    """
+    out = []
+    for ped in pedestrians:
+        plan = walking.get(ped.ped_id)
+        out.append(ped if plan is None else ped._replace(vx_mps=0.0, vy_mps=plan.direction * plan.speed_mps))
+    return tuple(out)
 
 
 def _summary_row(

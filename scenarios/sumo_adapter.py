@@ -449,6 +449,15 @@ class SumoSession:
         self._ped_sizes.pop(ped_id, None)
         self._ped_heights.pop(ped_id, None)
 
+    def departures(self) -> list[tuple[str, float]]:
+        """The vehicles inserted in the last step, each with how late SUMO inserted it (s): a
+        vehicle held back for want of a safe gap departs after its planned time.
+        """
+        vehicle = self._sumo.vehicle
+        return [
+            (vid, float(vehicle.getDepartDelay(vid))) for vid in self._sumo.simulation.getDepartedIDList()
+        ]
+
     def follower(self, vehicle_id: str, horizon_m: float) -> tuple[str, float, float] | None:
         """The vehicle behind `vehicle_id` in its lane within `horizon_m`: (id, bumper-to-bumper gap
         in m, speed in m/s), or None. (SUMO's getFollower measures from the follower's front plus

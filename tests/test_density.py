@@ -13,9 +13,11 @@ import pytest
 from analysis.summary import DENSITY_COLUMNS
 from scenarios.config import RunConfig, apply_overrides
 from scenarios.density import (
+    VEHICLE_TYPES,
     DensityConfig,
     crossing_path,
     density_routes_xml,
+    insertion_headway_s,
     parked_vehicles,
     pedestrian_at,
     plan_density,
@@ -76,6 +78,17 @@ def test_plan_is_seeded_and_follows_the_configured_rates(geometry) -> None:
     assert all(p.start_s >= config.ped_start_s for p in a.pedestrians)
     children = sum(p.child for p in a.pedestrians)
     assert 0 < children < len(a.pedestrians)
+
+
+def test_flow_beyond_what_sumo_can_insert_is_refused(geometry) -> None:
+    # At 10 mph a car behind a truck needs a 3.6 s headway: 1800 veh/h/lane (2 s) cannot be driven.
+    with pytest.raises(ConfigError, match=r"density\.flow_veh_per_h_per_lane"):
+        plan_density(
+            DensityConfig(flow_veh_per_h_per_lane=1800.0), geometry, 4.47, 1.2192, np.random.default_rng(1)
+        )
+    assert insertion_headway_s(VEHICLE_TYPES["car"], VEHICLE_TYPES["car"], 13.41) == pytest.approx(
+        1.0 + (2.5 + 4.88) / 13.41 + 0.1
+    )
 
 
 def test_vehicles_on_the_road_at_start_are_listed_leaders_first(geometry) -> None:
@@ -194,6 +207,9 @@ def test_small_density_run_detects_brakes_and_measures(small_run) -> None:
     assert row["encounters"] > 0 and row["braking_avs"] > 0, "AVs meet pedestrians and brake"
     assert row["followed_episodes"] > 0 and math.isfinite(row["follower_min_gap_m"])
     assert 0.0 < row["peak_decel_mps2"] <= 9.0 + 1e-6
+    # Headways leave SUMO room to insert every vehicle on time: the planned flow is the one driven.
+    assert row["vehicles_departed"] >= row["vehicles_planned"] - 2
+    assert row["depart_delay_max_s"] <= 0.5
     events = small_run.series
     assert set(events["kind"]) == {"encounter", "av", "episode"}
     assert (events["kind"] == "encounter").sum() == row["encounters"]

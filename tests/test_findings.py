@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.aggregate import aggregate, mean_ci, t_975, wilson_ci
+from analysis.aggregate import aggregate, clustered_rate_ci, mean_ci, t_975, wilson_ci
 from analysis.findings import find_sweeps, tolerance, write_findings
 from analysis.io import write_summary
 
@@ -35,6 +35,17 @@ def test_wilson_interval_known_values() -> None:
     rate, low, high = wilson_ci(5, 10)
     assert low == pytest.approx(0.2366, abs=1e-4) and high == pytest.approx(0.7634, abs=1e-4)
     assert all(math.isnan(v) for v in wilson_ci(0, 0))
+
+
+def test_clustered_rate_widens_with_clustered_events() -> None:
+    # The same 10 events in 100 trials: spread evenly over 10 runs, or all in one run.
+    even = clustered_rate_ci([1] * 10, [10] * 10)
+    lumped = clustered_rate_ci([10] + [0] * 9, [10] * 10)
+    assert even[0] == lumped[0] == pytest.approx(0.1)
+    assert even[3] == 1.0  # no more variance than binomial: the plain Wilson interval
+    assert even[1:3] == pytest.approx(wilson_ci(10, 100)[1:])
+    assert lumped[3] > 5.0 and lumped[2] - lumped[1] > 2 * (even[2] - even[1])
+    assert math.isnan(clustered_rate_ci([0, 0], [0, 0])[0])
 
 
 def test_aggregate_pools_events_over_runs_and_skips_failures() -> None:
@@ -98,7 +109,7 @@ def test_report_of_a_paper_latency_sweep_states_the_tolerance(tmp_path: Path) ->
     written = write_findings(tmp_path)
     text = (tmp_path / "report.md").read_text()
     assert "up to 0 s of latency" in text and "smallest at 70 mph" in text
-    assert "no tested value causes a collision at 30-45 mph" in text
+    assert "no tested value causes a collision at 30, 45 mph" in text
     page = (tmp_path / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 2  # self-contained: lines and heatmap embedded
     assert all(path.exists() for path in written)
