@@ -532,8 +532,10 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
         headlines.append(
             f"Does proportional braking lower the risk behind? Rear-end conflicts per braking episode:"
             f" proportional {_rate_text(*rear['v2v'])} against full braking {_rate_text(*rear['v2v_full_brake'])}:"
-            f" {verdict}. Peak deceleration {_mean_text(decel_p, 'peak_decel_mps2')} against"
-            f" {_mean_text(decel_f, 'peak_decel_mps2')} m/s^2; the follower's largest DRAC {drac_p[0]:.2f}"
+            f" {verdict}. A braking AV's peak deceleration, mean per run:"
+            f" {_mean_text(decel_p, 'mean_peak_decel_mps2')} against {_mean_text(decel_f, 'mean_peak_decel_mps2')} m/s^2"
+            + _hard_share(sweep, ("v2v", "v2v_full_brake"))
+            + f"; the follower's largest DRAC {drac_p[0]:.2f}"
             f" against {drac_f[0]:.2f} m/s^2 (mean over runs); pedestrian collisions per encounter"
             f" {_rate_text(*ped['v2v'])} against {_rate_text(*ped['v2v_full_brake'])}."
         )  # fmt: skip
@@ -548,7 +550,7 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
                 "collisions / encounters": _row_rate(row, "collision_rate"),
                 "conflicts (TTC <= 1.5 s)": _pct(row["conflict_rate"]),
                 "rear-end conflicts / episodes": _row_rate(row, "rear_end_conflict_rate"),
-                "peak decel (m/s^2)": _mean_text(row, "peak_decel_mps2"),
+                "braking AV peak decel (m/s^2)": _mean_text(row, "mean_peak_decel_mps2"),
                 "peak jerk (m/s^3)": _mean_text(row, "peak_jerk_mps3", 0),
                 "follower min TTC (s)": _mean_text(row, "follower_min_ttc_s"),
                 "follower max DRAC (m/s^2)": _mean_text(row, "follower_max_drac_mps2"),
@@ -557,11 +559,32 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
         )  # fmt: skip
     section.blocks += [
         Bullets(tuple(headlines + bullets)),
-        Image(panels, "By strategy against speed: pedestrian collisions per encounter and rear-end conflicts per braking episode (95 % Wilson bands, pooled over seeds); mean peak deceleration of braking AVs and mean smallest follower TTC (95 % t bands over seeds)."),
+        Image(panels, "By strategy against speed: pedestrian collisions per encounter and rear-end conflicts per braking episode (95 % Wilson bands, pooled over seeds); a braking AV's peak deceleration (mean per run, then over seeds) and the smallest follower TTC (95 % t bands over seeds)."),
         Image(bars, "Rear-end conflicts (follower TTC <= 1.5 s or DRAC > 3.35 m/s^2) per braking episode, by strategy and speed."),
         Table(pd.DataFrame(rows)),
     ]  # fmt: skip
     return section
+
+
+def _hard_share(sweep: SweepData, strategies: Sequence[str]) -> str:
+    """From the runs' event tables: the share of braking AVs whose peak deceleration exceeds
+    8.5 m/s^2 (near full braking), per strategy; '' when the tables are not there.
+    """
+    ok = _ok(sweep.summary)
+    shares = []
+    for strategy in strategies:
+        peaks = []
+        for run_id in ok.loc[ok["strategy"] == strategy, "run_id"]:
+            path = sweep.folder / "runs" / f"{run_id}.parquet"
+            if not path.is_file():
+                return ""
+            events = pd.read_parquet(path, columns=["kind", "peak_decel_mps2"])
+            peaks += events.loc[events["kind"] == "av", "peak_decel_mps2"].tolist()
+        if not peaks:
+            return ""
+        near = sum(p > 8.5 for p in peaks)
+        shares.append(f"{100.0 * near / len(peaks):.0f} % ({near}/{len(peaks)})")
+    return f"; braking AVs peaking above 8.5 m/s^2 (near full braking): {' against '.join(shares)}"
 
 
 # Density x another parameter ------------------------------------------------------------------------

@@ -220,12 +220,12 @@ def rate_heatmap(
 
 def strategy_panels(table: pd.DataFrame, path: Path, *, title: str) -> Path:
     """By strategy against speed: pedestrian collision rate, rear-end conflict rate (both pooled,
-    95 % Wilson bands), mean peak deceleration and mean smallest follower TTC (95 % t bands).
+    95 % intervals), a braking AV's peak deceleration and the smallest follower TTC (means, 95 % t bands).
     """
     panels = (
         ("collision_rate", "AV-pedestrian collisions per encounter"),
         ("rear_end_conflict_rate", "rear-end conflicts per braking episode"),
-        ("peak_decel_mps2_mean", "peak deceleration of braking AVs (m/s$^2$)"),
+        ("mean_peak_decel_mps2_mean", "a braking AV's peak deceleration (m/s$^2$)"),
         ("follower_min_ttc_s_mean", "follower's smallest TTC (s)"),
     )
     figure = Figure(figsize=(12, 8.5))
