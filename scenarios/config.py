@@ -167,6 +167,7 @@ _ADDED_KEYS: dict[tuple[str, str], Any] = {
     ("sensor", "position_sigma_m"): 0.0,
     ("sensor", "velocity_sigma_mps"): 0.0,
     ("sensor", "detection_probability"): 1.0,
+    ("ttc", "av_radius_rule"): "fixed",
 }
 
 TABLES: dict[str, type] = {

@@ -114,6 +114,7 @@ class DensityMetrics:
     peds_crossed: set[str] = field(default_factory=set)
     kerb_y_m: tuple[float, float] = (-math.inf, math.inf)
     overlap: OverlapRule = "tau_plus"
+    av_radius_rule: str = "fixed"
     departed: int = 0
     depart_delays_s: list[float] = field(default_factory=list)
 
@@ -189,9 +190,11 @@ class DensityMetrics:
         v_av = np.repeat(velocities, m, axis=0)
         x_ped = np.tile(ped_xy, (n, 1))
         v_ped = np.tile(ped_v, (n, 1))
-        ttc = time_to_collision_many(
-            x_av, v_av, x_ped, v_ped, self.av_radius_m, self.ped_radius_m, self.overlap
-        )
+        if self.av_radius_rule == "half_length":
+            radii: float | np.ndarray = np.repeat([av.length_m / 2.0 for av in avs], m)
+        else:
+            radii = self.av_radius_m
+        ttc = time_to_collision_many(x_av, v_av, x_ped, v_ped, radii, self.ped_radius_m, self.overlap)
         moving = np.repeat(speeds > MOVING_MPS, m)
         # Only a pedestrian on the carriageway (between the kerbs) counts: the spheres (3.75 m
         # together) would make every AV passing one still on the sidewalk a near-zero TTC.

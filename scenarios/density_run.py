@@ -124,6 +124,7 @@ def run_density(
         rear_drac_mps2=density.rear_drac_mps2,
         kerb_y_m=(geometry.crossing_south_y_m, geometry.crossing_north_y_m),
         overlap=config.ttc.overlap,
+        av_radius_rule=config.ttc.av_radius_rule,
     )
     pending: deque[PlannedPedestrian] = deque(plan.pedestrians)
     walking: dict[str, PlannedPedestrian] = {}

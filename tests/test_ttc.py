@@ -304,3 +304,18 @@ def test_collision_course_has_a_finite_ttc(scene, overlap) -> None:
     ttc = time_to_collision(x_av, v_av, x_ped, v_ped, r_av, r_ped, overlap)
     assert 0.0 < ttc < NO_TTC_S
     assert ttc == pytest.approx((-b - math.sqrt(d)) / a, rel=1e-9)  # eq. 15: the earlier root
+
+
+def test_av_radius_rule_takes_half_the_av_length() -> None:
+    from v2v_controller.controller import TTCConfig
+
+    assert TTCConfig().av_radius_for(8.5) == pytest.approx(7.3 * 0.3048)  # the paper's fixed RX8 sphere
+    assert TTCConfig(av_radius_rule="half_length").av_radius_for(8.5) == 4.25
+    assert TTCConfig(av_radius_rule="half_length").av_radius_for(4.45) == pytest.approx(2.225)
+    # A pedestrian walking into a slow truck's path: off the RX8 sphere's course, on the truck's.
+    from v2v_controller.ttc import time_to_collision
+
+    centre, v_av = (813.36, 5.49), (-1.32, 0.0)
+    ped, v_ped = (800.0, -1.58), (0.0, 1.2192)
+    assert time_to_collision(centre, v_av, ped, v_ped, 2.225) == 10000.0
+    assert time_to_collision(centre, v_av, ped, v_ped, 4.25) < 10.0

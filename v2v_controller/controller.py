@@ -29,18 +29,33 @@ from v2v_controller.world import TIME_EPS_S, VehicleState, WorldSnapshot
 INFO_NONE, INFO_V2V, INFO_SENSOR = "none", "v2v", "sensor"
 
 
+AV_RADIUS_RULES: tuple[str, ...] = ("fixed", "half_length")
+
+
 @dataclass(frozen=True)
 class TTCConfig:
-    """Sphere radii (paper: AV 7.3 ft = half the RX8's length; pedestrian 5 ft) and the eq. 14 rule."""
+    """Sphere radii (paper: AV 7.3 ft = half the RX8's length; pedestrian 5 ft) and the eq. 14 rule.
+
+    `av_radius_rule`: "fixed" uses av_radius_m for every AV (the paper's RX8); "half_length" takes
+    the paper's definition, half the body length, from each AV's own length (a truck's sphere must
+    reach its front bumper: with the RX8's 2.2 m, a pedestrian ahead of an 8.5 m truck's front can
+    be off every collision course). For the RX8 both give 2.225 m.
+    """
 
     av_radius_m: float = AV_RADIUS_M
     ped_radius_m: float = PEDESTRIAN_RADIUS_M
     overlap: OverlapRule = "tau_plus"
+    av_radius_rule: str = "fixed"
 
     def __post_init__(self) -> None:
         require_positive("ttc.av_radius_m", self.av_radius_m)
         require_positive("ttc.ped_radius_m", self.ped_radius_m)
         require_choice("ttc.overlap", self.overlap, OVERLAP_RULES)
+        require_choice("ttc.av_radius_rule", self.av_radius_rule, AV_RADIUS_RULES)
+
+    def av_radius_for(self, length_m: float) -> float:
+        """The AV's sphere radius (m) for a body `length_m` long, under av_radius_rule."""
+        return length_m / 2.0 if self.av_radius_rule == "half_length" else self.av_radius_m
 
 
 class AVDecision(NamedTuple):
@@ -203,7 +218,7 @@ class AVController:
             for item in sorted(known.values(), key=lambda k: k.object_id):
                 ttc = time_to_collision(
                     centre, velocity, (item.x_m, item.y_m), (item.vx_mps, item.vy_mps),
-                    self.ttc.av_radius_m, self.ttc.ped_radius_m, self.ttc.overlap,
+                    self.ttc.av_radius_for(av.length_m), self.ttc.ped_radius_m, self.ttc.overlap,
                 )  # fmt: skip
                 if best is None or ttc < best_ttc:
                     best, best_ttc = item, ttc
