@@ -253,7 +253,9 @@ def density_bench_config(vehicles: int, pedestrians: int, steps: int) -> RunConf
     """A density run with about `vehicles` on the road at once (1800 veh/h/lane at 30 mph: 149
     vehicles per km over the four lanes, so the road is as long as that takes) and `pedestrians`
     crossings, each with one pedestrian walking on average (Poisson arrivals at one per walk time);
-    10 % AVs, half the rest equipped, height-aware sensors. Runs the warm-up, then `steps` steps.
+    10 % AVs, half the rest equipped, height-aware sensors. Runs the warm-up, the `steps` measured
+    steps, and one walk time more: pedestrians start only while they can finish, so without that
+    tail the crossings would empty during the measured steps.
     """
     speed_mps = DENSITY_BENCH_SPEED_MPH * 0.44704
     per_m = 4 * DENSITY_BENCH_FLOW / 3600.0 / speed_mps
@@ -271,7 +273,7 @@ def density_bench_config(vehicles: int, pedestrians: int, steps: int) -> RunConf
                 "flow_veh_per_h_per_lane": DENSITY_BENCH_FLOW,
                 "ped_rate_per_h": 3600.0 / walk_s,
                 "ped_start_s": 0.0,
-                "duration_s": DENSITY_BENCH_WARMUP_S + steps * 0.02,
+                "duration_s": DENSITY_BENCH_WARMUP_S + steps * 0.02 + walk_s,
             },
         },
     )
@@ -299,7 +301,7 @@ def bench_density(
             full: list[tuple[float, float, int, int]] = []
             run_density(config, controller=False, step_times=bare)
             result = run_density(config, step_times=full)
-            bare, full = bare[warm:], full[warm:]
+            bare, full = bare[warm : warm + steps], full[warm : warm + steps]
             sumo_ms.append(1e3 * statistics.median(b[0] for b in bare))
             loop_ms.append(1e3 * statistics.median(f[1] for f in full))
             inside_ms.append(1e3 * statistics.median(f[0] for f in full))
