@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from analysis import plots
@@ -490,8 +491,10 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
         row = overall[overall["strategy"] == s].iloc[0]
         runs = by[s]
         impacts = runs["impact_speed_max_mps"].dropna()
+        anatomy = _collision_anatomy(sweep, s)
         bullets.append(
             f"`{s}`: pedestrian collisions per encounter {_rate_text(*ped[s])}"
+            + (f" ({anatomy})" if anatomy else "")
             + (f", impact speeds up to {impacts.max():.1f} m/s" if len(impacts) else "")
             + f"; conflicts (sphere TTC <= 1.5 s) per encounter {_row_rate(row, 'conflict_rate')};"
             f" rear-end conflicts per braking episode {_rate_text(*rear[s])}, follower contacts"
@@ -585,6 +588,42 @@ def _hard_share(sweep: SweepData, strategies: Sequence[str]) -> str:
         near = sum(p > 8.5 for p in peaks)
         shares.append(f"{100.0 * near / len(peaks):.0f} % ({near}/{len(peaks)})")
     return f"; braking AVs peaking above 8.5 m/s^2 (near full braking): {' against '.join(shares)}"
+
+
+def _collision_anatomy(sweep: SweepData, strategy: str, max_decel_mps2: float = 9.0) -> str:
+    """From the event tables: how the strategy's collisions came about. The warning is the time from
+    the first information the strategy can use (its own detection; with V2V, also the first
+    message) to the collision; under v / max_decel (the scene's speed) not even full braking from
+    that instant stops the AV in time.
+    """
+    ok = _ok(sweep.summary)
+    short, long_speeds, total = 0, [], 0
+    for _, run in ok[ok["strategy"] == strategy].iterrows():
+        path = sweep.folder / "runs" / f"{run['run_id']}.parquet"
+        if not path.is_file():
+            return ""
+        events = pd.read_parquet(path)
+        hits = events[(events["kind"] == "encounter") & events["collision_s"].notna()]
+        for _, hit in hits.iterrows():
+            total += 1
+            first = hit["own_detection_s"]
+            if strategy != "no_v2v" and (math.isnan(first) or hit["v2v_first_s"] < first):
+                first = hit["v2v_first_s"]
+            warning = hit["collision_s"] - first if math.isfinite(first) else 0.0
+            stop_s = float(run["speed_mph"]) * 0.44704 / max_decel_mps2
+            if warning < stop_s:
+                short += 1
+            else:
+                long_speeds.append(float(hit["impact_speed_mps"]))
+    if total == 0:
+        return ""
+    text = f"{short} of its {total} collisions came with less warning than full braking needs to stop (v / 9 m/s^2)"
+    if long_speeds:
+        text += (
+            f"; the other {len(long_speeds)}, after a longer warning, at impact speeds of"
+            f" {min(long_speeds):.1f}-{max(long_speeds):.1f} m/s (median {float(np.median(long_speeds)):.1f})"
+        )
+    return text
 
 
 # Density x another parameter ------------------------------------------------------------------------
