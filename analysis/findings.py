@@ -759,7 +759,8 @@ def write_findings(root: Path, progress: Callable[[str], None] | None = None) ->
         Heading("V2V collision avoidance: sensitivity and traffic experiments", 1),
         Para(
             f"{len(sweeps)} sweep{'s' if len(sweeps) > 1 else ''}, {runs} runs, read from `{root}`."
-            " Rates are pooled over seeds with 95 % Wilson intervals [low, high] and their counts;"
+            " Rates are pooled over seeds with 95 % Wilson intervals [low, high] (on the trials divided"
+            " by the runs' design effect where a run holds many) and their counts;"
             ' means over seeds carry 95 % Student-t intervals. Definitions: README, "Density metrics".'
         ),
         Heading("Findings"),

@@ -200,17 +200,20 @@ def rate_heatmap(
     grid = table.pivot_table(index=y, columns=x, values=rate, aggfunc="first").sort_index()
     figure = Figure(figsize=(1.0 + 0.75 * max(4, grid.shape[1]), 1.2 + 0.42 * max(4, grid.shape[0])))
     axes = figure.add_subplot()
-    image = axes.imshow(
-        grid.to_numpy(dtype=float), cmap="magma_r", vmin=0.0, vmax=1.0, aspect="auto", origin="lower"
-    )
+    values = grid.to_numpy(dtype=float)
+    peak = float(np.nanmax(values)) if np.isfinite(values).any() else 1.0
+    # Rare events (a few per cent) would vanish on a 0-1 scale: zoom the scale, label in per cent.
+    vmax = 1.0 if peak > 0.5 else max(0.05, peak)
+    image = axes.imshow(values, cmap="magma_r", vmin=0.0, vmax=vmax, aspect="auto", origin="lower")
     axes.set_xticks(range(grid.shape[1]), [f"{v:g}" for v in grid.columns])
     axes.set_yticks(range(grid.shape[0]), [f"{v:g}" for v in grid.index])
     for i in range(grid.shape[0]):
         for j in range(grid.shape[1]):
             value = grid.iat[i, j]
             if np.isfinite(value):
-                axes.text(j, i, f"{value:.2f}", ha="center", va="center", fontsize=7,
-                          color="white" if value > 0.55 else "black")  # fmt: skip
+                label = f"{value:.2f}" if vmax == 1.0 else f"{100 * value:.1f} %"
+                axes.text(j, i, label, ha="center", va="center", fontsize=7,
+                          color="white" if value > 0.55 * vmax else "black")  # fmt: skip
     axes.set_xlabel(x_label)
     axes.set_ylabel(y_label)
     axes.set_title(title)
