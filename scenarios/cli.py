@@ -253,6 +253,10 @@ def _check_scene(config: Any) -> None:
         )
     if config.run.scenario == "paper":
         paper_timeline(config, read_geometry(build_network(config.road)))
+    else:
+        from scenarios.density import require_insertable
+
+        require_insertable(config.density, config.scene.av_speed_mps)
 
 
 def _sweep(args: argparse.Namespace) -> int:

@@ -246,6 +246,23 @@ def walk_time_s(crossing: CrossingInfo, speed_mps: float) -> float:
     return abs(end_y - start_y) / speed_mps
 
 
+def require_insertable(config: DensityConfig, speed_mps: float) -> None:
+    """ConfigError unless the flow's mean headway exceeds the longest headway SUMO needs to insert
+    a vehicle of the mix behind another at `speed_mps` (insertion_headway_s).
+    """
+    present = [
+        VEHICLE_TYPES[name] for name, share in zip(TYPE_NAMES, config.vehicle_mix, strict=True) if share > 0
+    ]
+    longest = max(insertion_headway_s(a, b, speed_mps) for a in present for b in present)
+    if max(longest, config.min_headway_s) >= 3600.0 / config.flow_veh_per_h_per_lane:
+        raise ConfigError(
+            "density.flow_veh_per_h_per_lane",
+            config.flow_veh_per_h_per_lane,
+            f"is above what SUMO can insert at {speed_mps:.2f} m/s with this vehicle mix"
+            f" (headways of at least {longest:.2f} s, i.e. below {3600.0 / longest:.0f} veh/h/lane)",
+        )
+
+
 def plan_density(
     config: DensityConfig,
     geometry: RoadGeometry,
@@ -256,18 +273,10 @@ def plan_density(
     """Draw the run's traffic and pedestrians from `rng`, in a fixed order (lanes east then west,
     inner lanes last; then crossings west to east), so the same seed gives the same plan.
     """
+    require_insertable(config, speed_mps)
     mean_headway_s = 3600.0 / config.flow_veh_per_h_per_lane
     mix = np.asarray(config.vehicle_mix, dtype=float)
     mix = mix / mix.sum()
-    present = [VEHICLE_TYPES[name] for name, share in zip(TYPE_NAMES, mix, strict=True) if share > 0]
-    longest = max(insertion_headway_s(a, b, speed_mps) for a in present for b in present)
-    if max(longest, config.min_headway_s) >= mean_headway_s:
-        raise ConfigError(
-            "density.flow_veh_per_h_per_lane",
-            config.flow_veh_per_h_per_lane,
-            f"is above what SUMO can insert at {speed_mps:.2f} m/s with this vehicle mix"
-            f" (headways of at least {longest:.2f} s, i.e. below {3600.0 / longest:.0f} veh/h/lane)",
-        )
     vehicles: list[PlannedVehicle] = []
     for route, direction, lanes, tag in (
         (geometry.eastbound_route, +1, geometry.eastbound_lanes, "e"),

@@ -132,3 +132,18 @@ def test_animate_command_renders_a_window_of_a_saved_run(tmp_path, capsys) -> No
     assert main(["animate", str(tmp_path), run_id, "--out", str(tmp_path / "x.png")]) == 2
     errors = capsys.readouterr().err.strip().splitlines()
     assert len(errors) == 2 and "run_id" in errors[0] and "--out" in errors[1]
+
+
+def test_density_flow_sumo_cannot_insert_is_a_usage_error(tmp_path) -> None:
+    import subprocess
+    import sys
+
+    config = tmp_path / "dense.toml"
+    config.write_text('[run]\nscenario = "density"\n[density]\nflow_veh_per_h_per_lane = 1800.0\n')
+    done = subprocess.run(
+        [sys.executable, "-m", "scenarios.cli", "run", "--speed-mph", "10", "--strategy", "v2v",
+         "--config", str(config), "--out", str(tmp_path / "out")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.strip().count("\n") == 0 and "density.flow_veh_per_h_per_lane" in done.stderr
