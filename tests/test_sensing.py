@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scenes import random_scene
 
 from v2v_controller.collision import footprint_clearance_m, footprint_clearance_many_m
 from v2v_controller.geometry import segment_hits_box, segments_hit_boxes_pairwise
@@ -12,33 +13,9 @@ from v2v_controller.sensor import PedestrianSensor, SensorConfig, visible_share
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 
 
-def _scene(seed: int, vehicles: int, peds: int) -> WorldSnapshot:
-    """Vehicles in 4 lanes on a 300 m stretch, both directions, pedestrians on the carriageway."""
-    rng = np.random.default_rng(seed)
-    cars = []
-    for i in range(vehicles):
-        lane = int(rng.integers(0, 4))
-        heading = 90.0 if lane < 2 else 270.0
-        cars.append(
-            VehicleState(
-                f"v{i:03d}", float(rng.uniform(0, 300)), float(-5.49 + 3.66 * lane + rng.normal(0, 0.2)),
-                heading + float(rng.normal(0, 2.0)), 10.0, 0.0, float(rng.uniform(4, 12)),
-                float(rng.uniform(1.6, 2.6)),
-            )
-        )  # fmt: skip
-    walkers = tuple(
-        PedestrianState(
-            f"p{k}", float(rng.uniform(50, 250)), float(rng.uniform(-7, 7)), 0.0, 1.2,
-            float(rng.choice([0.0, 180.0])), 0.215, 0.478,
-        )
-        for k in range(peds)
-    )  # fmt: skip
-    return WorldSnapshot(time_s=1.0, vehicles=tuple(sorted(cars)), pedestrians=walkers)
-
-
 @pytest.mark.parametrize("seed", range(6))
 def test_batch_shares_equal_the_per_pair_reference(seed: int) -> None:
-    snapshot = _scene(seed, vehicles=60, peds=4)
+    snapshot = random_scene(seed, vehicles=60, peds=4)
     config = SensorConfig(range_m=120.0, fov_deg=120.0, mount_forward_m=-1.0 if seed % 2 else 0.0)
     rows = [(o, p) for o in range(len(snapshot.vehicles)) for p in range(len(snapshot.pedestrians))]
     obs = np.array([o for o, _ in rows])
@@ -56,7 +33,7 @@ def test_batch_shares_equal_the_per_pair_reference(seed: int) -> None:
 
 def test_suite_detects_what_separate_sensors_detect() -> None:
     config = SensorConfig(detection_latency_s=0.0)
-    snapshot = _scene(3, vehicles=80, peds=5)
+    snapshot = random_scene(3, vehicles=80, peds=5)
     suite = SensorSuite(config, equipped=None)
     together = suite.observe(snapshot)
     for vehicle in snapshot.vehicles:
@@ -105,7 +82,7 @@ def test_vectorised_footprint_clearance_equals_the_scalar_one() -> None:
 
 def _moving_scenes(seed: int, steps: int) -> list[WorldSnapshot]:
     """Vehicles driving, some leaving and some entering, pedestrians appearing and walking."""
-    base = _scene(seed, vehicles=40, peds=3)
+    base = random_scene(seed, vehicles=40, peds=3)
     scenes = []
     for k in range(steps):
         t = 1.0 + 0.02 * k

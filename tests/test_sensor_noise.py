@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from scenes import random_scene
 
 from v2v_controller.braking import BrakingConfig
 from v2v_controller.channel import ChannelConfig
@@ -34,33 +35,9 @@ def _plain_view(k: int) -> WorldSnapshot:
     return WorldSnapshot(k * STEP_S, (OBSERVER,), (WALKER,))
 
 
-def _scene(seed: int, vehicles: int, peds: int) -> WorldSnapshot:
-    """Vehicles in 4 lanes on a 300 m stretch, both directions, pedestrians on the carriageway."""
-    rng = np.random.default_rng(seed)
-    cars = []
-    for i in range(vehicles):
-        lane = int(rng.integers(0, 4))
-        heading = 90.0 if lane < 2 else 270.0
-        cars.append(
-            VehicleState(
-                f"v{i:03d}", float(rng.uniform(0, 300)), float(-5.49 + 3.66 * lane + rng.normal(0, 0.2)),
-                heading + float(rng.normal(0, 2.0)), 10.0, 0.0, float(rng.uniform(4, 12)),
-                float(rng.uniform(1.6, 2.6)),
-            )
-        )  # fmt: skip
-    walkers = tuple(
-        PedestrianState(
-            f"p{k}", float(rng.uniform(50, 250)), float(rng.uniform(-7, 7)), 0.0, 1.2,
-            float(rng.choice([0.0, 180.0])), 0.215, 0.478,
-        )
-        for k in range(peds)
-    )  # fmt: skip
-    return WorldSnapshot(time_s=1.0, vehicles=tuple(sorted(cars)), pedestrians=walkers)
-
-
 def _moving_scenes(seed: int, steps: int, vehicles: int, peds: int) -> list[WorldSnapshot]:
     """Vehicles driving, some leaving for a while, pedestrians appearing and walking."""
-    base = _scene(seed, vehicles, peds)
+    base = random_scene(seed, vehicles, peds)
     scenes = []
     for k in range(steps):
         cars = tuple(

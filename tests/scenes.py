@@ -1,0 +1,31 @@
+"""Random scenes shared by the sensing tests (a plain module: pytest puts tests/ on sys.path)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
+
+
+def random_scene(seed: int, vehicles: int, peds: int) -> WorldSnapshot:
+    """Vehicles in 4 lanes on a 300 m stretch, both directions, pedestrians on the carriageway."""
+    rng = np.random.default_rng(seed)
+    cars = []
+    for i in range(vehicles):
+        lane = int(rng.integers(0, 4))
+        heading = 90.0 if lane < 2 else 270.0
+        cars.append(
+            VehicleState(
+                f"v{i:03d}", float(rng.uniform(0, 300)), float(-5.49 + 3.66 * lane + rng.normal(0, 0.2)),
+                heading + float(rng.normal(0, 2.0)), 10.0, 0.0, float(rng.uniform(4, 12)),
+                float(rng.uniform(1.6, 2.6)),
+            )
+        )  # fmt: skip
+    walkers = tuple(
+        PedestrianState(
+            f"p{k}", float(rng.uniform(50, 250)), float(rng.uniform(-7, 7)), 0.0, 1.2,
+            float(rng.choice([0.0, 180.0])), 0.215, 0.478,
+        )
+        for k in range(peds)
+    )  # fmt: skip
+    return WorldSnapshot(time_s=1.0, vehicles=tuple(sorted(cars)), pedestrians=walkers)
