@@ -215,16 +215,22 @@ def apply_overrides(base: RunConfig, data: dict[str, Any], source: str = "config
     return dataclasses.replace(base, **updates)
 
 
-def load_config(path: Path, base: RunConfig | None = None) -> RunConfig:
-    """Read a TOML file into a RunConfig (on top of `base`, defaults if None)."""
+def read_toml(path: Path, field: str) -> dict[str, Any]:
+    """A TOML file's tables; ConfigError naming `field` and the path if it is missing, unreadable
+    or malformed.
+    """
     try:
         text = path.read_text()
     except FileNotFoundError:
-        raise ConfigError("--config", str(path), "file not found") from None
+        raise ConfigError(field, str(path), "file not found") from None
     except OSError as error:
-        raise ConfigError("--config", str(path), error.strerror or "cannot be read") from None
+        raise ConfigError(field, str(path), error.strerror or "cannot be read") from None
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
-        raise ConfigError("--config", str(path), f"malformed TOML: {error}") from None
-    return apply_overrides(base or RunConfig(), data, str(path))
+        raise ConfigError(field, str(path), f"malformed TOML: {error}") from None
+
+
+def load_config(path: Path, base: RunConfig | None = None) -> RunConfig:
+    """Read a TOML file into a RunConfig (on top of `base`, defaults if None)."""
+    return apply_overrides(base or RunConfig(), read_toml(path, "--config"), str(path))

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from scenarios.config import TABLES, RunConfig, apply_overrides
+from scenarios.config import TABLES, RunConfig, apply_overrides, read_toml
 from v2v_controller.validation import ConfigError
 
 _TOP_KEYS = {"name", "description", "replications", "base", "grid"}
@@ -146,17 +146,7 @@ def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
 
 def load_sweep(path: Path) -> SweepSpec:
     """Read a sweep definition file."""
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ConfigError("sweep", str(path), "file not found") from None
-    except OSError as error:
-        raise ConfigError("sweep", str(path), error.strerror or "cannot be read") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ConfigError("sweep", str(path), f"malformed TOML: {error}") from None
-    return parse_sweep(data, str(path))
+    return parse_sweep(read_toml(path, "sweep"), str(path))
 
 
 def builtin_sweeps() -> dict[str, str]:
