@@ -38,6 +38,35 @@ DENSITY_COLUMNS: tuple[str, ...] = (
 """The summary row of a `density` run (scenarios.density_metrics defines each measure)."""
 
 
+def run_identity(config: Any) -> dict[str, Any]:
+    """The leading columns of a run's summary row, from its configuration alone (so a failed run
+    keeps them): id, speed, strategy, V2V link and seed; for a density run also the scenario and
+    its swept traffic keys.
+    """
+    identity: dict[str, Any] = {"run_id": config.run_id()}
+    if config.run.scenario == "density":
+        identity["scenario"] = config.run.scenario
+    identity.update(
+        speed_mph=config.scene.av_speed_mph,
+        strategy=config.run.strategy,
+        latency_s=config.v2v.latency_s,
+        latency_distribution=config.v2v.latency_distribution,
+        loss_probability=config.v2v.loss_probability,
+        seed=config.run.seed,
+    )
+    if config.run.scenario == "density":
+        density = config.density
+        identity.update(
+            flow_veh_per_h_per_lane=density.flow_veh_per_h_per_lane,
+            equipped_share=density.equipped_share,
+            av_share=density.av_share,
+            ped_rate_per_h=density.ped_rate_per_h,
+            parked_per_side=density.parked_per_side,
+            height_aware=config.sensor.mount_height_m is not None,
+        )
+    return identity
+
+
 def row_columns(row: dict[str, Any]) -> tuple[str, ...]:
     """The columns of a summary row: the density scenario's, or the paper scene's."""
     return DENSITY_COLUMNS if row.get("scenario") == "density" else SUMMARY_COLUMNS
@@ -63,7 +92,6 @@ def _first(series: pd.DataFrame, mask: pd.Series, column: str) -> float:
 def summarise(
     series: pd.DataFrame,
     *,
-    run_id: str,
     config: Any,
     timeline: Any,
     sumo_contact_time_s: float | None,
@@ -95,13 +123,7 @@ def summarise(
     if not collision and math.isnan(footprint_time) and final_speed <= 1e-6:
         stop_gap = float(timeline.ped_x_m - series["av_x_m"].iloc[-1] - config.scene.ped_length_m / 2.0)
     return {
-        "run_id": run_id,
-        "speed_mph": config.scene.av_speed_mph,
-        "strategy": config.run.strategy,
-        "latency_s": config.v2v.latency_s,
-        "latency_distribution": config.v2v.latency_distribution,
-        "loss_probability": config.v2v.loss_probability,
-        "seed": config.run.seed,
+        **run_identity(config),
         "detected_time_s": detected_time,
         "first_ttc_s": _first(series, valid, "ttc_s"),
         "detected_source": detected_source,

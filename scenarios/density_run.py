@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from analysis.summary import run_identity
 from scenarios.config import RunConfig
 from scenarios.density import (
     PED_LENGTH_M,
@@ -254,23 +255,9 @@ def _summary_row(
     steps: int,
     end_s: float,
 ) -> dict[str, Any]:
-    density = config.density
     stats = cosim.channel.stats
     return {
-        "run_id": config.run_id(),
-        "scenario": config.run.scenario,
-        "speed_mph": config.scene.av_speed_mph,
-        "strategy": config.run.strategy,
-        "latency_s": config.v2v.latency_s,
-        "latency_distribution": config.v2v.latency_distribution,
-        "loss_probability": config.v2v.loss_probability,
-        "seed": config.run.seed,
-        "flow_veh_per_h_per_lane": density.flow_veh_per_h_per_lane,
-        "equipped_share": density.equipped_share,
-        "av_share": density.av_share,
-        "ped_rate_per_h": density.ped_rate_per_h,
-        "parked_per_side": density.parked_per_side,
-        "height_aware": config.sensor.mount_height_m is not None,
+        **run_identity(config),
         "vehicles_planned": len(plan.vehicles),
         "avs_planned": len(plan.av_ids),
         "equipped_planned": len(plan.equipped_ids),

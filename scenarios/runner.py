@@ -170,7 +170,6 @@ def run_paper_scene(
     series = _series(rows, av_size_m[0], av_size_m[1], (scene.ped_length_m, scene.ped_width_m))
     summary = summarise(
         series,
-        run_id=config.run_id(),
         config=config,
         timeline=timeline,
         sumo_contact_time_s=sumo_contact_time,

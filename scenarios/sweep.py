@@ -25,7 +25,7 @@ from typing import Any, TextIO
 
 from analysis.io import write_series
 from analysis.store import finished_ok, package_version, read_record, record_row, run_key, write_record
-from analysis.summary import DENSITY_COLUMNS, SUMMARY_COLUMNS
+from analysis.summary import DENSITY_COLUMNS, SUMMARY_COLUMNS, run_identity
 from scenarios.config import RunConfig
 from v2v_controller.validation import ConfigError
 
@@ -34,19 +34,7 @@ def failed_row(config: RunConfig, error: BaseException) -> dict[str, Any]:
     """A summary row for a run that failed: its identity, NaN results and the error."""
     density = config.run.scenario == "density"
     row: dict[str, Any] = dict.fromkeys(DENSITY_COLUMNS if density else SUMMARY_COLUMNS, math.nan)
-    if density:
-        row["scenario"] = "density"
-    row.update(
-        run_id=config.run_id(),
-        speed_mph=config.scene.av_speed_mph,
-        strategy=config.run.strategy,
-        latency_s=config.v2v.latency_s,
-        latency_distribution=config.v2v.latency_distribution,
-        loss_probability=config.v2v.loss_probability,
-        seed=config.run.seed,
-        collision=math.nan,
-        error=f"{type(error).__name__}: {error}".replace("\n", " "),
-    )
+    row.update(run_identity(config), error=f"{type(error).__name__}: {error}".replace("\n", " "))
     return row
 
 

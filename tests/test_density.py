@@ -244,3 +244,18 @@ def test_sensor_realism_runs_seeded_in_traffic() -> None:
     assert b == c
     assert b["messages_sent"] < a["messages_sent"], "missed reports are not broadcast"
     assert a["vehicles_planned"] == b["vehicles_planned"]
+
+
+def test_a_failed_density_run_keeps_its_identity_columns() -> None:
+    # A failed run must still group with its grid point in the report (penetration, flow, ...).
+    from scenarios.sweep import failed_row
+
+    config = _config(equipped_share=0.25, flow_veh_per_h_per_lane=900.0)
+    row = failed_row(config, RuntimeError("boom"))
+    assert tuple(row) == DENSITY_COLUMNS
+    assert (row["scenario"], row["equipped_share"], row["flow_veh_per_h_per_lane"]) == (
+        "density",
+        0.25,
+        900.0,
+    )
+    assert row["error"] == "RuntimeError: boom" and math.isnan(row["collisions"])
