@@ -484,6 +484,7 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
         title="Rear-end conflict rate by strategy (95 % Wilson intervals)",
     )  # fmt: skip
     by = {s: ok[ok["strategy"] == s] for s in STRATEGY_ORDER if s in set(ok["strategy"])}
+    events = _event_tables(sweep)
     ped = {s: _pooled(r, "collisions", "encounters") for s, r in by.items()}
     rear = {s: _pooled(r, "rear_end_conflicts", "followed_episodes") for s, r in by.items()}
     bullets = []
@@ -491,7 +492,7 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
         row = overall[overall["strategy"] == s].iloc[0]
         runs = by[s]
         impacts = runs["impact_speed_max_mps"].dropna()
-        anatomy = _collision_anatomy(sweep, s)
+        anatomy = _collision_anatomy(sweep, events, s)
         bullets.append(
             f"`{s}`: pedestrian collisions per encounter {_rate_text(*ped[s])}"
             + (f" ({anatomy})" if anatomy else "")
@@ -537,7 +538,7 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
             f" proportional {_rate_text(*rear['v2v'])} against full braking {_rate_text(*rear['v2v_full_brake'])}:"
             f" {verdict}. A braking AV's peak deceleration, mean per run:"
             f" {_mean_text(decel_p, 'mean_peak_decel_mps2')} against {_mean_text(decel_f, 'mean_peak_decel_mps2')} m/s^2"
-            + _hard_share(sweep, ("v2v", "v2v_full_brake"))
+            + _hard_share(sweep, events, ("v2v", "v2v_full_brake"))
             + f"; the follower's largest DRAC {drac_p[0]:.2f}"
             f" against {drac_f[0]:.2f} m/s^2 (mean over runs); pedestrian collisions per encounter"
             f" {_rate_text(*ped['v2v'])} against {_rate_text(*ped['v2v_full_brake'])}."
@@ -569,20 +570,30 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
     return section
 
 
-def _hard_share(sweep: SweepData, strategies: Sequence[str]) -> str:
+def _event_tables(sweep: SweepData) -> dict[str, pd.DataFrame] | None:
+    """Every finished run's event table (runs/<run_id>.parquet), read once; None if one is missing."""
+    tables = {}
+    for run_id in _ok(sweep.summary)["run_id"]:
+        path = sweep.folder / "runs" / f"{run_id}.parquet"
+        if not path.is_file():
+            return None
+        tables[run_id] = pd.read_parquet(path)
+    return tables
+
+
+def _hard_share(sweep: SweepData, events: dict[str, pd.DataFrame] | None, strategies: Sequence[str]) -> str:
     """From the runs' event tables: the share of braking AVs whose peak deceleration exceeds
     8.5 m/s^2 (near full braking), per strategy; '' when the tables are not there.
     """
+    if events is None:
+        return ""
     ok = _ok(sweep.summary)
     shares = []
     for strategy in strategies:
         peaks = []
         for run_id in ok.loc[ok["strategy"] == strategy, "run_id"]:
-            path = sweep.folder / "runs" / f"{run_id}.parquet"
-            if not path.is_file():
-                return ""
-            events = pd.read_parquet(path, columns=["kind", "peak_decel_mps2"])
-            peaks += events.loc[events["kind"] == "av", "peak_decel_mps2"].tolist()
+            table = events[run_id]
+            peaks += table.loc[table["kind"] == "av", "peak_decel_mps2"].tolist()
         if not peaks:
             return ""
         near = sum(p > 8.5 for p in peaks)
@@ -590,20 +601,21 @@ def _hard_share(sweep: SweepData, strategies: Sequence[str]) -> str:
     return f"; braking AVs peaking above 8.5 m/s^2 (near full braking): {' against '.join(shares)}"
 
 
-def _collision_anatomy(sweep: SweepData, strategy: str, max_decel_mps2: float = 9.0) -> str:
+def _collision_anatomy(
+    sweep: SweepData, events: dict[str, pd.DataFrame] | None, strategy: str, max_decel_mps2: float = 9.0
+) -> str:
     """From the event tables: how the strategy's collisions came about. The warning is the time from
     the first information the strategy can use (its own detection; with V2V, also the first
     message) to the collision; under v / max_decel (the scene's speed) not even full braking from
     that instant stops the AV in time.
     """
+    if events is None:
+        return ""
     ok = _ok(sweep.summary)
     short, long_speeds, total = 0, [], 0
     for _, run in ok[ok["strategy"] == strategy].iterrows():
-        path = sweep.folder / "runs" / f"{run['run_id']}.parquet"
-        if not path.is_file():
-            return ""
-        events = pd.read_parquet(path)
-        hits = events[(events["kind"] == "encounter") & events["collision_s"].notna()]
+        table = events[run["run_id"]]
+        hits = table[(table["kind"] == "encounter") & table["collision_s"].notna()]
         for _, hit in hits.iterrows():
             total += 1
             first = hit["own_detection_s"]

@@ -254,7 +254,8 @@ def require_insertable(config: DensityConfig, speed_mps: float) -> None:
         VEHICLE_TYPES[name] for name, share in zip(TYPE_NAMES, config.vehicle_mix, strict=True) if share > 0
     ]
     longest = max(insertion_headway_s(a, b, speed_mps) for a in present for b in present)
-    if max(longest, config.min_headway_s) >= 3600.0 / config.flow_veh_per_h_per_lane:
+    # (DensityConfig itself holds the mean headway above min_headway_s.)
+    if longest >= 3600.0 / config.flow_veh_per_h_per_lane:
         raise ConfigError(
             "density.flow_veh_per_h_per_lane",
             config.flow_veh_per_h_per_lane,

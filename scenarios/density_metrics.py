@@ -146,9 +146,7 @@ class DensityMetrics:
         for av_id, detections in outcome.detections.items():
             if av_id in self.av_ids:
                 for detection in detections:
-                    record = self.pairs.get((av_id, detection.object_id))
-                    if record is None:
-                        record = self._pair(av_id, detection.object_id)
+                    record = self._pair(av_id, detection.object_id)
                     if math.isnan(record.own_detection_s):
                         record.own_detection_s = time_s
         for av_id, messages in outcome.delivered.items():

@@ -35,12 +35,11 @@ from scenarios.density import (
     plan_density,
 )
 from scenarios.density_metrics import DensityMetrics
-from scenarios.runner import RunResult
+from scenarios.runner import RunResult, controller_side
 from scenarios.sumo_adapter import FOLLOWING_SPEED_MODE, Backend, SumoOptions, SumoSession
 from sumo_net import build_network, read_geometry
 from sumo_net.geometry import RoadGeometry
 from v2v_controller.cosim import ControllerSetup, CoSimulation
-from v2v_controller.strategy import get_strategy
 from v2v_controller.world import PedestrianState, WorldSnapshot
 
 FOLLOWER_HORIZON_M = 150.0
@@ -96,19 +95,14 @@ def run_density(
     speed_mps = config.scene.av_speed_mps
     plan = plan_density(config.density, geometry, speed_mps, config.scene.ped_speed_mps, rng)
     avs = plan.av_ids
-    cosim = CoSimulation(
+    cosim = controller_side(
+        config,
         ControllerSetup(
             av_ids=avs,
             sensor_ids=plan.equipped_ids,
             transmitter_ids=None,
             cruise_speeds_mps=dict.fromkeys(avs, speed_mps),
         ),
-        get_strategy(config.run.strategy, "run.strategy"),
-        config.sensor,
-        config.v2v,
-        config.braking,
-        config.ttc,
-        step_s,
         rng,
     )
     density = config.density

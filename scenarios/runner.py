@@ -51,6 +51,22 @@ class StepObserver(Protocol):
     ) -> None: ...
 
 
+def controller_side(config: RunConfig, setup: ControllerSetup, rng: np.random.Generator) -> CoSimulation:
+    """The co-simulation's controller side for `setup`, with the run's strategy, sensor, V2V link,
+    braking, TTC settings and step, drawing from the run's `rng`.
+    """
+    return CoSimulation(
+        setup,
+        get_strategy(config.run.strategy, "run.strategy"),
+        config.sensor,
+        config.v2v,
+        config.braking,
+        config.ttc,
+        config.run.step_length_s,
+        rng,
+    )
+
+
 def run_paper_scene(
     config: RunConfig,
     cache_dir: Path | None = None,
@@ -65,22 +81,16 @@ def run_paper_scene(
     net_path = build_network(config.road, cache_dir)
     geometry = read_geometry(net_path)
     timeline = paper_timeline(config, geometry)
-    strategy = get_strategy(config.run.strategy, "run.strategy")
     step_s = config.run.step_length_s
     rng = np.random.default_rng(config.run.seed)
-    cosim = CoSimulation(
+    cosim = controller_side(
+        config,
         ControllerSetup(
             av_ids=(AV_ID,),
             sensor_ids=(AV_ID, TRANSMITTER_ID),
             transmitter_ids=(TRANSMITTER_ID,),
             cruise_speeds_mps={AV_ID: timeline.av_speed_mps},
         ),
-        strategy,
-        config.sensor,
-        config.v2v,
-        config.braking,
-        config.ttc,
-        step_s,
         rng,
     )
     rows: list[tuple[Any, ...]] = []
