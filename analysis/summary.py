@@ -16,7 +16,8 @@ SUMMARY_COLUMNS: tuple[str, ...] = (
     "v2v_first_arrival_s", "strike_time_s", "ped_walk_time_s", "collision", "collision_time_s",
     "footprint_contact_time_s", "impact_speed_mps", "min_ttc_s", "min_distance_m", "min_gap_m",
     "max_decel_mps2", "max_pressure_bar", "max_applied_pressure_bar", "final_speed_mps", "stop_gap_m",
-    "messages_sent", "messages_delivered", "messages_lost", "steps", "end_time_s", "error",
+    "messages_sent", "messages_delivered", "messages_lost", "messages_too_old", "steps", "end_time_s",
+    "error",
 )  # fmt: skip
 
 
@@ -33,7 +34,8 @@ DENSITY_COLUMNS: tuple[str, ...] = (
     "rear_end_collisions",
     "av_rear_end_collisions", "human_ped_contacts", "v2v_age_mean_s", "vehicles_departed",
     "depart_delay_mean_s", "depart_delay_max_s", "messages_sent",
-    "messages_delivered", "messages_lost", "messages_out_of_range", "steps", "end_time_s", "error",
+    "messages_delivered", "messages_lost", "messages_out_of_range", "messages_too_old", "steps",
+    "end_time_s", "error",
 )  # fmt: skip
 """The summary row of a `density` run (scenarios.density_metrics defines each measure)."""
 
@@ -147,6 +149,7 @@ def summarise(
         "messages_sent": channel_stats.sent,
         "messages_delivered": channel_stats.delivered,
         "messages_lost": channel_stats.lost,
+        "messages_too_old": channel_stats.too_old,
         "steps": len(series),
         "end_time_s": float(series["t_s"].iloc[-1]),
         "error": "",

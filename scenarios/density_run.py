@@ -260,6 +260,7 @@ def _summary_row(
         "messages_delivered": stats.delivered,
         "messages_lost": stats.lost,
         "messages_out_of_range": stats.out_of_range,
+        "messages_too_old": stats.too_old,
         "steps": steps,
         "end_time_s": end_s,
         "error": "",

@@ -390,3 +390,66 @@ def test_one_broadcast_for_many_senders_equals_one_per_sender() -> None:
     for receiver in receivers:
         assert together.deliver(receiver.vehicle_id, 5.0) == apart.deliver(receiver.vehicle_id, 5.0)
     assert together.stats == apart.stats and together.stats.lost > 0 and together.stats.out_of_range > 0
+
+
+# --------------------------------------------------------------------------------------------------
+# The latency trap: a latency that makes every message too old to use
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        pytest.param({"latency_s": 1.0}, id="fixed-equal-to-max-age"),
+        pytest.param({"latency_s": 1.5}, id="fixed-above-max-age"),
+        pytest.param({"latency_s": 0.5, "max_age_s": 0.4}, id="fixed-above-a-lower-max-age"),
+        pytest.param(
+            {"latency_distribution": "uniform", "latency_s": 1.2, "latency_jitter_s": 0.2},
+            id="uniform-shortest-equal-to-max-age",
+        ),
+    ],
+)
+def test_a_latency_that_discards_every_message_is_a_config_error(kwargs) -> None:
+    with pytest.raises(ConfigError) as info:
+        ChannelConfig(**kwargs)
+    assert info.value.field == "v2v.latency_s"
+    text = str(info.value)
+    assert "v2v.max_age_s" in text and "\n" not in text
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        pytest.param({"latency_s": 0.99}, id="fixed-just-below"),
+        pytest.param({"latency_s": 2.0, "max_age_s": 3.0}, id="fixed-below-a-raised-max-age"),
+        pytest.param(
+            {"latency_distribution": "uniform", "latency_s": 1.1, "latency_jitter_s": 0.2},
+            id="uniform-some-in-time",
+        ),
+        pytest.param({"latency_distribution": "gamma", "latency_s": 2.0}, id="gamma-mean-above"),
+    ],
+)
+def test_a_latency_some_messages_survive_is_accepted(kwargs) -> None:
+    ChannelConfig(**kwargs)
+
+
+def test_messages_arriving_too_old_are_counted() -> None:
+    # Gamma latency with a 1 s mean and a 0.5 s age limit: every delivered message is counted as
+    # too old exactly when its latency exceeds 0.5 s (recomputed here from the messages themselves).
+    ch = channel(seed=3, latency_distribution="gamma", latency_s=1.0, max_age_s=0.5)
+    send_many(ch, 200)
+    delivered = []
+    for k in range(0, 1000):
+        delivered += ch.deliver("av", k * 0.02)
+    assert len(delivered) == 200
+    expected = sum(m.arrival_time_s - m.measurement_time_s > 0.5 + 1e-9 for m in delivered)
+    assert 0 < expected < 200
+    assert ch.stats.too_old == expected
+    assert ch.stats.delivered == 200
+
+
+def test_fixed_latency_below_max_age_counts_none_too_old() -> None:
+    ch = channel(latency_s=0.1)
+    send_many(ch, 50)
+    for k in range(100):
+        ch.deliver("av", k * 0.02)
+    assert ch.stats.delivered == 50 and ch.stats.too_old == 0

@@ -25,6 +25,9 @@ from v2v_controller.validation import ConfigError
         (["run", "--speed-mph", "45", "--strategy", "v2v", "--latency-s", "-0.1"], "v2v.latency_s"),
         (["run", "--speed-mph", "45", "--strategy", "v2v", "--latency-s", "nan"], "--latency-s"),
         (["run", "--speed-mph", "45", "--strategy", "v2v", "--loss", "1.5"], "v2v.loss_probability"),
+        # The latency trap: every message would arrive older than v2v.max_age_s (1 s) and be dropped.
+        (["run", "--speed-mph", "45", "--strategy", "v2v", "--latency-s", "1.0"], "v2v.max_age_s"),
+        (["sweep", "paper", "--latency-s", "1.5"], "v2v.latency_s"),
         (["run", "--speed-mph", "45", "--strategy", "fast"], "run.strategy"),
         (["run", "--speed-mph", "45", "--strategy", "v2v", "--config", "/nonexistent.toml"], "--config"),
         (["run", "--speed-mph", "80", "--strategy", "v2v"], "scene.av_speed_mph"),

@@ -45,7 +45,10 @@ class ChannelConfig:
     - range_m = 300 m: a typical DSRC / C-V2X communication range.
     - interval_s = 0.02 s: one broadcast per simulation step, as in the paper.
     - max_age_s = 1.0 s: information measured longer ago is not used; 1 s is the longest generation
-      interval of ETSI collective perception messages (TS 103 324).
+      interval of ETSI collective perception messages (TS 103 324). A latency that makes every
+      message older than this on arrival (fixed at or above it, or uniform with its smallest value
+      at or above it) is a configuration error: the run would silently be one without V2V. With a
+      random latency the messages that arrive too old are counted (ChannelStats.too_old).
     - extrapolate = false: use the received state as is; true moves it forward by its age at its
       reported velocity (latency compensation).
     """
@@ -76,6 +79,15 @@ class ChannelConfig:
         require_positive("v2v.interval_s", self.interval_s)
         require_positive("v2v.max_age_s", self.max_age_s)
         require_bool("v2v.extrapolate", self.extrapolate)
+        shortest_s = self.latency_s - (self.latency_jitter_s if self.latency_distribution == "uniform" else 0.0)
+        if self.latency_distribution != "gamma" and shortest_s >= self.max_age_s:
+            raise ConfigError(
+                "v2v.latency_s",
+                self.latency_s,
+                f"every V2V message would arrive at least {shortest_s:g} s old, at or above"
+                f" v2v.max_age_s = {self.max_age_s:g} s, and be discarded: lower v2v.latency_s or"
+                " raise v2v.max_age_s above it",
+            )
 
 
 class PerceivedObjectMessage(NamedTuple):
@@ -130,12 +142,15 @@ _SCALAR_PAIRS = 16
 
 @dataclass
 class ChannelStats:
-    """Counters over a run: messages offered to the channel, out of range, lost, delivered."""
+    """Counters over a run: messages offered to the channel, out of range, lost, delivered, and of
+    the delivered those that arrived older than max_age_s (never usable: too_old).
+    """
 
     sent: int = 0
     out_of_range: int = 0
     lost: int = 0
     delivered: int = 0
+    too_old: int = 0
 
 
 class V2VChannel:
@@ -283,7 +298,10 @@ class V2VChannel:
         delivered: list[PerceivedObjectMessage] = []
         while queue and queue[0][0] <= time_s + TIME_EPS_S:
             delivered.append(heapq.heappop(queue)[2])
-        self.stats.delivered += len(delivered)
+        if delivered:
+            self.stats.delivered += len(delivered)
+            oldest_usable_s = time_s - self.config.max_age_s - TIME_EPS_S
+            self.stats.too_old += sum(m.measurement_time_s < oldest_usable_s for m in delivered)
         return delivered
 
 
