@@ -109,8 +109,10 @@ def summarise(
     - collision: SUMO reported AV-pedestrian contact; impact_speed_mps is the AV's speed then.
     - min_gap_m: the smallest footprint clearance; min_distance_m: the smallest distance between the
       AV's sphere centre and the pedestrian's centre.
-    - stop_gap_m: if the AV ended at rest without contact, its front bumper's distance to the
-      pedestrian's path (the crossing centreline) minus half the pedestrian's body; else NaN.
+    - stop_gap_m: if the AV ended at rest without contact, the distance along the road from its
+      front bumper to the near edge of the pedestrian's path: the crossing centreline minus the
+      pedestrian's half-extent along the road (it walks across the road, so its half-width);
+      else NaN.
     """
     valid = series["ttc_s"] < NO_TTC_S
     has_info = series["info_source"] != INFO_NONE
@@ -123,7 +125,8 @@ def summarise(
     final_speed = float(series["av_speed_mps"].iloc[-1])
     stop_gap = math.nan
     if not collision and math.isnan(footprint_time) and final_speed <= 1e-6:
-        stop_gap = float(timeline.ped_x_m - series["av_x_m"].iloc[-1] - config.scene.ped_length_m / 2.0)
+        # The pedestrian walks north (across the road): its width lies along the road.
+        stop_gap = float(timeline.ped_x_m - series["av_x_m"].iloc[-1] - config.scene.ped_width_m / 2.0)
     return {
         **run_identity(config),
         "detected_time_s": detected_time,

@@ -146,3 +146,24 @@ def test_full_braking_strategy_applies_p_max_at_the_first_decision(runs) -> None
     assert full.summary["max_decel_mps2"] == pytest.approx(full.config.braking.max_decel_mps2)
     assert full.summary["max_decel_mps2"] > proportional.summary["max_decel_mps2"]
     assert full.summary["min_gap_m"] >= proportional.summary["min_gap_m"]
+
+
+def test_stop_gap_is_the_bumper_to_the_pedestrians_near_edge() -> None:
+    # Recomputed from the series with our own rectangle: the pedestrian's body (0.215 m along its
+    # heading, 0.478 m across) at its recorded heading; the gap is the smallest x of its corners
+    # minus the AV's front bumper x, for an AV that ended at rest short of the path.
+    result = run_paper_scene(_config(55, "no_v2v"))  # it stops short of the pedestrian's path
+    summary, series = result.summary, result.series
+    assert not summary["collision"] and summary["final_speed_mps"] <= 1e-6
+    walking = series[series["ped_vy_mps"] > 0].iloc[0]
+    heading = np.radians(walking["ped_heading_deg"])
+    along = np.array([np.sin(heading), np.cos(heading)])
+    across = np.array([-along[1], along[0]])
+    corners = [
+        np.array([walking["ped_x_m"], walking["ped_y_m"]]) + a * 0.215 / 2 * along + b * 0.478 / 2 * across
+        for a in (-1, 1)
+        for b in (-1, 1)
+    ]
+    expected = min(c[0] for c in corners) - series["av_x_m"].iloc[-1]
+    assert summary["stop_gap_m"] == pytest.approx(expected, abs=1e-9)
+    assert expected > 0.0
