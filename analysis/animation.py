@@ -93,7 +93,7 @@ _ARC = np.linspace(0.0, 1.0, 25)
 SERIES_NEEDED = (
     "t_s", "av_x_m", "av_y_m", "av_speed_mps", "ttc_s", "pressure_bar", "applied_pressure_bar",
     "info_source", "info_ped_x_m", "info_ped_y_m", "av_visible_share", "av_sensor_detects",
-    "v2v_messages", "tx_x_m", "tx_y_m", "ped_present", "ped_x_m", "ped_y_m", "gap_m", "sumo_contact",
+    "v2v_messages", "tx_x_m", "tx_y_m", "ped_present", "ped_x_m", "ped_y_m", "gap_m", "contact",
 )  # fmt: skip
 
 # The numbers beside the chart: labels (drawn once) and values (per frame), monospaced.
@@ -295,8 +295,8 @@ class _Scene:
         self.ped_size = (scene.ped_width_m, scene.ped_length_m)  # walking north: width along x
         self.col = {name: series[name].to_numpy() for name in series.columns}
         self.messages_total = np.cumsum(series["v2v_messages"].to_numpy(dtype=int))
-        self.contact_t = _first_time(series, series["sumo_contact"])
-        contact_rows = np.flatnonzero(series["sumo_contact"].to_numpy(dtype=bool))
+        self.contact_t = _first_time(series, series["contact"])
+        contact_rows = np.flatnonzero(series["contact"].to_numpy(dtype=bool))
         self.contact_xy = (
             (float(series["ped_x_m"].iloc[contact_rows[0]]), float(series["ped_y_m"].iloc[contact_rows[0]]))
             if contact_rows.size

@@ -3,7 +3,9 @@
 Layout of an output folder:
     summary.csv              one row per run (analysis.summary.SUMMARY_COLUMNS or DENSITY_COLUMNS)
     manifest.json            configuration(s), seeds, package versions
-    runs/<run_id>.parquet    per-step series of each run
+    runs/<run_id>.parquet    per-step series of each run (a density run: its event table)
+    runs/<run_id>.trajectories.parquet   every body of every step, where recorded
+                                         (scenarios.trajectories documents the columns)
 """
 
 from __future__ import annotations
@@ -58,6 +60,18 @@ def write_series(out_dir: Path, run_id: str, series: pd.DataFrame) -> Path:
     """Write a run's per-step series as Parquet, atomically."""
     path = series_path(out_dir, run_id)
     atomic_write(path, lambda tmp: series.to_parquet(tmp, index=False))
+    return path
+
+
+def trajectories_path(out_dir: Path, run_id: str) -> Path:
+    """Where a run's trajectories live."""
+    return out_dir / RUNS_DIR / f"{run_id}.trajectories.parquet"
+
+
+def write_trajectories(out_dir: Path, run_id: str, trajectories: pd.DataFrame) -> Path:
+    """Write a run's trajectories as Parquet, atomically."""
+    path = trajectories_path(out_dir, run_id)
+    atomic_write(path, lambda tmp: trajectories.to_parquet(tmp, index=False))
     return path
 
 

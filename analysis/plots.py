@@ -70,7 +70,7 @@ def figure7(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float, path:
                 f"first: {first['ttc_s']:.3f} s at {first['t_s']:.2f} s",
                 (first["t_s"], first["ttc_s"]), textcoords="offset points", xytext=(8, 8), fontsize=8,
             )  # fmt: skip
-            contact = series[series["sumo_contact"]] if series is not None else pd.DataFrame()
+            contact = series[series["contact"]] if series is not None else pd.DataFrame()
             if not contact.empty:
                 axis.axvline(contact["t_s"].iloc[0], color="red", linewidth=1, label="collision")
                 axis.legend(loc="best", fontsize=8)
@@ -98,7 +98,7 @@ def speed_pressure(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float
         )
         axes[1].plot(series["t_s"], series["pressure_bar"], STYLES[strategy], color=COLOURS[strategy])
         axes[2].plot(series["t_s"], -series["av_accel_mps2"], STYLES[strategy], color=COLOURS[strategy])
-        contact = series[series["sumo_contact"]]
+        contact = series[series["contact"]]
         for axis in axes:
             if not contact.empty:
                 axis.axvline(contact["t_s"].iloc[0], color=COLOURS[strategy], linewidth=0.8, linestyle=":")

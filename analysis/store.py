@@ -4,6 +4,7 @@ Layout inside an output folder:
     store/<key>.json          a finished run: status ("ok" or "failed"), summary row, error and
                               traceback, configuration; written last, atomically (aside, renamed)
     runs/<run_id>.parquet     its per-step series, written atomically before the record
+    runs/<run_id>.trajectories.parquet   its trajectories, where recorded (also before the record)
     summary.csv, summary.parquet   consolidated from the records of the sweep's runs
 
 The key hashes the run's fully resolved configuration and the package version, so a changed
@@ -25,7 +26,7 @@ from typing import Any
 
 import pandas as pd
 
-from analysis.io import atomic_write, write_summary, write_text_atomic
+from analysis.io import atomic_write, series_path, trajectories_path, write_summary, write_text_atomic
 from analysis.summary import row_columns
 
 STORE_DIR = "store"
@@ -68,8 +69,11 @@ def write_record(
     config: dict[str, Any],
     traceback_text: str = "",
     series_file: Path | None = None,
+    trajectories_file: Path | None = None,
 ) -> Path:
-    """Write a run's record atomically, after its series (whose SHA-256 it keeps, if any)."""
+    """Write a run's record atomically, after its series and trajectories (whose SHA-256 it keeps,
+    if any).
+    """
     status = STATUS_FAILED if row.get("error") else STATUS_OK
     document = {
         "key": key,
@@ -79,6 +83,7 @@ def write_record(
         "config": config,
         "package_version": package_version(),
         "series_sha256": _sha256(series_file) if series_file is not None else None,
+        "trajectories_sha256": _sha256(trajectories_file) if trajectories_file is not None else None,
     }
     path = record_path(out_dir, key)
     write_text_atomic(path, json.dumps(document, sort_keys=True) + "\n")
@@ -98,15 +103,21 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def finished_ok(out_dir: Path, key: str, run_id: str) -> bool:
-    """Whether the run finished without error and its series is the one its record was written
-    with (so it is skipped when the sweep runs again); a missing or replaced series means no.
+def finished_ok(out_dir: Path, key: str, run_id: str, trajectories: bool = False) -> bool:
+    """Whether the run finished without error and its series (and, if `trajectories`, its
+    trajectories) is the one its record was written with (so it is skipped when the sweep runs
+    again); a missing or replaced file means no.
     """
     record = read_record(out_dir, key)
     if record is None or record["status"] != STATUS_OK:
         return False
-    series = out_dir / "runs" / f"{run_id}.parquet"
-    return series.is_file() and record.get("series_sha256") == _sha256(series)
+    series = series_path(out_dir, run_id)
+    if not series.is_file() or record.get("series_sha256") != _sha256(series):
+        return False
+    if not trajectories:
+        return True
+    path = trajectories_path(out_dir, run_id)
+    return path.is_file() and record.get("trajectories_sha256") == _sha256(path)
 
 
 def record_row(record: dict[str, Any]) -> dict[str, Any]:

@@ -7,6 +7,7 @@ from typing import Any
 
 import pandas as pd
 
+from v2v_controller.collision import MOVING_MPS
 from v2v_controller.controller import INFO_NONE
 from v2v_controller.ttc import NO_TTC_S
 
@@ -14,7 +15,8 @@ SUMMARY_COLUMNS: tuple[str, ...] = (
     "run_id", "speed_mph", "strategy", "latency_s", "latency_distribution", "loss_probability", "seed",
     "detected_time_s", "first_ttc_s", "detected_source", "first_info_time_s", "sensor_detected_time_s",
     "v2v_first_arrival_s", "strike_time_s", "ped_walk_time_s", "collision", "collision_time_s",
-    "footprint_contact_time_s", "impact_speed_mps", "min_ttc_s", "min_distance_m", "min_gap_m",
+    "impact_speed_mps", "standstill_contact", "sumo_collision", "sumo_collision_time_s",
+    "sumo_disagrees", "min_ttc_s", "min_distance_m", "min_gap_m",
     "max_decel_mps2", "max_pressure_bar", "max_applied_pressure_bar", "final_speed_mps", "stop_gap_m",
     "messages_sent", "messages_delivered", "messages_lost", "messages_too_old", "steps", "end_time_s",
     "error",
@@ -32,7 +34,8 @@ DENSITY_COLUMNS: tuple[str, ...] = (
     "brake_episodes", "followed_episodes", "follower_min_gap_m", "follower_min_ttc_s",
     "follower_max_drac_mps2", "follower_contacts", "rear_end_conflicts", "rear_end_conflict_rate",
     "rear_end_collisions",
-    "av_rear_end_collisions", "human_ped_contacts", "v2v_age_mean_s", "vehicles_departed",
+    "av_rear_end_collisions", "human_ped_contacts", "human_ped_collisions", "sumo_av_ped_contacts",
+    "sumo_disagreements", "v2v_age_mean_s", "vehicles_departed",
     "depart_delay_mean_s", "depart_delay_max_s", "messages_sent",
     "messages_delivered", "messages_lost", "messages_out_of_range", "messages_too_old", "steps",
     "end_time_s", "error",
@@ -96,8 +99,6 @@ def summarise(
     *,
     config: Any,
     timeline: Any,
-    sumo_contact_time_s: float | None,
-    sumo_contact_speed_mps: float,
     channel_stats: Any,
 ) -> dict[str, Any]:
     """One summary row (SUMMARY_COLUMNS) for a finished run.
@@ -106,7 +107,13 @@ def summarise(
       gives a valid TTC (< 10000 s), and that TTC: the paper's "detected time" and "TTC" of Table 2.
     - first_info_time_s: the first step with any pedestrian information (it may give no valid TTC,
       e.g. a pedestrian still waiting at the kerb).
-    - collision: SUMO reported AV-pedestrian contact; impact_speed_mps is the AV's speed then.
+    - collision: the AV's footprint touched the pedestrian's (our geometry, the series' `contact`)
+      with the AV moving (above collision.MOVING_MPS) at the first step of contact;
+      collision_time_s is that step and impact_speed_mps the AV's speed then. A first contact with
+      the AV at rest is a standstill_contact instead (the pedestrian walked into it).
+    - sumo_collision, sumo_collision_time_s: SUMO's own report of AV-pedestrian contact (the
+      series' `sumo_contact`), a cross-check; sumo_disagrees: one of the two found a contact and
+      the other did not.
     - min_gap_m: the smallest footprint clearance; min_distance_m: the smallest distance between the
       AV's sphere centre and the pedestrian's centre.
     - stop_gap_m: if the AV ended at rest without contact, the distance along the road from its
@@ -116,15 +123,15 @@ def summarise(
     """
     valid = series["ttc_s"] < NO_TTC_S
     has_info = series["info_source"] != INFO_NONE
-    footprint = series["gap_m"] <= 0.0
+    contact = series["contact"].astype(bool)
+    sumo = series["sumo_contact"].astype(bool)
     detected_time = _first(series, valid, "t_s")
     detected_source = str(series.loc[valid, "info_source"].iloc[0]) if valid.any() else INFO_NONE
-    collision = sumo_contact_time_s is not None
-    footprint_time = _first(series, footprint, "t_s")
-    impact = sumo_contact_speed_mps if collision else _first(series, footprint, "av_speed_mps")
+    contact_speed = _first(series, contact, "av_speed_mps")
+    collision = bool(contact.any()) and contact_speed > MOVING_MPS
     final_speed = float(series["av_speed_mps"].iloc[-1])
     stop_gap = math.nan
-    if not collision and math.isnan(footprint_time) and final_speed <= 1e-6:
+    if not contact.any() and final_speed <= 1e-6:
         # The pedestrian walks north (across the road): its width lies along the road.
         stop_gap = float(timeline.ped_x_m - series["av_x_m"].iloc[-1] - config.scene.ped_width_m / 2.0)
     return {
@@ -138,9 +145,12 @@ def summarise(
         "strike_time_s": timeline.strike_time_s,
         "ped_walk_time_s": timeline.ped_walk_time_s,
         "collision": collision,
-        "collision_time_s": sumo_contact_time_s if collision else math.nan,
-        "footprint_contact_time_s": footprint_time,
-        "impact_speed_mps": impact,
+        "collision_time_s": _first(series, contact, "t_s") if collision else math.nan,
+        "impact_speed_mps": contact_speed if collision else math.nan,
+        "standstill_contact": bool(contact.any()) and not collision,
+        "sumo_collision": bool(sumo.any()),
+        "sumo_collision_time_s": _first(series, sumo, "t_s"),
+        "sumo_disagrees": bool(sumo.any()) != bool(contact.any()),
         "min_ttc_s": float(series["ttc_s"].min()),
         "min_distance_m": float(series["distance_m"].min()),
         "min_gap_m": float(series["gap_m"].min()),

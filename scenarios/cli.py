@@ -106,6 +106,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--gui-delay-ms", type=_number("--gui-delay-ms"), default=20.0, help="sumo-gui delay per step (ms)"
     )
+    run.add_argument(
+        "--no-trajectories",
+        action="store_true",
+        help="do not write runs/<run_id>.trajectories.parquet (every body, every step)",
+    )
     common(run)
 
     sweep = commands.add_parser(
@@ -125,6 +130,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument(
         "--force", action="store_true", help="run again the runs the output folder already holds"
+    )
+    sweep.add_argument(
+        "--trajectories",
+        action="store_true",
+        help="also write every run's runs/<run_id>.trajectories.parquet (every body, every step)",
     )
     sweep.add_argument(
         "--retries",
@@ -201,7 +211,10 @@ def _run(args: argparse.Namespace) -> int:
         )
     if args.gui and config.run.scenario != "paper":
         raise ConfigError("--gui", config.run.scenario, "sumo-gui draws the paper scene only (run.scenario)")
-    run_options: dict[str, Any] = {"backend": args.backend or "libsumo"}
+    run_options: dict[str, Any] = {
+        "backend": args.backend or "libsumo",
+        "trajectories": not args.no_trajectories,
+    }
     if args.gui:
         run_options.update(_gui_options(args))
     started = time.perf_counter()
@@ -299,6 +312,7 @@ def _sweep(args: argparse.Namespace) -> int:
         force=args.force,
         retries=args.retries,
         scheduler=args.scheduler,
+        trajectories=args.trajectories,
     )
     consolidate(args.out, rows)
     write_manifest(

@@ -113,6 +113,11 @@ class DensityConfig:
     - rear_ttc_s = 1.5, rear_drac_mps2 = 3.35: a follower's conflict thresholds: car-following TTC at
       or under 1.5 s (Hayward's classic threshold), or a deceleration rate to avoid the crash above
       3.35 m/s^2 (Archer's DRAC threshold).
+    - lane_change_duration_s = 5: a lane change moves a vehicle sideways continuously over 5 s
+      (SUMO's --lanechange.duration; naturalistic lane changes take about 5-6 s on average, Toledo
+      & Zohar, "Modeling duration of lane changes", TRR 1999, 2007). SUMO's default, 0, moves a
+      vehicle a whole lane (3.66 m) sideways in one 0.02 s step, through anything beside it: a
+      pedestrian on the crossing was struck that way at up to 10 m/s.
     All vehicles drive at the scene's speed (`scene.av_speed_mph`), pedestrians walk at
     `scene.ped_speed_mps`.
     """
@@ -135,6 +140,7 @@ class DensityConfig:
     resume_clear_m: float = 20.0
     rear_ttc_s: float = 1.5
     rear_drac_mps2: float = 3.35
+    lane_change_duration_s: float = 5.0
 
     def __post_init__(self) -> None:
         flow = require_positive("density.flow_veh_per_h_per_lane", self.flow_veh_per_h_per_lane)
@@ -170,6 +176,7 @@ class DensityConfig:
         require_non_negative("density.resume_clear_m", self.resume_clear_m)
         require_positive("density.rear_ttc_s", self.rear_ttc_s)
         require_positive("density.rear_drac_mps2", self.rear_drac_mps2)
+        require_non_negative("density.lane_change_duration_s", self.lane_change_duration_s)
 
 
 class PlannedVehicle(NamedTuple):

@@ -1,5 +1,6 @@
 """What a density run measures, step by step, from plain data (snapshots, the controller's outcome,
-SUMO's contacts and the followers' states): no SUMO calls here, so it is tested on constructed cases.
+its footprint contacts, SUMO's contacts and the followers' states): no SUMO calls here, so it is
+tested on constructed cases.
 
 Definitions (the README's "Density metrics" repeats them):
 - An encounter is an AV-pedestrian pair whose true sphere TTC (the paper's model, true positions and
@@ -8,10 +9,16 @@ Definitions (the README's "Density metrics" repeats them):
   3.75 m together, so a pass at that distance is a near-zero TTC; from the sidewalk, every AV in the
   outside lane would make one.)
 - A conflict is an encounter whose smallest true TTC is at or under `conflict_ttc_s` (1.5 s).
-- A collision is SUMO's contact between an AV and a pedestrian that begins while the AV moves
-  (above `MOVING_MPS`); its impact speed is the AV's speed then. A contact that begins with the AV
-  at rest (the scripted pedestrians do not stop for a car standing on the crossing) is counted
-  apart, as a standstill contact, even if the AV moves off while they still touch.
+- A contact is an overlap of a vehicle's footprint and a pedestrian's (our geometry,
+  v2v_controller.collision, every step, every vehicle read near a pedestrian); each pair counts
+  once, by its first step of contact. An AV-pedestrian contact that begins while the AV moves
+  (above `MOVING_MPS`) is a collision; its impact speed is the AV's speed then. One that begins
+  with the AV at rest (the scripted pedestrians do not stop for a car standing on the crossing)
+  is counted apart, as a standstill contact, even if the AV moves off while they still touch.
+  Human-driven vehicles' contacts are counted apart too (`human_ped_contacts`, of which
+  `human_ped_collisions` began with the vehicle moving). SUMO's own contact report is a
+  cross-check: `sumo_disagreements` counts the vehicle-pedestrian pairs that one of the two found
+  in contact and the other did not.
 - Detection lead time: for an encounter, the AV's first own detection of the pedestrian minus its
   first V2V message about it (positive: V2V told it earlier).
 - Braking, per AV that braked: peak deceleration, peak jerk (the change of SUMO's acceleration over
@@ -35,15 +42,13 @@ from typing import Any
 
 import numpy as np
 
-from v2v_controller.collision import footprint_clearance_many_m
+from v2v_controller.collision import MOVING_MPS, Contact, footprint_clearance_many_m
 from v2v_controller.controller import INFO_V2V, AVDecision
 from v2v_controller.cosim import StepOutcome
 from v2v_controller.surrogate import FollowerWatch
 from v2v_controller.ttc import NO_TTC_S, OverlapRule, time_to_collision_many
 from v2v_controller.world import PedestrianState, VehicleState
 
-MOVING_MPS = 0.1
-"""An AV slower than this is at rest (a contact then is the pedestrian's, not the AV's)."""
 HARD_DECEL_MPS2 = 4.0
 """The deceleration above which braking counts as hard (time spent above it is reported)."""
 _GAP_CHECK_M = 12.0  # footprint clearance is computed only for pairs whose centres are this close
@@ -63,7 +68,7 @@ class PairRecord:
     standstill_contact: bool = False
     own_detection_s: float = math.nan
     v2v_first_s: float = math.nan
-    last_contact_s: float = math.nan
+    sumo_contact_s: float = math.nan
 
 
 @dataclass
@@ -107,7 +112,12 @@ class DensityMetrics:
     episodes: list[Episode] = field(default_factory=list)
     open_episodes: dict[str, Episode] = field(default_factory=dict)
     vehicle_contacts: set[tuple[str, str]] = field(default_factory=set)
-    human_ped_contacts: set[tuple[str, str]] = field(default_factory=set)
+    ped_contacts: dict[tuple[str, str], Contact] = field(default_factory=dict)
+    """Every vehicle-pedestrian pair's first footprint contact, by (vehicle id, pedestrian id)."""
+    sumo_ped_contacts: set[tuple[str, str]] = field(default_factory=set)
+    """The vehicle-pedestrian pairs SUMO reported in contact (the cross-check)."""
+    roles: dict[str, str] = field(default_factory=dict)
+    """Each planned vehicle's role (av, equipped, plain): contacts of other bodies are not counted."""
     v2v_ages_s: list[float] = field(default_factory=list)
     seen_vehicles: set[str] = field(default_factory=set)
     max_vehicles: int = 0
@@ -227,32 +237,41 @@ class DensityMetrics:
                 record = self._pair(avs[k // m].vehicle_id, peds[k % m].ped_id)
                 record.min_gap_m = min(record.min_gap_m, float(gap))
 
-    def contacts(self, time_s: float, contacts: Iterable[tuple[str, str, float]]) -> None:
-        """SUMO's contacts of the last step: (collider, victim, collider speed m/s); call after
-        `observe` of the same step (an AV's impact speed is its speed then).
+    def footprint_contacts(self, contacts: Iterable[Contact]) -> None:
+        """The footprint contacts that began in the last step (StepOutcome.contacts, with every
+        vehicle's speed known): the collisions of record. A pair counts by its first contact.
         """
-        for collider, victim, speed in contacts:
+        for contact in contacts:
+            key = (contact.vehicle_id, contact.ped_id)
+            if key in self.ped_contacts or contact.ped_id not in self.ped_ids:
+                continue
+            if contact.vehicle_id not in self.roles:
+                continue  # a parked car, which no pedestrian path reaches
+            self.ped_contacts[key] = contact
+            if contact.vehicle_id not in self.av_ids:
+                continue
+            record = self._pair(contact.vehicle_id, contact.ped_id)
+            if contact.moving:
+                record.collision_s = contact.time_s
+                record.impact_speed_mps = contact.speed_mps
+            else:
+                record.standstill_contact = True
+
+    def sumo_contacts(self, time_s: float, contacts: Iterable[tuple[str, str]]) -> None:
+        """SUMO's contacts of the last step, (collider, victim): vehicle-vehicle contacts are the
+        rear-end collisions; vehicle-pedestrian ones are kept as the cross-check of our own.
+        """
+        for collider, victim in contacts:
             ped = victim if victim in self.ped_ids else collider if collider in self.ped_ids else None
             if ped is None:
                 self.vehicle_contacts.add((collider, victim))
                 continue
             vehicle = collider if ped == victim else victim
-            if vehicle not in self.av_ids:
-                self.human_ped_contacts.add((vehicle, ped))
-                continue
-            record = self._pair(vehicle, ped)
-            # SUMO reports an overlap again every step it lasts: only its first step says who hit whom.
-            continuing = abs(record.last_contact_s - (time_s - self.step_s)) < 1e-6
-            record.last_contact_s = time_s
-            if continuing or not math.isnan(record.collision_s):
-                continue
-            av = self.avs.get(vehicle)
-            av_speed = av.last_speed_mps if av is not None else speed
-            if av_speed > MOVING_MPS:
-                record.collision_s = time_s
-                record.impact_speed_mps = av_speed
-            else:
-                record.standstill_contact = True
+            self.sumo_ped_contacts.add((vehicle, ped))
+            if vehicle in self.av_ids:
+                record = self._pair(vehicle, ped)
+                if math.isnan(record.sumo_contact_s):
+                    record.sumo_contact_s = time_s
 
     def departures(self, departed: Iterable[tuple[str, float]]) -> None:
         """Vehicles SUMO inserted in the last step, with their insertion delay (s)."""
@@ -323,6 +342,9 @@ class DensityMetrics:
         rear_conflicts = [w for w in followed if w.conflict(self.rear_ttc_s, self.rear_drac_mps2)]
         impacts = [r.impact_speed_mps for r in collided if math.isfinite(r.impact_speed_mps)]
         av_hit = [pair for pair in self.vehicle_contacts if pair[1] in self.av_ids]
+        human = [c for key, c in self.ped_contacts.items() if key[0] not in self.av_ids]
+        sumo_av = {pair for pair in self.sumo_ped_contacts if pair[0] in self.av_ids}
+        disagreements = set(self.ped_contacts) ^ self.sumo_ped_contacts
 
         def _min(values: list[float]) -> float:
             finite = [v for v in values if math.isfinite(v)]
@@ -367,7 +389,10 @@ class DensityMetrics:
             "rear_end_conflict_rate": len(rear_conflicts) / len(followed) if followed else math.nan,
             "rear_end_collisions": len(self.vehicle_contacts),
             "av_rear_end_collisions": len(av_hit),
-            "human_ped_contacts": len(self.human_ped_contacts),
+            "human_ped_contacts": len(human),
+            "human_ped_collisions": sum(c.moving for c in human),
+            "sumo_av_ped_contacts": len(sumo_av),
+            "sumo_disagreements": len(disagreements),
             "v2v_age_mean_s": _mean(self.v2v_ages_s),
             "vehicles_departed": self.departed,
             "depart_delay_mean_s": _mean(self.depart_delays_s),
@@ -375,8 +400,8 @@ class DensityMetrics:
         }
 
     def events(self) -> list[dict[str, Any]]:
-        """One row per encounter, per braking AV and per braking episode (kind: encounter, av,
-        episode): the run's detail table, saved as its series.
+        """One row per encounter, per vehicle-pedestrian contact, per braking AV and per braking
+        episode (kind: encounter, contact, av, episode): the run's detail table, saved as its series.
         """
         rows: list[dict[str, Any]] = []
 
@@ -389,7 +414,18 @@ class DensityMetrics:
                     "kind": "encounter", "av_id": r.av_id, "other_id": r.ped_id, "t_s": r.encounter_s,
                     "min_ttc_s": r.min_ttc_s, "min_gap_m": r.min_gap_m, "collision_s": r.collision_s,
                     "impact_speed_mps": r.impact_speed_mps, "own_detection_s": r.own_detection_s,
-                    "v2v_first_s": r.v2v_first_s,
+                    "v2v_first_s": r.v2v_first_s, "sumo_collision": not math.isnan(r.sumo_contact_s),
+                }
+            )  # fmt: skip
+        for (vehicle_id, ped_id), c in sorted(
+            self.ped_contacts.items(), key=lambda item: (item[1].time_s, item[0])
+        ):
+            rows.append(
+                {
+                    "kind": "contact", "av_id": vehicle_id if vehicle_id in self.av_ids else "",
+                    "other_id": ped_id, "t_s": c.time_s, "vehicle_id": vehicle_id,
+                    "role": self.roles.get(vehicle_id, ""), "speed_mps": c.speed_mps, "moving": c.moving,
+                    "sumo_collision": (vehicle_id, ped_id) in self.sumo_ped_contacts,
                 }
             )  # fmt: skip
         for a in sorted(self.avs.values(), key=lambda a: a.av_id):

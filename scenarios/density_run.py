@@ -37,6 +37,7 @@ from scenarios.density import (
 from scenarios.density_metrics import DensityMetrics
 from scenarios.runner import RunResult, controller_side
 from scenarios.sumo_adapter import FOLLOWING_SPEED_MODE, Backend, SumoOptions, SumoSession
+from scenarios.trajectories import TrajectoryRecorder
 from sumo_net import build_network, read_geometry
 from sumo_net.geometry import RoadGeometry
 from v2v_controller.cosim import ControllerSetup, CoSimulation
@@ -47,9 +48,9 @@ FOLLOWER_HORIZON_M = 150.0
 
 EVENT_COLUMNS: tuple[str, ...] = (
     "kind", "av_id", "other_id", "t_s", "min_ttc_s", "min_gap_m", "collision_s", "impact_speed_mps",
-    "own_detection_s", "v2v_first_s", "peak_decel_mps2", "peak_jerk_mps3", "hard_braking_s",
-    "brake_steps", "released_s", "follower_min_gap_m", "follower_min_ttc_s", "follower_max_drac_mps2",
-    "samples",
+    "own_detection_s", "v2v_first_s", "sumo_collision", "vehicle_id", "role", "speed_mps", "moving",
+    "peak_decel_mps2", "peak_jerk_mps3", "hard_braking_s", "brake_steps", "released_s",
+    "follower_min_gap_m", "follower_min_ttc_s", "follower_max_drac_mps2", "samples",
 )  # fmt: skip
 
 
@@ -79,8 +80,11 @@ def run_density(
     watch: bool = True,
     controller: bool = True,
     step_times: list[tuple[float, float, int, int]] | None = None,
+    trajectories: bool = False,
 ) -> RunResult:
-    """Run one density scenario; the result's series is its event table (EVENT_COLUMNS).
+    """Run one density scenario; the result's series is its event table (EVENT_COLUMNS), and with
+    `trajectories` every body's trajectory is recorded (scenarios.trajectories; every vehicle is
+    then read every step, which changes no result).
 
     `watch` False reads every vehicle every step (the same results, slower; for tests of the cull).
     For benchmarks: `controller` False runs SUMO alone on the same traffic and pedestrian moves (no
@@ -120,16 +124,21 @@ def run_density(
         kerb_y_m=(geometry.crossing_south_y_m, geometry.crossing_north_y_m),
         overlap=config.ttc.overlap,
         av_radius_rule=config.ttc.av_radius_rule,
+        roles={vehicle.vehicle_id: vehicle.role for vehicle in plan.vehicles},
     )
+    recorder = None
+    if trajectories:
+        roles = {vehicle.vehicle_id: vehicle.role for vehicle in plan.vehicles}
+        roles.update((parked.vehicle_id, "parked") for parked in plan.parked)
+        recorder = TrajectoryRecorder(roles)
     pending: deque[PlannedPedestrian] = deque(plan.pedestrians)
     walking: dict[str, PlannedPedestrian] = {}
     controlled: set[str] = set()
     steps = 0
-    with SumoSession(
-        net_path, density_routes_xml(plan, geometry), SumoOptions(step_s, config.run.seed), backend
-    ) as sim:
+    options = SumoOptions(step_s, config.run.seed, lane_change_duration_s=density.lane_change_duration_s)
+    with SumoSession(net_path, density_routes_xml(plan, geometry), options, backend) as sim:
         sim.prune_arrivals()
-        if watch and controller:
+        if watch and controller and recorder is None:
             sim.watch_near_pedestrians(watch_radius_m(config), avs)
         loop_started = time.perf_counter()
         time_s = sim.time_s
@@ -156,8 +165,11 @@ def run_density(
                         metrics.brake_started(av_id, time_s)
                     sim.set_speed(av_id, decision.cmd_speed_mps)
                 elif av_id in controlled:
-                    if decision.applied_pressure_bar == 0.0 and cosim.controllers[av_id].path_clear(
-                        snapshot, density.resume_clear_m
+                    av_controller = cosim.controllers[av_id]
+                    if (
+                        decision.applied_pressure_bar == 0.0
+                        and av_controller.may_release
+                        and av_controller.path_clear(snapshot, density.resume_clear_m)
                     ):
                         sim.release_control(av_id)
                         controlled.discard(av_id)
@@ -165,16 +177,19 @@ def run_density(
                     else:
                         # No decision, but still commanded: a lagging brake, or holding (eq. 17).
                         sim.set_speed(av_id, decision.cmd_speed_mps)
-            metrics.observe(
-                time_s,
-                snapshot.vehicles,
-                _true_motion(snapshot.pedestrians, walking),
-                outcome,
-                sim.vehicle_count(),
-            )
+            truth = _true_motion(snapshot.pedestrians, walking)
+            metrics.observe(time_s, snapshot.vehicles, truth, outcome, sim.vehicle_count())
+            if recorder is not None:
+                recorder.record(time_s, snapshot.vehicles, truth)
             metrics.brake_decision_steps(outcome.decisions)
             metrics.departures(sim.departures())
-            metrics.contacts(time_s, ((c.collider, c.victim, c.collider_speed_mps) for c in sim.contacts()))
+            # Our footprint contacts are the collisions of record; a vehicle read only for sensing
+            # has no speed in the snapshot, so it is read from SUMO at its contact (rare).
+            metrics.footprint_contacts(
+                c if math.isfinite(c.speed_mps) else c._replace(speed_mps=sim.speed(c.vehicle_id))
+                for c in outcome.contacts
+            )
+            metrics.sumo_contacts(time_s, ((c.collider, c.victim) for c in sim.contacts()))
             for av_id in metrics.watched_leaders(time_s):
                 av = snapshot.vehicle(av_id)
                 found = sim.follower(av_id, FOLLOWER_HORIZON_M) if av is not None else None
@@ -193,7 +208,12 @@ def run_density(
     row = _summary_row(config, plan, metrics, cosim, steps, time_s)
     events = pd.DataFrame(metrics.events(), columns=list(EVENT_COLUMNS))
     return RunResult(
-        run_id=config.run_id(), config=config, series=events, summary=row, loop_wall_s=loop_wall_s
+        run_id=config.run_id(),
+        config=config,
+        series=events,
+        summary=row,
+        loop_wall_s=loop_wall_s,
+        trajectories=recorder.frame() if recorder is not None else None,
     )
 
 

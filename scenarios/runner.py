@@ -20,6 +20,7 @@ from analysis.summary import summarise
 from scenarios.config import RunConfig
 from scenarios.paper import AV_ID, PED_ID, TRANSMITTER_ID, paper_routes_xml, paper_timeline
 from scenarios.sumo_adapter import Backend, GuiOptions, SumoOptions, SumoSession, heading_of
+from scenarios.trajectories import TrajectoryRecorder
 from sumo_net import build_network, read_geometry
 from v2v_controller.collision import footprint_clearance_many_m
 from v2v_controller.cosim import ControllerSetup, CoSimulation, StepOutcome
@@ -32,8 +33,9 @@ _END_MARGIN_S = 0.5
 
 @dataclass(frozen=True)
 class RunResult:
-    """A finished run: its id, configuration, per-step series and summary row. `loop_wall_s` is the
-    wall time of the stepping loop alone (for benchmarks; never part of the results).
+    """A finished run: its id, configuration, per-step series and summary row, and its trajectories
+    if they were recorded (scenarios.trajectories). `loop_wall_s` is the wall time of the stepping
+    loop alone (for benchmarks; never part of the results).
     """
 
     run_id: str
@@ -41,6 +43,7 @@ class RunResult:
     series: pd.DataFrame
     summary: dict[str, Any]
     loop_wall_s: float = math.nan
+    trajectories: pd.DataFrame | None = None
 
 
 class StepObserver(Protocol):
@@ -74,9 +77,11 @@ def run_paper_scene(
     backend: Backend = "libsumo",
     gui: GuiOptions | None = None,
     observer: StepObserver | None = None,
+    trajectories: bool = False,
 ) -> RunResult:
-    """Run the paper's case study once, on either backend (same results). Raises ConfigError for a
-    scene that does not fit (or --gui without a display), SumoError if SUMO fails.
+    """Run the paper's case study once, on either backend (same results), recording every body's
+    trajectory if asked. Raises ConfigError for a scene that does not fit (or --gui without a
+    display), SumoError if SUMO fails.
     """
     net_path = build_network(config.road, cache_dir)
     geometry = read_geometry(net_path)
@@ -94,10 +99,9 @@ def run_paper_scene(
         rng,
     )
     rows: list[tuple[Any, ...]] = []
+    recorder = TrajectoryRecorder({AV_ID: "av", TRANSMITTER_ID: "transmitter"}) if trajectories else None
     av_size_m = (config.scene.av_length_m, config.scene.av_width_m)
     ped_added = False
-    sumo_contact_time: float | None = None
-    sumo_contact_speed = math.nan
     stop_time = timeline.strike_time_s + config.run.max_duration_s
     scene = config.scene
     session = SumoSession(
@@ -130,9 +134,12 @@ def run_paper_scene(
                 observer(sim, snapshot, outcome, cosim)
             decision = outcome.decisions[AV_ID]
             ped = snapshot.pedestrians[0] if snapshot.pedestrians else None
+            if recorder is not None:
+                walking = timeline.ped_state(time_s)
+                speeds = {PED_ID: math.hypot(walking[2], walking[3])} if walking is not None else None
+                recorder.record(time_s, snapshot.vehicles, snapshot.pedestrians, speeds)
+            # SUMO's own contact report: kept beside ours (outcome.touching) as a cross-check.
             contacts = [c for c in sim.contacts() if {c.collider, c.victim} == {AV_ID, PED_ID}] if ped else []
-            if contacts and sumo_contact_time is None:
-                sumo_contact_time, sumo_contact_speed = time_s, av.speed_mps
             av_shares = cosim.sensors[AV_ID].last_shares
             tx_shares = cosim.sensors[TRANSMITTER_ID].last_shares
             detections = outcome.detections
@@ -148,7 +155,8 @@ def run_paper_scene(
                     tx.x_m if tx else nan, tx.y_m if tx else nan, tx.speed_mps if tx else nan,
                     ped is not None, ped.x_m if ped else nan, ped.y_m if ped else nan,
                     ped.vx_mps if ped else nan, ped.vy_mps if ped else nan,
-                    ped.heading_deg if ped else nan, bool(contacts),
+                    ped.heading_deg if ped else nan, bool(contacts), (AV_ID, PED_ID) in outcome.touching,
+                    decision.post_contact,
                 )
             )  # fmt: skip
 
@@ -182,12 +190,15 @@ def run_paper_scene(
         series,
         config=config,
         timeline=timeline,
-        sumo_contact_time_s=sumo_contact_time,
-        sumo_contact_speed_mps=sumo_contact_speed,
         channel_stats=cosim.channel.stats,
     )
     return RunResult(
-        run_id=config.run_id(), config=config, series=series, summary=summary, loop_wall_s=loop_wall_s
+        run_id=config.run_id(),
+        config=config,
+        series=series,
+        summary=summary,
+        loop_wall_s=loop_wall_s,
+        trajectories=recorder.frame() if recorder is not None else None,
     )
 
 
@@ -197,7 +208,7 @@ _RECORDED: tuple[str, ...] = (
     "ttc_s", "brake_decision", "pressure_bar", "applied_pressure_bar", "info_source", "info_age_s",
     "info_ped_x_m", "info_ped_y_m", "av_visible_share", "av_sensor_detects", "tx_visible_share",
     "tx_sensor_detects", "v2v_messages", "tx_x_m", "tx_y_m", "tx_speed_mps", "ped_present", "ped_x_m",
-    "ped_y_m", "ped_vx_mps", "ped_vy_mps", "ped_heading_deg", "sumo_contact",
+    "ped_y_m", "ped_vx_mps", "ped_vy_mps", "ped_heading_deg", "sumo_contact", "contact", "post_contact",
 )  # fmt: skip
 
 
@@ -230,5 +241,5 @@ SERIES_COLUMNS: tuple[str, ...] = (
     "info_ped_x_m", "info_ped_y_m", "av_visible_share", "av_sensor_detects", "tx_visible_share",
     "tx_sensor_detects", "v2v_messages", "tx_x_m", "tx_y_m", "tx_speed_mps", "ped_present", "ped_x_m",
     "ped_y_m", "ped_vx_mps", "ped_vy_mps", "distance_m", "gap_m", "sumo_contact", "av_heading_deg",
-    "ped_heading_deg",
+    "ped_heading_deg", "contact", "post_contact",
 )  # fmt: skip

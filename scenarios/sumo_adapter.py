@@ -63,12 +63,22 @@ class SumoOptions:
 
     step_length_s: float
     seed: int
+    lane_change_duration_s: float = 0.0
+    """0: SUMO's instantaneous lane changes (a vehicle moves one lane sideways in one step); above 0
+    a lane change moves the vehicle sideways continuously over this time (--lanechange.duration)."""
 
     def arguments(self) -> list[str]:
         """SUMO arguments: ballistic updates (stopping distance = v^2/2d), vehicle-pedestrian
-        collisions reported on crossings, and no teleporting or removal after a collision.
+        collisions reported on crossings, no teleporting or removal after a collision, and lane
+        changes over lane_change_duration_s if set.
         """
+        continuous = (
+            ["--lanechange.duration", f"{self.lane_change_duration_s}"]
+            if self.lane_change_duration_s > 0
+            else []
+        )
         return [
+            *continuous,
             "--step-length", f"{self.step_length_s}",
             "--step-method.ballistic", "true",
             "--seed", str(self.seed % SUMO_SEED_MODULUS),
@@ -406,6 +416,10 @@ class SumoSession:
                     PedestrianState(pid, x, y, vx, vy, float(state[_VAR_ANGLE]), length, width, height)
                 )
         return WorldSnapshot(time_s=self._time_s, vehicles=tuple(vehicles), pedestrians=tuple(pedestrians))
+
+    def speed(self, vehicle_id: str) -> float:
+        """A vehicle's speed now (m/s), read with a getter (for a vehicle read only for sensing)."""
+        return float(self._sumo.vehicle.getSpeed(vehicle_id))
 
     def set_speed(self, vehicle_id: str, speed_mps: float) -> None:
         """The speed the vehicle will have at the end of the next step (m/s)."""

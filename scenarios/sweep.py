@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from analysis.io import write_series
+from analysis.io import write_series, write_trajectories
 from analysis.store import finished_ok, package_version, read_record, record_row, run_key, write_record
 from analysis.summary import DENSITY_COLUMNS, SUMMARY_COLUMNS, run_identity
 from scenarios.config import RunConfig
@@ -66,15 +66,20 @@ def execute_run(
 
     traceback_text = ""
     series_file: Path | None = None
+    trajectories_file: Path | None = None
     try:
         result = runner_for(config.run.scenario)(config, cache_dir, **run_options)
         series_file = write_series(out_dir, result.run_id, result.series)
+        if result.trajectories is not None:
+            trajectories_file = write_trajectories(out_dir, result.run_id, result.trajectories)
         row = result.summary
     except Exception as error:  # fault isolation: one bad run must not take the sweep down
         row = failed_row(config, error)
         traceback_text = traceback.format_exc()
     if store_key is not None:
-        write_record(out_dir, store_key, row, config.to_dict(), traceback_text, series_file)
+        write_record(
+            out_dir, store_key, row, config.to_dict(), traceback_text, series_file, trajectories_file
+        )
     return row
 
 
@@ -166,6 +171,7 @@ def run_many(
     force: bool = False,
     retries: int = 0,
     scheduler: str | None = None,
+    trajectories: bool = False,
 ) -> list[dict[str, Any]]:
     """Run every configuration not yet in the store of `out_dir` (all of them with `force`), in
     `jobs` worker processes (in this process if jobs == 1), and return every run's row in the order
@@ -177,6 +183,8 @@ def run_many(
 
     `scheduler`: "tcp://HOST:PORT" sends the runs to a Dask distributed scheduler, "local" starts a
     Dask LocalCluster of `jobs` single-threaded worker processes. Workers must see `out_dir`.
+    `trajectories`: every run also writes runs/<run_id>.trajectories.parquet (a run the store holds
+    without them runs again).
     """
     if jobs < 1:
         raise ConfigError("--jobs", jobs, "must be an integer >= 1")
@@ -190,7 +198,12 @@ def run_many(
     out_dir = out_dir.resolve()  # workers elsewhere (Dask) must find the same folder
     package = package_version()
     keys = [run_key(c.digest(), package) for c in configs]
-    pending = [i for i, key in enumerate(keys) if force or not finished_ok(out_dir, key, configs[i].run_id())]
+    pending = [
+        i
+        for i, key in enumerate(keys)
+        if force or not finished_ok(out_dir, key, configs[i].run_id(), trajectories)
+    ]
+    options: dict[str, Any] = {"backend": backend, "trajectories": trajectories}
     progress = progress if progress is not None else SweepProgress(quiet=True)
     progress.start(len(configs), len(configs) - len(pending))
     if pending:
@@ -211,14 +224,14 @@ def run_many(
             progress.finished(row)
 
     if scheduler is not None:
-        _run_on_dask(scheduler, configs, keys, out_dir, jobs, cache_dir, backend, queue, attempts, settle)
+        _run_on_dask(scheduler, configs, keys, out_dir, jobs, cache_dir, options, queue, attempts, settle)
     elif jobs == 1:
         while queue:
             i = queue.popleft()
             attempts[i] += 1
-            settle(i, execute_run(configs[i], out_dir, cache_dir, store_key=keys[i], backend=backend))
+            settle(i, execute_run(configs[i], out_dir, cache_dir, store_key=keys[i], **options))
     else:
-        _run_in_pool(configs, keys, out_dir, jobs, cache_dir, backend, queue, attempts, settle, retries)
+        _run_in_pool(configs, keys, out_dir, jobs, cache_dir, options, queue, attempts, settle, retries)
     progress.close()
     rows = []
     for config, key in zip(configs, keys, strict=True):
@@ -238,7 +251,7 @@ def _run_on_dask(
     out_dir: Path,
     jobs: int,
     cache_dir: Path | None,
-    backend: str,
+    options: dict[str, Any],
     queue: deque[int],
     attempts: dict[int, int],
     settle: Callable[[int, dict[str, Any]], None],
@@ -275,7 +288,7 @@ def _run_on_dask(
         def submit(i: int) -> Any:
             attempts[i] += 1
             return client.submit(
-                execute_run, configs[i], out_dir, cache_dir, store_key=keys[i], backend=backend,
+                execute_run, configs[i], out_dir, cache_dir, store_key=keys[i], **options,
                 pure=False,
             )  # fmt: skip
 
@@ -310,7 +323,7 @@ def _run_in_pool(
     out_dir: Path,
     jobs: int,
     cache_dir: Path | None,
-    backend: str,
+    options: dict[str, Any],
     queue: deque[int],
     attempts: dict[int, int],
     settle: Callable[[int, dict[str, Any]], None],
@@ -330,7 +343,7 @@ def _run_in_pool(
                 i = queue.popleft()
                 attempts[i] += 1
                 future = pool.submit(
-                    execute_run, configs[i], out_dir, cache_dir, store_key=keys[i], backend=backend
+                    execute_run, configs[i], out_dir, cache_dir, store_key=keys[i], **options
                 )
                 in_flight[future] = i
             finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
@@ -353,7 +366,7 @@ def _run_in_pool(
                 pool.shutdown(wait=False, cancel_futures=True)
                 for i in sorted(suspects):
                     _run_alone(
-                        i, configs, keys, out_dir, cache_dir, backend, attempts, settle, retries, context
+                        i, configs, keys, out_dir, cache_dir, options, attempts, settle, retries, context
                     )
                 pool = new_pool()
     finally:
@@ -366,7 +379,7 @@ def _run_alone(
     keys: list[str],
     out_dir: Path,
     cache_dir: Path | None,
-    backend: str,
+    options: dict[str, Any],
     attempts: dict[int, int],
     settle: Callable[[int, dict[str, Any]], None],
     retries: int,
@@ -378,9 +391,7 @@ def _run_alone(
     deaths = 0
     while True:
         with ProcessPoolExecutor(max_workers=1, mp_context=context) as alone:
-            future = alone.submit(
-                execute_run, configs[i], out_dir, cache_dir, store_key=keys[i], backend=backend
-            )
+            future = alone.submit(execute_run, configs[i], out_dir, cache_dir, store_key=keys[i], **options)
             try:
                 row = future.result()
             except BrokenProcessPool:

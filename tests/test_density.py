@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from footprints import first_contacts
 
 from analysis.summary import DENSITY_COLUMNS
 from scenarios.config import RunConfig, apply_overrides
@@ -24,6 +25,7 @@ from scenarios.density import (
 )
 from scenarios.density_run import run_density
 from scenarios.sumo_adapter import SumoOptions, SumoSession
+from scenarios.trajectories import TRAJECTORY_COLUMNS
 from sumo_net import RoadSpec, build_network, read_geometry
 from v2v_controller.braking import BrakingConfig
 from v2v_controller.channel import ChannelConfig
@@ -196,7 +198,7 @@ def test_sumo_follower_gap_is_the_bumper_to_bumper_distance(geometry) -> None:
 
 @pytest.fixture(scope="module")
 def small_run():
-    return run_density(_config())
+    return run_density(_config(), trajectories=True)
 
 
 def test_small_density_run_detects_brakes_and_measures(small_run) -> None:
@@ -211,17 +213,56 @@ def test_small_density_run_detects_brakes_and_measures(small_run) -> None:
     assert row["vehicles_departed"] >= row["vehicles_planned"] - 2
     assert row["depart_delay_max_s"] <= 0.5
     events = small_run.series
-    assert set(events["kind"]) == {"encounter", "av", "episode"}
+    assert {"encounter", "av", "episode"} <= set(events["kind"]) <= {"encounter", "contact", "av", "episode"}
     assert (events["kind"] == "encounter").sum() == row["encounters"]
 
 
 def test_density_run_repeats_exactly_and_the_cull_is_exact(small_run) -> None:
+    # The fixture recorded trajectories (every vehicle read every step); the culled run and the
+    # unculled one without trajectories give the same results.
     again = run_density(_config())
     unculled = run_density(_config(), watch=False)
     first = json.dumps(small_run.summary, sort_keys=True, default=str)
     assert json.dumps(again.summary, sort_keys=True, default=str) == first
     assert json.dumps(unculled.summary, sort_keys=True, default=str) == first
     assert small_run.series.equals(again.series)
+
+
+def test_contacts_of_record_are_the_footprint_overlaps_in_the_trajectories(small_run) -> None:
+    # An independent geometry (tests/footprints.py: corners inside, edges crossing) on the saved
+    # trajectories finds exactly the contacts the run counts: AV-pedestrian collisions plus
+    # standstill contacts, and human drivers' contacts, each pair once, at its first step.
+    row, events, trajectories = small_run.summary, small_run.series, small_run.trajectories
+    assert tuple(trajectories.columns) == TRAJECTORY_COLUMNS
+    found = first_contacts(trajectories)
+    found = found[found["role"] != "parked"]
+    av = found[found["role"] == "av"]
+    assert len(av) == row["collisions"] + row["standstill_contacts"]
+    assert len(found) - len(av) == row["human_ped_contacts"]
+    contacts = events[events["kind"] == "contact"]
+    ours = {(r.vehicle_id, r.other_id, round(r.t_s, 6)) for r in contacts.itertuples()}
+    assert ours == {(r.vehicle_id, r.person_id, round(r.t_s, 6)) for r in found.itertuples()}
+    moving = contacts[contacts["role"] == "av"]["moving"].astype(bool)
+    assert moving.sum() == row["collisions"] and (~moving).sum() == row["standstill_contacts"]
+    # This run has contacts SUMO does not report (a pedestrian walking into the side of an AV
+    # standing on the crossing, a human driver at speed): the cross-check counts them.
+    assert len(found) > 0
+    sumo = {(r.vehicle_id, r.other_id) for r in contacts.itertuples() if r.sumo_collision}
+    assert row["sumo_disagreements"] >= len(found) - len(sumo) > 0
+
+
+def test_lane_changes_move_vehicles_sideways_continuously(small_run) -> None:
+    # SUMO's default lane change moves a vehicle 3.66 m sideways in one step; with
+    # density.lane_change_duration_s = 5 its front bumper moves 3.66 / 5 m/s sideways (0.0146 m per
+    # step; the body turns about it by the angle of that lateral speed).
+    vehicles = small_run.trajectories
+    vehicles = vehicles[vehicles["role"].isin(["av", "equipped", "plain"])].sort_values(["id", "t_s"])
+    front_y = vehicles["y_m"] + np.cos(np.radians(vehicles["heading_deg"])) * vehicles["length_m"] / 2
+    step = vehicles.assign(front_y=front_y).groupby("id", observed=True)[["t_s", "front_y"]].diff()
+    lateral = step.loc[(step["t_s"] - 0.02).abs() < 1e-6, "front_y"].abs()
+    assert lateral.max() <= 3.66 / 5.0 * 0.02 + 1e-6
+    span = vehicles.groupby("id", observed=True)["y_m"].agg(lambda y: y.max() - y.min())
+    assert (span > 3.0).any(), "some vehicle changed lanes"
 
 
 def test_strategies_share_the_scene() -> None:

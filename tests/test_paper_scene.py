@@ -70,13 +70,18 @@ def test_without_braking_the_av_strikes_the_pedestrian(speed_mph: float) -> None
     config = _config(speed_mph, "no_v2v", braking={"enabled": False})
     result = run_paper_scene(config)
     summary = result.summary
-    assert summary["collision"]
+    assert summary["collision"] and not summary["standstill_contact"]
     assert summary["impact_speed_mps"] == pytest.approx(config.scene.av_speed_mps, rel=1e-9)
-    # SUMO's collision report and the project's footprint check agree: within one step, or within
-    # 0.25 m of AV travel (SUMO's own pedestrian outline on a crossing is not exactly our 0.215 x
-    # 0.478 m box; at 10 mph the two differ by two steps, 0.18 m).
+    # The collision of record is our footprint contact: the first step of zero footprint gap.
+    series = result.series
+    assert summary["collision_time_s"] == series.loc[series["gap_m"] <= 0.0, "t_s"].iloc[0]
+    np.testing.assert_array_equal(series["contact"], series["gap_m"] <= 0.0)
+    # SUMO's collision report (the cross-check) agrees: within one step, or within 0.25 m of AV
+    # travel (SUMO's own pedestrian outline on a crossing is not exactly our 0.215 x 0.478 m box; at
+    # 10 mph the two differ by two steps, 0.18 m).
+    assert summary["sumo_collision"] and not summary["sumo_disagrees"]
     tolerance_s = max(0.02, 0.25 / config.scene.av_speed_mps) + 1e-9
-    assert abs(summary["collision_time_s"] - summary["footprint_contact_time_s"]) <= tolerance_s
+    assert abs(summary["collision_time_s"] - summary["sumo_collision_time_s"]) <= tolerance_s
 
 
 def test_v2v_avoids_the_collision_and_detects_earlier(runs) -> None:
@@ -90,8 +95,10 @@ def test_v2v_avoids_the_collision_and_detects_earlier(runs) -> None:
 
 
 def test_every_step_obeys_equations_17_and_18(runs) -> None:
+    # Every step before the post-contact rule takes over (it brakes at P_max whatever the TTC).
     for result in runs.values():
         series = result.series
+        series = series[~series["post_contact"]]
         decide = series["ttc_s"] <= 10.0
         assert not series.loc[~decide, "brake_decision"].any()
         assert (series.loc[~decide, "pressure_bar"] == 0.0).all()
@@ -167,3 +174,32 @@ def test_stop_gap_is_the_bumper_to_the_pedestrians_near_edge() -> None:
     expected = min(c[0] for c in corners) - series["av_x_m"].iloc[-1]
     assert summary["stop_gap_m"] == pytest.approx(expected, abs=1e-9)
     assert expected > 0.0
+
+
+def test_a_clip_sumo_misses_is_a_collision_and_the_av_stops() -> None:
+    # With 7 m/s^2 at full pressure the no-V2V AV at 45 mph does not quite stop: its front corner
+    # clips the pedestrian at ~1.8 m/s, SUMO reports nothing. Our footprints count it, and the
+    # post-contact rule stops the AV instead of letting eq. 17 hold its speed through the pedestrian.
+    result = run_paper_scene(_config(45, "no_v2v", braking={"max_decel_mps2": 7.0}))
+    summary, series = result.summary, result.series
+    assert summary["collision"] and not summary["standstill_contact"]
+    assert 1.0 < summary["impact_speed_mps"] < 2.5
+    assert not summary["sumo_collision"] and summary["sumo_disagrees"]
+    assert summary["final_speed_mps"] == 0.0
+    after = series[series["t_s"] >= summary["collision_time_s"]]
+    assert after["post_contact"].all()
+    assert (np.diff(after["av_speed_mps"]) <= 1e-12).all()
+
+
+def test_after_a_collision_the_av_brakes_at_full_pressure_to_rest() -> None:
+    result = run_paper_scene(_config(70, "no_v2v"))
+    summary, series = result.summary, result.series
+    assert summary["collision"] and summary["sumo_collision"] and not summary["sumo_disagrees"]
+    after = series[series["t_s"] >= summary["collision_time_s"]]
+    assert after["post_contact"].all() and (after["pressure_bar"] == 200.0).all()
+    assert after["av_speed_mps"].iloc[-1] == 0.0
+    # Ballistic stop from the impact speed at 9 m/s^2: v^2 / 2a from the first post-contact step's
+    # command on (within one step of travel).
+    v0 = summary["impact_speed_mps"]
+    travelled = after["av_x_m"].iloc[-1] - after["av_x_m"].iloc[0]
+    assert travelled == pytest.approx(v0 * v0 / (2 * 9.0), abs=v0 * 0.02)

@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from scenarios.density_metrics import AVRecord, DensityMetrics
+from scenarios.density_metrics import DensityMetrics
+from v2v_controller.collision import Contact
 from v2v_controller.surrogate import FollowerWatch, drac_mps2, following_ttc_s
 
 
@@ -103,16 +104,38 @@ def test_episodes_window_and_rates() -> None:
 
 def test_contacts_classified_and_counted_once() -> None:
     metrics = _metrics()
-    metrics.avs["av"] = AVRecord("av", last_speed_mps=0.0)
-    # The pedestrian walks into the AV at rest; the AV then creeps off while they still touch.
-    metrics.contacts(5.00, [("av", "p", 0.0)])
-    metrics.avs["av"].last_speed_mps = 0.1
-    metrics.contacts(5.02, [("av", "p", 0.1)])
-    # Two humans touch, reported twice; a human hits the pedestrian.
-    metrics.contacts(6.00, [("h1", "h2", 3.0), ("h3", "p", 8.0)])
-    metrics.contacts(6.02, [("h1", "h2", 3.0)])
+    metrics.roles.update(av="av", h1="plain", h2="plain", h3="equipped", h4="plain")
+    # The pedestrian walks into the AV at rest; the same pair touching again later, moving, stays
+    # the standstill contact it began as.
+    metrics.footprint_contacts([Contact(5.00, "av", "p", 0.0)])
+    metrics.footprint_contacts([Contact(7.00, "av", "p", 3.0)])
+    # A human hits the pedestrian at speed; another touches it standing; a parked car (no role)
+    # is not counted.
+    metrics.footprint_contacts([Contact(6.00, "h3", "p", 8.0), Contact(6.0, "h4", "p", 0.0)])
+    metrics.footprint_contacts([Contact(6.00, "parked0_s0", "p", 0.0)])
+    # SUMO: two humans touch (reported twice: one rear-end collision), and it saw h3's contact
+    # and one with h1 that our footprints did not find.
+    metrics.sumo_contacts(6.00, [("h1", "h2"), ("h3", "p"), ("h1", "p")])
+    metrics.sumo_contacts(6.02, [("h1", "h2")])
     pair = metrics.pairs[("av", "p")]
     assert pair.standstill_contact and math.isnan(pair.collision_s)
     row = metrics.row()
     assert row["collisions"] == 0 and row["standstill_contacts"] == 1
-    assert row["rear_end_collisions"] == 1 and row["human_ped_contacts"] == 1
+    assert row["rear_end_collisions"] == 1
+    assert row["human_ped_contacts"] == 2 and row["human_ped_collisions"] == 1
+    # Disagreements: (av, p) and (h4, p) ours only, (h1, p) SUMO's only.
+    assert row["sumo_av_ped_contacts"] == 0 and row["sumo_disagreements"] == 3
+
+
+def test_a_moving_av_contact_is_a_collision_with_its_impact_speed() -> None:
+    metrics = _metrics()
+    metrics.roles["av"] = "av"
+    metrics.footprint_contacts([Contact(5.0, "av", "p", 6.5)])
+    metrics.sumo_contacts(5.04, [("av", "p")])
+    pair = metrics.pairs[("av", "p")]
+    assert pair.collision_s == 5.0 and pair.impact_speed_mps == 6.5 and not pair.standstill_contact
+    row = metrics.row()
+    assert row["collisions"] == 1 and row["impact_speed_max_mps"] == 6.5
+    assert row["sumo_av_ped_contacts"] == 1 and row["sumo_disagreements"] == 0
+    encounter = [e for e in metrics.events() if e["kind"] == "encounter"]
+    assert encounter[0]["sumo_collision"] is True

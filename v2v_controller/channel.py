@@ -79,7 +79,9 @@ class ChannelConfig:
         require_positive("v2v.interval_s", self.interval_s)
         require_positive("v2v.max_age_s", self.max_age_s)
         require_bool("v2v.extrapolate", self.extrapolate)
-        shortest_s = self.latency_s - (self.latency_jitter_s if self.latency_distribution == "uniform" else 0.0)
+        shortest_s = self.latency_s - (
+            self.latency_jitter_s if self.latency_distribution == "uniform" else 0.0
+        )
         if self.latency_distribution != "gamma" and shortest_s >= self.max_age_s:
             raise ConfigError(
                 "v2v.latency_s",

@@ -4,6 +4,14 @@ Each step the controller keeps the latest own detection and the latest V2V messa
 uses for each pedestrian whichever of the two was measured most recently (own sensor on a tie), takes
 the smallest TTC over pedestrians, turns it into a brake pressure (eq. 17-18), passes that through
 the brake actuator and returns the acceleration and speed to command for the next step.
+
+The post-contact rule (beyond the paper, which ends at the collision): while the AV's footprint
+touches a pedestrian it brakes at P_max, whatever its TTC; after a contact that began while it moved
+(a collision) it keeps braking at P_max to a standstill and stays at rest for the rest of the run,
+as a driver stops at the scene. Production cars do the same by themselves: a secondary-collision
+brake (e.g. Volkswagen's Multi Collision Brake) brakes automatically once the airbag control unit
+has registered an impact. Without it, eq. 17 would hold the AV's speed once the pedestrian, now
+under or beside its bumper, gives no valid TTC, and the AV would drive on through it.
 """
 
 from __future__ import annotations
@@ -13,6 +21,7 @@ from typing import NamedTuple
 
 from v2v_controller.braking import BrakeActuator, BrakingConfig, brake_pressure_bar, pressure_to_decel_mps2
 from v2v_controller.channel import ChannelConfig, PerceivedObjectMessage, usable_state
+from v2v_controller.collision import MOVING_MPS
 from v2v_controller.sensor import Detection, SensorConfig
 from v2v_controller.strategy import Strategy
 from v2v_controller.ttc import (
@@ -60,7 +69,8 @@ class TTCConfig:
 
 class AVDecision(NamedTuple):
     """One step of the controller, all in SI units. `pressure_bar` is eq. 18's command (0 when there
-    is no brake decision); `applied_pressure_bar` what the brake actuator delivers now.
+    is no brake decision; P_max under the post-contact rule); `applied_pressure_bar` what the brake
+    actuator delivers now; `post_contact` whether the post-contact rule brakes (see the module).
     """
 
     time_s: float
@@ -75,6 +85,7 @@ class AVDecision(NamedTuple):
     applied_pressure_bar: float
     cmd_accel_mps2: float
     cmd_speed_mps: float
+    post_contact: bool = False
 
 
 class _Known(NamedTuple):
@@ -114,6 +125,9 @@ class AVController:
         self._actuator = BrakeActuator(braking)
         self._own: dict[str, Detection] = {}
         self._v2v: dict[str, PerceivedObjectMessage] = {}
+        self.collided_s: float | None = None
+        """When a contact that began while the AV moved began (s); None before any."""
+        self._touching = False
 
     def _remember(self, own: list[Detection] | None, messages: list[PerceivedObjectMessage]) -> None:
         if own is not None:
@@ -193,19 +207,33 @@ class AVController:
                 return False
         return True
 
+    @property
+    def may_release(self) -> bool:
+        """Whether the AV may be handed back to a driver model: not after a collision, and not while
+        it touches a pedestrian (the post-contact rule).
+        """
+        return self.collided_s is None and not self._touching
+
     def decide(
         self,
         snapshot: WorldSnapshot,
         own: list[Detection] | None,
         messages: list[PerceivedObjectMessage],
+        touching: bool = False,
     ) -> AVDecision | None:
-        """The decision for this step, or None if the AV is not in the simulation."""
+        """The decision for this step, or None if the AV is not in the simulation. `touching`:
+        whether the AV's footprint touches a pedestrian now (collision.ContactMonitor).
+        """
         av = snapshot.vehicle(self.av_id)
         if av is None:
             return None
         time_s = snapshot.time_s
         self._remember(own, messages)
-        if not self._own and not self._v2v and self._actuator.idle:
+        if touching and not self._touching and self.collided_s is None and av.speed_mps > MOVING_MPS:
+            self.collided_s = time_s
+        self._touching = touching
+        post_contact = touching or self.collided_s is not None
+        if not post_contact and not self._own and not self._v2v and self._actuator.idle:
             # Nothing known and the brake released: no TTC, no decision (eq. 17). The common case
             # for AVs in traffic, so it skips the general path (which gives the same decision).
             self._actuator.rest(time_s)
@@ -223,7 +251,7 @@ class AVController:
                 if best is None or ttc < best_ttc:
                     best, best_ttc = item, ttc
         commanded = brake_pressure_bar(best_ttc, self.braking.ttc_max_s, self.braking.p_max_bar)
-        if commanded is not None and self.strategy.braking_law == "full":
+        if (commanded is not None and self.strategy.braking_law == "full") or post_contact:
             commanded = self.braking.p_max_bar
         decision = commanded is not None
         pressure = commanded if commanded is not None else 0.0
@@ -246,4 +274,5 @@ class AVController:
             applied_pressure_bar=applied,
             cmd_accel_mps2=(speed - av.speed_mps) / dt,
             cmd_speed_mps=speed,
+            post_contact=post_contact,
         )

@@ -1,5 +1,6 @@
-"""One co-simulation step of the controller side: every sensor senses, every transmitter sends,
-every AV receives and decides. Pure: it reads a WorldSnapshot and returns decisions.
+"""One co-simulation step of the controller side: footprint contacts are found, every sensor senses,
+every transmitter sends, every AV receives and decides. Pure: it reads a WorldSnapshot and returns
+decisions (and the contacts that began, the collisions of record).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import numpy as np
 
 from v2v_controller.braking import BrakingConfig
 from v2v_controller.channel import ChannelConfig, PerceivedObjectMessage, V2VChannel
+from v2v_controller.collision import Contact, ContactMonitor
 from v2v_controller.controller import AVController, AVDecision, TTCConfig
 from v2v_controller.sensing import SensorSuite
 from v2v_controller.sensor import Detection, PedestrianSensor, SensorConfig
@@ -31,11 +33,15 @@ class ControllerSetup:
 
 @dataclass(frozen=True)
 class StepOutcome:
-    """What the controller side produced in one step."""
+    """What the controller side produced in one step: decisions, detections, deliveries, the
+    footprint contacts that began (`contacts`) and the pairs in contact now (`touching`).
+    """
 
     decisions: dict[str, AVDecision]
     detections: dict[str, list[Detection]]
     delivered: dict[str, list[PerceivedObjectMessage]]
+    contacts: tuple[Contact, ...] = ()
+    touching: frozenset[tuple[str, str]] = frozenset()
 
 
 class CoSimulation:
@@ -71,6 +77,7 @@ class CoSimulation:
             )
             for av in setup.av_ids
         }
+        self.contacts = ContactMonitor()
         self._latest: dict[str, list[Detection]] = {}
         self._next_broadcast_s: dict[str, float] = {}
 
@@ -80,8 +87,10 @@ class CoSimulation:
         return self.suite.sensors
 
     def step(self, snapshot: WorldSnapshot) -> StepOutcome:
-        """Sense, broadcast, deliver, decide: all at `snapshot.time_s`."""
+        """Contacts, sense, broadcast, deliver, decide: all at `snapshot.time_s`."""
         time_s = snapshot.time_s
+        begun = self.contacts.update(snapshot)
+        touching_avs = {vehicle_id for vehicle_id, _ in self.contacts.touching}
         fresh = self.suite.observe(snapshot)
         self._latest.update(fresh)
         controllers = self.controllers
@@ -112,7 +121,13 @@ class CoSimulation:
         for av_id, controller in self.controllers.items():
             messages = self.channel.deliver(av_id, time_s)
             delivered[av_id] = messages
-            decision = controller.decide(snapshot, fresh.get(av_id), messages)
+            decision = controller.decide(snapshot, fresh.get(av_id), messages, av_id in touching_avs)
             if decision is not None:
                 decisions[av_id] = decision
-        return StepOutcome(decisions=decisions, detections=fresh, delivered=delivered)
+        return StepOutcome(
+            decisions=decisions,
+            detections=fresh,
+            delivered=delivered,
+            contacts=tuple(begun),
+            touching=self.contacts.touching,
+        )
