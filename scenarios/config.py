@@ -149,7 +149,7 @@ class RunConfig:
             del content["density"]
             del content["run"]["scenario"]
         for (table, key), inert in _ADDED_KEYS.items():
-            if content[table].get(key) == inert:
+            if table in content and content[table].get(key) == inert:
                 del content[table][key]
         canonical = json.dumps(content, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()[:12]
@@ -168,6 +168,11 @@ _ADDED_KEYS: dict[tuple[str, str], Any] = {
     ("sensor", "velocity_sigma_mps"): 0.0,
     ("sensor", "detection_probability"): 1.0,
     ("ttc", "av_radius_rule"): "fixed",
+    ("sensor", "mount_side"): "centre",
+    ("sensor", "yaw_deg"): 0.0,
+    # Not inert: its default (the near-field units) changes what a run sees, so run ids change.
+    ("sensor", "extra_units"): (),
+    ("density", "lane_change_duration_s"): 0.0,
 }
 
 TABLES: dict[str, type] = {
@@ -182,13 +187,30 @@ TABLES: dict[str, type] = {
 }
 
 
-def _coerce(value: Any, annotation: Any) -> Any:
+def _coerce(value: Any, annotation: Any, field: str) -> Any:
     # TOML writes 45 for 45.0: accept an integer where a float is expected, so digests agree.
     if annotation in (float, "float") and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if typing.get_origin(annotation) is tuple and isinstance(value, list):
         (item, *_) = typing.get_args(annotation)
-        return tuple(_coerce(v, item) for v in value)
+        return tuple(_coerce(v, item, field) for v in value)
+    if dataclasses.is_dataclass(annotation) and isinstance(annotation, type):
+        # A table inside a table (an array of tables in TOML): e.g. [[sensor.extra_units]].
+        if not isinstance(value, dict):
+            raise ConfigError(field, value, "each entry must be a table")
+        hints = typing.get_type_hints(annotation)
+        names = {f.name for f in dataclasses.fields(annotation) if f.init}
+        for key in value:
+            if key not in names:
+                raise ConfigError(
+                    f"{field}.{key}", value[key], "unknown key; expected one of " + ", ".join(sorted(names))
+                )
+        try:
+            return annotation(
+                **{key: _coerce(v, hints.get(key), f"{field}.{key}") for key, v in value.items()}
+            )
+        except TypeError as error:  # a required key missing
+            raise ConfigError(field, value, str(error)) from None
     return value
 
 
@@ -210,7 +232,7 @@ def apply_overrides(base: RunConfig, data: dict[str, Any], source: str = "config
         for key, value in values.items():
             if key not in names:
                 raise ConfigError(f"{table}.{key}", value, "unknown key")
-            changes[key] = _coerce(value, hints.get(key))
+            changes[key] = _coerce(value, hints.get(key), f"{table}.{key}")
         updates[table] = dataclasses.replace(current, **changes)
     return dataclasses.replace(base, **updates)
 

@@ -25,6 +25,7 @@ from v2v_controller.channel import ChannelConfig
 from v2v_controller.controller import TTCConfig
 from v2v_controller.cosim import ControllerSetup, CoSimulation
 from v2v_controller.sensor import SensorConfig
+from v2v_controller.sensor import reach_m as sensor_reach_m
 from v2v_controller.strategy import get_strategy
 from v2v_controller.validation import require_int, require_positive
 
@@ -198,9 +199,7 @@ def run_crowd(
     )
     # Exact cull: a vehicle whose front bumper is farther than this from every pedestrian can
     # neither see one nor stand between one and a sensor.
-    radius_m = (
-        sensor.range_m + abs(sensor.mount_forward_m) + abs(sensor.mount_lateral_m) + 2.0 * CAR_LENGTH_M + 1.0
-    )
+    radius_m = sensor_reach_m(sensor, CAR_WIDTH_M) + 2.0 * CAR_LENGTH_M + 1.0
     crossings = geometry.crossings[: spec.pedestrians]
     sumo_s: list[float] = []
     loop_s: list[float] = []

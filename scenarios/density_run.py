@@ -41,6 +41,7 @@ from scenarios.trajectories import TrajectoryRecorder
 from sumo_net import build_network, read_geometry
 from sumo_net.geometry import RoadGeometry
 from v2v_controller.cosim import ControllerSetup, CoSimulation
+from v2v_controller.sensor import reach_m as sensor_reach_m
 from v2v_controller.world import PedestrianState, WorldSnapshot
 
 FOLLOWER_HORIZON_M = 150.0
@@ -55,21 +56,14 @@ EVENT_COLUMNS: tuple[str, ...] = (
 
 
 def watch_radius_m(config: RunConfig) -> float:
-    """The exact cull radius around pedestrians (see SumoSession.watch_near_pedestrians): sensor
-    range, mount offsets, the farthest footprint point of the longest vehicle class, the
-    pedestrian's radius, and 1 m to spare.
+    """The exact cull radius around pedestrians (see SumoSession.watch_near_pedestrians): the
+    farthest any sensor unit sees (range and mount offsets), the farthest footprint point of the
+    longest vehicle class, the pedestrian's radius, and 1 m to spare.
     """
-    sensor = config.sensor
     farthest = max(math.hypot(t.length_m, t.width_m / 2.0) for t in VEHICLE_TYPES.values())
+    widest = max(t.width_m for t in VEHICLE_TYPES.values())
     ped_radius = 0.5 * math.hypot(PED_LENGTH_M, PED_WIDTH_M)
-    return (
-        sensor.range_m
-        + abs(sensor.mount_forward_m)
-        + abs(sensor.mount_lateral_m)
-        + farthest
-        + ped_radius
-        + 1.0
-    )
+    return sensor_reach_m(config.sensor, widest) + farthest + ped_radius + 1.0
 
 
 def run_density(

@@ -140,8 +140,8 @@ def run_paper_scene(
                 recorder.record(time_s, snapshot.vehicles, snapshot.pedestrians, speeds)
             # SUMO's own contact report: kept beside ours (outcome.touching) as a cross-check.
             contacts = [c for c in sim.contacts() if {c.collider, c.victim} == {AV_ID, PED_ID}] if ped else []
-            av_shares = cosim.sensors[AV_ID].last_shares
-            tx_shares = cosim.sensors[TRANSMITTER_ID].last_shares
+            av_shares = cosim.suite.shares(AV_ID)
+            tx_shares = cosim.suite.shares(TRANSMITTER_ID)
             detections = outcome.detections
             nan = math.nan
             rows.append(

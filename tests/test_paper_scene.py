@@ -177,10 +177,12 @@ def test_stop_gap_is_the_bumper_to_the_pedestrians_near_edge() -> None:
 
 
 def test_a_clip_sumo_misses_is_a_collision_and_the_av_stops() -> None:
-    # With 7 m/s^2 at full pressure the no-V2V AV at 45 mph does not quite stop: its front corner
-    # clips the pedestrian at ~1.8 m/s, SUMO reports nothing. Our footprints count it, and the
-    # post-contact rule stops the AV instead of letting eq. 17 hold its speed through the pedestrian.
-    result = run_paper_scene(_config(45, "no_v2v", braking={"max_decel_mps2": 7.0}))
+    # With 7 m/s^2 at full pressure and the single 90-degree sensor of the first version, the
+    # no-V2V AV at 45 mph loses the pedestrian beside its front corner, eq. 17 holds its speed, and
+    # its corner clips the pedestrian at ~1.8 m/s; SUMO reports nothing. Our footprints count it,
+    # and the post-contact rule stops the AV instead of letting it drive on through the pedestrian.
+    braking = {"max_decel_mps2": 7.0}
+    result = run_paper_scene(_config(45, "no_v2v", braking=braking, sensor={"extra_units": []}))
     summary, series = result.summary, result.series
     assert summary["collision"] and not summary["standstill_contact"]
     assert 1.0 < summary["impact_speed_mps"] < 2.5
@@ -189,6 +191,9 @@ def test_a_clip_sumo_misses_is_a_collision_and_the_av_stops() -> None:
     after = series[series["t_s"] >= summary["collision_time_s"]]
     assert after["post_contact"].all()
     assert (np.diff(after["av_speed_mps"]) <= 1e-12).all()
+    # With the default near-field units the AV keeps the pedestrian in view and stops short of it.
+    covered = run_paper_scene(_config(45, "no_v2v", braking=braking)).summary
+    assert not covered["collision"] and covered["final_speed_mps"] == 0.0 and covered["stop_gap_m"] > 0.0
 
 
 def test_after_a_collision_the_av_brakes_at_full_pressure_to_rest() -> None:

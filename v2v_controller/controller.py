@@ -123,6 +123,7 @@ class AVController:
         self.cruise_speed_mps = cruise_speed_mps
         self.step_length_s = step_length_s
         self._actuator = BrakeActuator(braking)
+        self._own_valid_s = sensor.longest_period_s + TIME_EPS_S
         self._own: dict[str, Detection] = {}
         self._v2v: dict[str, PerceivedObjectMessage] = {}
         self.collided_s: float | None = None
@@ -150,7 +151,7 @@ class AVController:
                     )  # fmt: skip
         for object_id, detection in self._own.items():
             # Own tracks are valid until the next sensor update replaces them.
-            if time_s - detection.measurement_time_s > self.sensor.update_period_s + TIME_EPS_S:
+            if time_s - detection.measurement_time_s > self._own_valid_s:
                 continue
             held = known.get(object_id)
             if held is None or detection.measurement_time_s >= held.measurement_time_s:

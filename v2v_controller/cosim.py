@@ -13,7 +13,7 @@ from v2v_controller.braking import BrakingConfig
 from v2v_controller.channel import ChannelConfig, PerceivedObjectMessage, V2VChannel
 from v2v_controller.collision import Contact, ContactMonitor
 from v2v_controller.controller import AVController, AVDecision, TTCConfig
-from v2v_controller.sensing import SensorSuite
+from v2v_controller.sensing import SensorSet
 from v2v_controller.sensor import Detection, PedestrianSensor, SensorConfig
 from v2v_controller.strategy import Strategy
 from v2v_controller.world import TIME_EPS_S, WorldSnapshot
@@ -63,7 +63,7 @@ class CoSimulation:
         # One generator for the run: the channel draws from generators it spawns from it, the sensors
         # (misses and errors, if enabled; an ideal sensor draws nothing) from it directly, so sensor
         # realism leaves the channel's draws as they were.
-        self.suite = SensorSuite(sensor, setup.sensor_ids, rng=rng)
+        self.suite = SensorSet(sensor, setup.sensor_ids, rng=rng)
         self.controllers = {
             av: AVController(
                 av,
@@ -83,7 +83,9 @@ class CoSimulation:
 
     @property
     def sensors(self) -> dict[str, PedestrianSensor]:
-        """Each equipped vehicle's sensor (created when the vehicle first appears)."""
+        """Each equipped vehicle's configured (first) sensor unit (created when the vehicle first
+        appears); `suite.shares(vehicle_id)` gives what all of its units see.
+        """
         return self.suite.sensors
 
     def step(self, snapshot: WorldSnapshot) -> StepOutcome:

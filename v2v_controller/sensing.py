@@ -33,7 +33,7 @@ from v2v_controller.sensor import (
     sensor_origin,
     visible_share,
 )
-from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot, heading_unit
+from v2v_controller.world import TIME_EPS_S, PedestrianState, VehicleState, WorldSnapshot, heading_unit
 
 # Above this many (sensor, pedestrian) pairs in one step, the numpy pass is cheaper than Python.
 BATCH_MIN_PAIRS = 8
@@ -41,7 +41,8 @@ BATCH_MIN_PAIRS = 8
 
 class FleetArrays(NamedTuple):
     """Every vehicle of a snapshot as arrays (row i = vehicles[i]): heading unit (V, 2), footprint
-    centre (V, 2), length and width (V,), half-diagonal (V,) and sensor origin (V, 2), in metres.
+    centre (V, 2), length and width (V,), half-diagonal (V,), sensor origin (V, 2) and the unit's
+    view axis (V, 2), in metres.
     """
 
     unit: FloatArray
@@ -51,24 +52,34 @@ class FleetArrays(NamedTuple):
     reach: FloatArray
     origin: FloatArray
     height: FloatArray
+    view: FloatArray
 
 
 def fleet_arrays(vehicles: tuple[VehicleState, ...], config: SensorConfig) -> FleetArrays:
-    """The vehicles as arrays, with the same arithmetic as VehicleState.centre and sensor_origin."""
+    """The vehicles as arrays, with the same arithmetic as VehicleState.centre, sensor_origin and
+    view_axis.
+    """
     _, xs, ys, headings, _, _, lengths, widths, heights = zip(*vehicles, strict=True)
     unit = np.array([heading_unit(h) for h in headings])
     front = np.column_stack([xs, ys])
     length = np.array(lengths)
     width = np.array(widths)
     left = np.stack([-unit[:, 1], unit[:, 0]], axis=1)
+    if config.mount_side == "centre":
+        lateral: FloatArray | float = config.mount_lateral_m
+    else:
+        side = width / 2.0 if config.mount_side == "left" else -width / 2.0
+        lateral = (side + config.mount_lateral_m)[:, None]
+    view = unit if config.yaw_deg == 0.0 else np.array([heading_unit(h - config.yaw_deg) for h in headings])
     return FleetArrays(
         unit=unit,
         centre=front - unit * (length / 2.0)[:, None],
         length=length,
         width=width,
         reach=0.5 * np.sqrt(length * length + width * width),
-        origin=front + unit * config.mount_forward_m + left * config.mount_lateral_m,
+        origin=front + unit * config.mount_forward_m + left * lateral,
         height=np.array(heights, dtype=float),
+        view=view,
     )
 
 
@@ -103,7 +114,7 @@ def visible_shares_batch(
     ends = outline[ped_rows].reshape(-1, 2)
     offsets = ends - starts
     distance = np.sqrt(offsets[:, 0] * offsets[:, 0] + offsets[:, 1] * offsets[:, 1])
-    heading = np.repeat(unit[observer_rows], count, axis=0)
+    heading = np.repeat(fleet.view[observer_rows], count, axis=0)
     cosine = (offsets[:, 0] * heading[:, 0] + offsets[:, 1] * heading[:, 1]) / np.maximum(distance, 1e-9)
     in_view = (distance <= config.range_m) & (cosine >= cos_half_fov(config))
 
@@ -258,7 +269,7 @@ class SensorSuite:
                 # The 1e-6 rad margin keeps every pair near the edge for the exact per-point test.
                 d = distance[obs_i, ped_i]
                 radius = limit[ped_i] - config.range_m
-                unit = fleet.unit[rows[obs_i]]
+                unit = fleet.view[rows[obs_i]]
                 cosine = (ex[obs_i, ped_i] * unit[:, 0] + ey[obs_i, ped_i] * unit[:, 1]) / np.maximum(
                     d, 1e-12
                 )
@@ -282,3 +293,73 @@ class SensorSuite:
             if value > 0.0:
                 shares.setdefault(row, {})[peds[p].ped_id] = value
         return shares
+
+
+class SensorSet:
+    """Every equipped vehicle's set of sensor units (SensorConfig.units()): one SensorSuite per
+    unit, the configured unit first. A vehicle reports what any of its units confirms: per
+    pedestrian, the latest report of any unit still within its unit's update period (the earlier
+    unit on a tie). All units draw from the run's one generator, unit after unit.
+    """
+
+    def __init__(
+        self,
+        config: SensorConfig,
+        equipped: Iterable[str] | None,
+        *,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        require_rng(config, rng)
+        self.config = config
+        self.rng = rng
+        ids = None if equipped is None else tuple(equipped)
+        self.units = tuple(SensorSuite(unit, ids, rng=rng) for unit in config.units())
+        self._reports: dict[str, list[list[Detection]]] = {}
+
+    @property
+    def sensors(self) -> dict[str, PedestrianSensor]:
+        """The configured (first) unit's sensor of each equipped vehicle seen so far."""
+        return self.units[0].sensors
+
+    def shares(self, vehicle_id: str) -> dict[str, float]:
+        """Each pedestrian's visible share at the vehicle's last update: the largest over its units
+        (a pedestrian not listed had share 0).
+        """
+        best: dict[str, float] = {}
+        for suite in self.units:
+            sensor = suite.sensors.get(vehicle_id)
+            if sensor is not None:
+                for ped_id, share in sensor.last_shares.items():
+                    if share > best.get(ped_id, 0.0):
+                        best[ped_id] = share
+        return best
+
+    def observe(self, snapshot: WorldSnapshot) -> dict[str, list[Detection]]:
+        """Update every due unit: {vehicle id: confirmed detections} for the vehicles any of whose
+        units updated with something in view or being confirmed (as SensorSuite.observe).
+        """
+        if len(self.units) == 1:
+            return self.units[0].observe(snapshot)
+        time_s = snapshot.time_s
+        count = len(self.units)
+        updated: set[str] = set()
+        for index, suite in enumerate(self.units):
+            for vehicle_id, detections in suite.observe(snapshot).items():
+                self._reports.setdefault(vehicle_id, [[] for _ in range(count)])[index] = detections
+                updated.add(vehicle_id)
+        result: dict[str, list[Detection]] = {}
+        for vehicle_id in sorted(updated):
+            reports = self._reports[vehicle_id]
+            merged: dict[str, Detection] = {}
+            for suite, detections in zip(self.units, reports, strict=True):
+                valid_s = suite.config.update_period_s + TIME_EPS_S
+                for detection in detections:
+                    if time_s - detection.measurement_time_s > valid_s:
+                        continue
+                    held = merged.get(detection.object_id)
+                    if held is None or detection.measurement_time_s > held.measurement_time_s:
+                        merged[detection.object_id] = detection
+            result[vehicle_id] = list(merged.values())
+            if not any(reports):
+                del self._reports[vehicle_id]
+        return result

@@ -7,6 +7,12 @@ outline to stay at or above a threshold for a confirmation time (the detection l
 tracker needs); afterwards every sensor update that still sees the pedestrian reports its position,
 velocity and the measurement time.
 
+A vehicle carries a set of sensor units: the configured one (by default a forward long-range unit at
+the front bumper) and `extra_units` (by default surround-view units that cover the front corners and
+the sides, see NEAR_FIELD_UNITS), each with its own mount, orientation, range, field of view and
+update period, and the same occlusion and confirmation model. The vehicle reports what any unit
+confirms (v2v_controller.sensing.SensorSet).
+
 Sensor realism (off by default: the paper assumes ideal sensors): a report can be missed (each with
 probability 1 - sensor.detection_probability; the tracker still follows visibility) and carries
 independent zero-mean Gaussian error on x, y (sensor.position_sigma_m) and vx, vy
@@ -16,6 +22,7 @@ the detections are produced; an ideal sensor draws nothing.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -24,6 +31,8 @@ import numpy as np
 
 from v2v_controller.geometry import BoolArray, outline_points_xy, segment_box_span, sight_line_blocked
 from v2v_controller.validation import (
+    ConfigError,
+    require_choice,
     require_finite,
     require_in_range,
     require_int,
@@ -31,6 +40,63 @@ from v2v_controller.validation import (
     require_positive,
 )
 from v2v_controller.world import TIME_EPS_S, PedestrianState, VehicleState, WorldSnapshot, heading_unit
+
+MOUNT_SIDES: tuple[str, ...] = ("centre", "left", "right")
+
+
+@dataclass(frozen=True)
+class SensorUnit:
+    """One more sensor unit of a vehicle ([[sensor.extra_units]]): where it sits and what it covers.
+
+    - mount_forward_m: along the heading from the front bumper (negative: behind it);
+    - mount_side: "centre", "left" or "right": across from the body's centreline or from its left
+      or right side line (so one unit fits every body width), then mount_lateral_m further left;
+    - yaw_deg: its axis, turned from the heading to the left (counter-clockwise; -90 looks right);
+    - range_m, fov_deg (total horizontal opening), update_period_s.
+    The occlusion and confirmation model ([sensor]'s visible_share, outline_points,
+    detection_latency_s, mount_height_m and sensor realism) is the vehicle's, shared by its units.
+    """
+
+    name: str
+    mount_forward_m: float = 0.0
+    mount_side: str = "centre"
+    mount_lateral_m: float = 0.0
+    yaw_deg: float = 0.0
+    range_m: float = 20.0
+    fov_deg: float = 190.0
+    update_period_s: float = 0.02
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ConfigError("sensor.extra_units.name", self.name, "must be a non-empty string")
+        field = f"sensor.extra_units[{self.name}]"
+        require_finite(f"{field}.mount_forward_m", self.mount_forward_m)
+        require_choice(f"{field}.mount_side", self.mount_side, MOUNT_SIDES)
+        require_finite(f"{field}.mount_lateral_m", self.mount_lateral_m)
+        require_finite(f"{field}.yaw_deg", self.yaw_deg)
+        require_positive(f"{field}.range_m", self.range_m)
+        require_in_range(f"{field}.fov_deg", self.fov_deg, 0.0, 360.0)
+        require_positive(f"{field}.fov_deg", self.fov_deg)
+        require_positive(f"{field}.update_period_s", self.update_period_s)
+
+
+NEAR_FIELD_UNITS: tuple[SensorUnit, ...] = (
+    SensorUnit("front_wide", mount_forward_m=0.0, yaw_deg=0.0),
+    SensorUnit("left_side", mount_forward_m=-1.9, mount_side="left", yaw_deg=90.0),
+    SensorUnit("right_side", mount_forward_m=-1.9, mount_side="right", yaw_deg=-90.0),
+)
+"""The default extra units: a surround-view set, as production cars and AVs carry for the near field
+(parking, low-speed manoeuvres, pedestrians beside the car). Four fisheye cameras with overlapping
+fields of view wider than 180 degrees (front grille, rear, both door mirrors) cover the whole area
+around a car (Kumar et al., "Surround-view fisheye camera perception for automated driving",
+IEEE T-ITS 2023; the WoodScape dataset's cameras open 190 degrees, Yogamani et al., ICCV 2019):
+here the front one at the bumper centre and the two in the mirrors, 1.9 m behind the front bumper
+(a sedan's A-pillar) on the body's side lines, each 190 degrees. The rear one is left out: nothing
+behind the AV changes its braking. Range 20 m is an assumption (no published figure was found for
+pedestrian detection in the near field): it covers every point within 5 m of the front half of
+any body in the mix with room to spare; beyond it the forward long-range unit decides. Without
+them, one 90-degree unit at the bumper centre leaves the front corners blind: a pedestrian there
+gives no valid TTC and eq. 17 holds the AV's speed (it drove on through pedestrians at 6-14 m/s)."""
 
 
 @dataclass(frozen=True)
@@ -40,9 +106,12 @@ class SensorConfig:
     - range_m = 150: the class of a long-range automotive radar / camera fusion set (150-250 m).
     - fov_deg = 90: total horizontal opening; wide enough to keep the adjacent lanes ahead in view
       at short range, so that occlusion, not the field of view, decides what is seen.
-    - mount_forward_m = 0, mount_lateral_m = 0: at the centre of the front bumper (left is +).
+    - mount_forward_m = 0, mount_lateral_m = 0, mount_side = "centre", yaw_deg = 0: at the centre of
+      the front bumper, looking ahead (left is +; SensorUnit explains the mount fields).
     - update_period_s = 0.02: one sensor update per simulation step, as the paper computes TTC every
       0.02 s.
+    - extra_units = NEAR_FIELD_UNITS: the vehicle's other units (front corners and sides); an empty
+      list leaves the one unit above (the paper's single sensor, blind beside its front corners).
     - visible_share = 0.5: half of the pedestrian's outline must be in view. Pedestrian detectors
       degrade sharply for heavily occluded people (benchmarks such as CityPersons' "reasonable" set
       keep people at least 65 % visible); half is a lenient middle.
@@ -76,6 +145,9 @@ class SensorConfig:
     position_sigma_m: float = 0.0
     velocity_sigma_mps: float = 0.0
     detection_probability: float = 1.0
+    mount_side: str = "centre"
+    yaw_deg: float = 0.0
+    extra_units: tuple[SensorUnit, ...] = NEAR_FIELD_UNITS
 
     def __post_init__(self) -> None:
         require_positive("sensor.range_m", self.range_m)
@@ -84,6 +156,17 @@ class SensorConfig:
             require_positive("sensor.fov_deg", self.fov_deg)
         require_finite("sensor.mount_forward_m", self.mount_forward_m)
         require_finite("sensor.mount_lateral_m", self.mount_lateral_m)
+        require_choice("sensor.mount_side", self.mount_side, MOUNT_SIDES)
+        require_finite("sensor.yaw_deg", self.yaw_deg)
+        if not isinstance(self.extra_units, tuple) or not all(
+            isinstance(u, SensorUnit) for u in self.extra_units
+        ):
+            raise ConfigError(
+                "sensor.extra_units", self.extra_units, "must be a list of sensor units (tables)"
+            )
+        names = [unit.name for unit in self.extra_units]
+        if len(set(names)) != len(names):
+            raise ConfigError("sensor.extra_units", names, "names a unit twice")
         require_positive("sensor.update_period_s", self.update_period_s)
         share = require_in_range("sensor.visible_share", self.visible_share, 0.0, 1.0)
         if share == 0.0:
@@ -97,6 +180,33 @@ class SensorConfig:
         probability = require_in_range("sensor.detection_probability", self.detection_probability, 0.0, 1.0)
         if probability == 0.0:
             require_positive("sensor.detection_probability", self.detection_probability)
+
+    def units(self) -> tuple[SensorConfig, ...]:
+        """Every unit of the vehicle as a one-unit configuration, this one first: each extra unit's
+        mount, orientation, range, field of view and period with the shared occlusion model.
+        """
+        single = dataclasses.replace(self, extra_units=()) if self.extra_units else self
+        return (
+            single,
+            *(
+                dataclasses.replace(
+                    single,
+                    mount_forward_m=unit.mount_forward_m,
+                    mount_side=unit.mount_side,
+                    mount_lateral_m=unit.mount_lateral_m,
+                    yaw_deg=unit.yaw_deg,
+                    range_m=unit.range_m,
+                    fov_deg=unit.fov_deg,
+                    update_period_s=unit.update_period_s,
+                )
+                for unit in self.extra_units
+            ),
+        )
+
+    @property
+    def longest_period_s(self) -> float:
+        """The longest update period of the vehicle's units (s): how long a report stays valid."""
+        return max(unit.update_period_s for unit in self.units())
 
     @property
     def draws_random(self) -> bool:
@@ -131,13 +241,45 @@ class Detection(NamedTuple):
     visible_share: float
 
 
+def mount_lateral_m(config: SensorConfig, width_m: float) -> float:
+    """The mount's offset to the left of the centreline (m) on a body `width_m` wide."""
+    if config.mount_side == "left":
+        return width_m / 2.0 + config.mount_lateral_m
+    if config.mount_side == "right":
+        return -width_m / 2.0 + config.mount_lateral_m
+    return config.mount_lateral_m
+
+
 def sensor_origin(observer: VehicleState, config: SensorConfig) -> tuple[float, float]:
     """Mount point in world coordinates (m): front bumper plus the configured offsets."""
     ux, uy = observer.unit
+    lateral = mount_lateral_m(config, observer.width_m)
     # Left of the heading is the heading rotated +90 degrees counter-clockwise: (-uy, ux).
     return (
-        observer.x_m + ux * config.mount_forward_m - uy * config.mount_lateral_m,
-        observer.y_m + uy * config.mount_forward_m + ux * config.mount_lateral_m,
+        observer.x_m + ux * config.mount_forward_m - uy * lateral,
+        observer.y_m + uy * config.mount_forward_m + ux * lateral,
+    )
+
+
+def view_axis(observer: VehicleState, config: SensorConfig) -> tuple[float, float]:
+    """The unit's axis in world coordinates: the heading turned left by yaw_deg (SUMO headings run
+    clockwise, so it is the heading minus the yaw).
+    """
+    if config.yaw_deg == 0.0:
+        return observer.unit
+    return heading_unit(observer.heading_deg - config.yaw_deg)
+
+
+def reach_m(config: SensorConfig, widest_m: float) -> float:
+    """How far from a vehicle's front bumper any of its units can see anything (m), for bodies up
+    to `widest_m` wide: the largest range plus mount offset over the units.
+    """
+    return max(
+        unit.range_m
+        + abs(unit.mount_forward_m)
+        + abs(unit.mount_lateral_m)
+        + (widest_m / 2.0 if unit.mount_side != "centre" else 0.0)
+        for unit in config.units()
     )
 
 
@@ -181,7 +323,7 @@ def visible_mask(
     provably misses every sight line to the body.
     """
     ox, oy = sensor_origin(observer, config)
-    ux, uy = observer.unit
+    ux, uy = view_axis(observer, config)
     points = ped_outline(ped, config.outline_points)
     range_m, bound = config.range_m, cos_half_fov(config)
     mask = []

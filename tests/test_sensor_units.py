@@ -1,0 +1,157 @@
+"""A vehicle's set of sensor units: no blind spot beside the front corners, the bulk path equal to
+the per-pair reference for every mount, merged reports, and the [[sensor.extra_units]] tables."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scenes import random_scene
+
+from scenarios.config import RunConfig, apply_overrides
+from v2v_controller.collision import footprint_clearance_m
+from v2v_controller.sensing import SensorSet, visible_shares_batch
+from v2v_controller.sensor import NEAR_FIELD_UNITS, SensorConfig, SensorUnit, sensor_origin, visible_share
+from v2v_controller.validation import ConfigError
+from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
+
+
+@pytest.mark.parametrize("unit", (*NEAR_FIELD_UNITS, SensorUnit("odd", -0.7, "left", 0.3, 33.0, 60.0, 120.0)))
+def test_batch_shares_equal_the_per_pair_reference_for_every_mount(unit: SensorUnit) -> None:
+    config = SensorConfig(extra_units=(unit,)).units()[1]
+    for seed in range(3):
+        snapshot = random_scene(seed, vehicles=60, peds=4)
+        rows = [(o, p) for o in range(len(snapshot.vehicles)) for p in range(len(snapshot.pedestrians))]
+        obs, ped = np.array([o for o, _ in rows]), np.array([p for _, p in rows])
+        batch = visible_shares_batch(snapshot.vehicles, obs, ped, snapshot.pedestrians, config)
+        reference = [
+            visible_share(snapshot.vehicles[o], snapshot.pedestrians[p], snapshot.vehicles, config)
+            for o, p in rows
+        ]
+        np.testing.assert_array_equal(batch, np.array(reference))
+
+
+def test_side_mounts_sit_on_the_body_side_lines() -> None:
+    car = VehicleState("c", 10.0, 0.0, 90.0, 0.0, 0.0, 4.45, 1.77)
+    left, right = (SensorConfig(extra_units=NEAR_FIELD_UNITS).units()[k] for k in (2, 3))
+    assert sensor_origin(car, left) == pytest.approx((10.0 - 1.9, 1.77 / 2))
+    assert sensor_origin(car, right) == pytest.approx((10.0 - 1.9, -1.77 / 2))
+
+
+def _detected(config: SensorConfig, av: VehicleState, ped: PedestrianState) -> bool:
+    """Whether the AV's sensor set reports the pedestrian after its confirmation time (at rest)."""
+    suite = SensorSet(config, equipped=("av",))
+    found = {}
+    for k in range(round(config.detection_latency_s / 0.02) + 2):
+        found = suite.observe(WorldSnapshot(0.02 * k, (av,), (ped,)))
+    return any(d.object_id == ped.ped_id for d in found.get("av", []))
+
+
+def _around_front_half(av: VehicleState) -> list[PedestrianState]:
+    """Pedestrians (two headings) on a 0.4 m grid whose footprints lie within (0, 5] m of the front
+    half of the AV's footprint and do not touch the AV; not behind its rear bumper (there the rear
+    half stands between them and the front half, and no unit looks back: nothing behind the AV
+    changes its braking).
+    """
+    front_half = av._replace(length_m=av.length_m / 2.0)
+    peds = []
+    for dx in np.arange(-av.length_m, 5.51, 0.4):
+        for dy in np.arange(-av.width_m / 2 - 5.5, av.width_m / 2 + 5.51, 0.4):
+            for heading in (0.0, 90.0):
+                ped = PedestrianState("p", av.x_m + dx, av.y_m + dy, 0.0, 0.0, heading, 0.215, 0.478, 1.7)
+                if footprint_clearance_m(av, ped) > 0.0 and footprint_clearance_m(front_half, ped) <= 5.0:
+                    peds.append(ped)
+    return peds
+
+
+@pytest.mark.parametrize(("length_m", "width_m"), [(4.45, 1.77), (8.5, 2.5)], ids=["rx8", "truck"])
+def test_an_unoccluded_pedestrian_near_the_front_half_is_detected(length_m: float, width_m: float) -> None:
+    av = VehicleState("av", 100.0, 0.0, 90.0, 0.0, 0.0, length_m, width_m)
+    peds = _around_front_half(av)
+    assert len(peds) > 800
+    missed = [
+        (round(p.x_m - av.x_m, 2), round(p.y_m, 2), p.heading_deg)
+        for p in peds
+        if not _detected(SensorConfig(), av, p)
+    ]
+    assert missed == []
+    # The single forward unit of the first version (90 degrees at the bumper centre) was blind there.
+    single = SensorConfig(extra_units=())
+    blind = [p for p in peds if not _detected(single, av, p)]
+    assert len(blind) > len(peds) / 3
+    assert any(0.0 < p.x_m - av.x_m < 1.0 and abs(p.y_m) < width_m for p in blind), (
+        "right in front of a corner"
+    )
+
+
+def test_a_vehicle_reports_what_any_unit_confirms() -> None:
+    av = VehicleState("av", 100.0, 0.0, 90.0, 10.0, 0.0, 4.45, 1.77)
+    beside = PedestrianState("p", 99.0, -2.0, 0.0, 0.0, 0.0, 0.215, 0.478)  # right of the front corner
+    ahead = PedestrianState("q", 130.0, 0.0, 0.0, 0.0, 0.0, 0.215, 0.478)
+    suite = SensorSet(SensorConfig(detection_latency_s=0.0), equipped=None)
+    found = suite.observe(WorldSnapshot(0.0, (av,), (beside, ahead)))
+    assert sorted(d.object_id for d in found["av"]) == ["p", "q"]
+    assert suite.shares("av") == {"p": 1.0, "q": 1.0}
+    assert "p" not in suite.sensors["av"].last_shares  # the forward unit alone does not see it
+
+
+def test_a_slower_unit_keeps_its_report_until_its_next_update() -> None:
+    slow = SensorUnit("slow", range_m=30.0, fov_deg=360.0, update_period_s=0.1)
+    config = SensorConfig(detection_latency_s=0.0, fov_deg=10.0, extra_units=(slow,))
+    av = VehicleState("av", 100.0, 0.0, 90.0, 0.0, 0.0, 4.45, 1.77)
+    beside = PedestrianState("p", 100.0, -5.0, 0.0, 0.0, 0.0, 0.215, 0.478)  # only the slow unit
+    ahead = PedestrianState("q", 120.0, 0.0, 0.0, 0.0, 0.0, 0.215, 0.478)  # the forward unit too
+    suite = SensorSet(config, equipped=None)
+    measured = []
+    for k in range(12):
+        found = {d.object_id: d for d in suite.observe(WorldSnapshot(0.02 * k, (av,), (beside, ahead)))["av"]}
+        assert found["q"].measurement_time_s == pytest.approx(0.02 * k)
+        measured.append(found["p"].measurement_time_s)
+    # The forward unit reports every step; with it goes the slow unit's last detection while it is
+    # valid (one slow period, 0.1 s); the slow unit measures at 0, 0.1 and 0.2 s.
+    assert measured == pytest.approx([0.0] * 5 + [0.1] * 5 + [0.2] * 2)
+
+
+def test_extra_units_load_from_toml_tables() -> None:
+    data = {
+        "sensor": {
+            "extra_units": [
+                {"name": "corner", "mount_side": "right", "yaw_deg": -45, "range_m": 80, "fov_deg": 150},
+            ]
+        }
+    }
+    config = apply_overrides(RunConfig(), data)
+    (unit,) = config.sensor.extra_units
+    assert unit == SensorUnit("corner", 0.0, "right", 0.0, -45.0, 80.0, 150.0, 0.02)
+    assert isinstance(unit.yaw_deg, float)
+    none = apply_overrides(RunConfig(), {"sensor": {"extra_units": []}})
+    assert none.sensor.extra_units == () and len(none.sensor.units()) == 1
+    assert config.digest() != none.digest() != RunConfig().digest()
+
+
+@pytest.mark.parametrize(
+    ("units", "field"),
+    [
+        ([{"name": "a", "range_km": 3}], "sensor.extra_units.range_km"),
+        ([{"name": "a", "mount_side": "top"}], "sensor.extra_units[a].mount_side"),
+        ([{"name": "a", "fov_deg": 0}], "sensor.extra_units[a].fov_deg"),
+        ([{"range_m": 3}], "sensor.extra_units"),
+        ([{"name": "a"}, {"name": "a"}], "sensor.extra_units"),
+        (["front"], "sensor.extra_units"),
+    ],
+)
+def test_bad_extra_units_name_the_key(units: list, field: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        apply_overrides(RunConfig(), {"sensor": {"extra_units": units}})
+    assert str(info.value).startswith(field + ":")
+
+
+def test_units_share_the_occlusion_model() -> None:
+    config = SensorConfig(visible_share=0.75, detection_latency_s=0.3, mount_height_m=1.2)
+    for unit in config.units():
+        assert (unit.visible_share, unit.detection_latency_s, unit.mount_height_m) == (0.75, 0.3, 1.2)
+        assert unit.extra_units == ()
+    assert dataclasses.replace(config, extra_units=()).units()[0] == config.units()[0]
+    assert math.isclose(config.longest_period_s, 0.02)
