@@ -161,9 +161,17 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--quick", action="store_true", help="a few-second smoke check (numbers mean little)")
     bench.add_argument("--quiet", action="store_true", help="no progress lines")
 
-    animate = commands.add_parser("animate", help="a top-down replay of one saved run (GIF or MP4)")
+    animate = commands.add_parser(
+        "animate",
+        help="a top-down replay of one saved run (GIF or MP4), or of one encounter of a density run",
+    )
     animate.add_argument("dir", type=Path, help="an output folder of run or sweep")
     animate.add_argument("run_id", help="the run's id (summary.csv, column run_id)")
+    animate.add_argument(
+        "--encounter",
+        help="a density run's encounter, AV_ID:PEDESTRIAN_ID (its event table's encounter rows); needs the"
+        " run's trajectories",
+    )
     animate.add_argument("--out", type=Path, help="output file, .gif or .mp4 (default: DIR/<run_id>.gif)")
     animate.add_argument("--start-s", type=_number("--start-s"), help="first instant shown (s)")
     animate.add_argument("--end-s", type=_number("--end-s"), help="last instant shown (s)")
@@ -387,13 +395,32 @@ def _bench(args: argparse.Namespace) -> int:
 
 def _animate(args: argparse.Namespace) -> int:
     from analysis.animation import animate_run
-
-    out = args.out if args.out is not None else args.dir / f"{args.run_id}.gif"
+    from analysis.encounter_replay import animate_encounter, run_scenario
 
     def progress(done: int, total: int) -> None:
         if not args.quiet and (done == total or done % 50 == 0):
             print(f"frame {done}/{total}", file=sys.stderr, flush=True)
 
+    if args.encounter is not None or run_scenario(args.dir, args.run_id) == "density":
+        name = (
+            f"{args.run_id}_{args.encounter.replace(':', '_')}.gif"
+            if args.encounter
+            else f"{args.run_id}.gif"
+        )
+        path = animate_encounter(
+            args.dir,
+            args.run_id,
+            args.encounter,
+            args.out if args.out is not None else args.dir / name,
+            fps=args.fps,
+            start_s=args.start_s,
+            end_s=args.end_s,
+            frame_step=args.frame_step,
+            progress=progress,
+        )
+        print(f"wrote {path}")
+        return EXIT_OK
+    out = args.out if args.out is not None else args.dir / f"{args.run_id}.gif"
     path = animate_run(
         args.dir,
         args.run_id,

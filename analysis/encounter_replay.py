@@ -1,0 +1,313 @@
+"""A top-down replay of one AV-pedestrian encounter of a density run, drawn from its trajectories.
+
+The road around the encounter's crossing at equal scale, every body of the saved trajectories
+(`runs/<run_id>.trajectories.parquet`) as its footprint, coloured by role (the encounter's AV and
+pedestrian outlined in black), with the step's time, the AV's speed and its footprint gap to the
+pedestrian. An encounter is named `AV_ID:PEDESTRIAN_ID`, as the run's event table lists it
+(`runs/<run_id>.parquet`, rows of kind "encounter"). The default window runs from 3 s before the
+encounter to 2 s after its collision, or its smallest TTC, clipped to the run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.animation import PillowWriter
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import PolyCollection
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+
+from analysis.animation import (
+    AV_COLOUR,
+    CROSSING_COLOUR,
+    GRASS_COLOUR,
+    LINE_COLOUR,
+    PED_COLOUR,
+    ROAD_COLOUR,
+    SIDEWALK_COLOUR,
+    TX_COLOUR,
+)
+from analysis.io import MANIFEST_FILE, read_series, series_path, trajectories_path
+from scenarios.config import RunConfig, apply_overrides
+from sumo_net import build_network, read_geometry
+from sumo_net.geometry import RoadGeometry
+from v2v_controller.validation import ConfigError
+
+LEAD_IN_S, TAIL_S = 3.0, 2.0
+HALF_VIEW_M = 45.0
+ROLE_COLOURS = {
+    "av": AV_COLOUR,
+    "transmitter": TX_COLOUR,
+    "equipped": TX_COLOUR,
+    "plain": "#bdbdbd",
+    "parked": "#6b6b6b",
+    "pedestrian": PED_COLOUR,
+}
+
+
+@dataclass(frozen=True)
+class Encounter:
+    """What the replay is drawn from: the run, the encounter's row of the event table, the run's
+    trajectories and road.
+    """
+
+    run_id: str
+    encounter_id: str
+    row: pd.Series
+    trajectories: pd.DataFrame
+    geometry: RoadGeometry
+    strategy: str
+
+
+def encounter_ids(events: pd.DataFrame) -> list[str]:
+    """The encounters of an event table, as `AV_ID:PEDESTRIAN_ID`, in the table's order."""
+    rows = events[events["kind"] == "encounter"]
+    return [f"{av}:{ped}" for av, ped in zip(rows["av_id"], rows["other_id"], strict=True)]
+
+
+def run_scenario(out_dir: Path, run_id: str) -> str | None:
+    """The scenario family of a run of an output folder, or None if the manifest does not say."""
+    try:
+        runs = json.loads((Path(out_dir) / MANIFEST_FILE).read_text()).get("runs", {})
+        scenario = runs[run_id].get("run", {}).get("scenario", "paper")
+    except (OSError, ValueError, AttributeError, KeyError):
+        return None
+    return str(scenario)
+
+
+def load_encounter(
+    out_dir: Path, run_id: str, encounter_id: str | None, cache_dir: Path | None = None
+) -> Encounter:
+    """Read one encounter of a density run; ConfigError (one line naming the reason) if the run is
+    not a density run, has no trajectories, or has no such encounter.
+    """
+    manifest_path = Path(out_dir) / MANIFEST_FILE
+    try:
+        runs = json.loads(manifest_path.read_text()).get("runs", {})
+    except (OSError, ValueError, AttributeError) as error:
+        raise ConfigError("dir", str(out_dir), f"unreadable {MANIFEST_FILE}: {error}") from None
+    if run_id not in runs:
+        raise ConfigError("run_id", run_id, f"not in {manifest_path}")
+    config = apply_overrides(RunConfig(), runs[run_id], f"{MANIFEST_FILE} runs.{run_id}")
+    if config.run.scenario != "density":
+        raise ConfigError(
+            "--encounter",
+            encounter_id,
+            f"{run_id} is a {config.run.scenario} run; encounters are a density run's",
+        )
+    if not series_path(out_dir, run_id).is_file():
+        raise ConfigError("run_id", run_id, f"has no event table {series_path(out_dir, run_id)}")
+    events = read_series(out_dir, run_id)
+    known = encounter_ids(events)
+    if encounter_id is None or encounter_id not in known:
+        shown = ", ".join(known[:5]) + (f", ... ({len(known)} encounters)" if len(known) > 5 else "")
+        reason = (
+            "a density run is replayed around one encounter" if encounter_id is None else "no such encounter"
+        )
+        raise ConfigError("--encounter", encounter_id, f"{reason}; {run_id} has: {shown or 'none'}")
+    path = trajectories_path(out_dir, run_id)
+    if not path.is_file():
+        raise ConfigError(
+            "run_id",
+            run_id,
+            f"has no trajectories {path}: rerun it with them (run records them; sweep --trajectories)",
+        )
+    rows = events[events["kind"] == "encounter"]
+    row = rows.iloc[known.index(encounter_id)]
+    geometry = read_geometry(build_network(config.road, cache_dir))
+    return Encounter(run_id, encounter_id, row, pd.read_parquet(path), geometry, config.run.strategy)
+
+
+def default_window_s(encounter: Encounter) -> tuple[float, float]:
+    """From LEAD_IN_S before the encounter to TAIL_S after its collision (or its smallest TTC's step:
+    the encounter's last step with the pedestrian in the trajectories), clipped to the run.
+    """
+    row, times = encounter.row, encounter.trajectories["t_s"]
+    av_id, ped_id = encounter.encounter_id.split(":", 1)
+    start = row["t_s"] if math.isfinite(row["t_s"]) else row["collision_s"]
+    end = (
+        row["collision_s"]
+        if math.isfinite(row["collision_s"])
+        else _closest_s(encounter.trajectories, av_id, ped_id)
+    )
+    return max(float(times.min()), start - LEAD_IN_S), min(float(times.max()), end + TAIL_S)
+
+
+def _closest_s(trajectories: pd.DataFrame, av_id: str, ped_id: str) -> float:
+    """When the AV's front bumper passed nearest the pedestrian's centre (s)."""
+    av = trajectories[trajectories["id"] == av_id].set_index("t_s")
+    ped = trajectories[trajectories["id"] == ped_id].set_index("t_s")
+    both = av.merge(ped, left_index=True, right_index=True, suffixes=("_av", "_p"))
+    if both.empty:
+        return float(trajectories["t_s"].max())
+    distance = np.hypot(both["x_m_av"] - both["x_m_p"], both["y_m_av"] - both["y_m_p"])
+    return float(distance.idxmin())
+
+
+def _polygons(frame: pd.DataFrame) -> np.ndarray:
+    """The footprints of a step's bodies as (N, 4, 2) corners."""
+    h = np.radians(frame["heading_deg"].to_numpy(dtype=float))
+    ax, ay = np.sin(h), np.cos(h)
+    half_l = frame["length_m"].to_numpy(dtype=float) / 2
+    half_w = frame["width_m"].to_numpy(dtype=float) / 2
+    x, y = frame["x_m"].to_numpy(dtype=float), frame["y_m"].to_numpy(dtype=float)
+    corners = [
+        np.stack([x + a * half_l * ax - b * half_w * ay, y + a * half_l * ay + b * half_w * ax], axis=-1)
+        for a, b in ((1, 1), (-1, 1), (-1, -1), (1, -1))
+    ]
+    return np.stack(corners, axis=1)
+
+
+def _draw_road(axis: Any, geometry: RoadGeometry, x0: float, x1: float) -> tuple[float, float]:
+    lanes = [*geometry.eastbound_lanes, *geometry.westbound_lanes]
+    low = min(lane.centre_y_m - lane.width_m / 2 for lane in lanes)
+    high = max(lane.centre_y_m + lane.width_m / 2 for lane in lanes)
+    axis.set_facecolor(GRASS_COLOUR)
+    for group in (geometry.eastbound_lanes, geometry.westbound_lanes):
+        for k, lane in enumerate(group):
+            colour = SIDEWALK_COLOUR if k == 0 else ROAD_COLOUR
+            axis.add_patch(
+                Rectangle(
+                    (x0 - 10, lane.centre_y_m - lane.width_m / 2),
+                    x1 - x0 + 20,
+                    lane.width_m,
+                    facecolor=colour,
+                    zorder=1,
+                )
+            )
+        for inner, outer in zip(group[2:], group[1:-1], strict=True):
+            axis.axhline(
+                (inner.centre_y_m + outer.centre_y_m) / 2,
+                color=LINE_COLOUR,
+                linewidth=0.8,
+                linestyle=(0, (6, 6)),
+                zorder=2,
+            )
+    axis.axhline(0.0, color="#e6be00", linewidth=1.0, zorder=2)
+    for crossing in geometry.crossings:
+        axis.add_patch(
+            Rectangle(
+                (crossing.x_m - crossing.width_m / 2, crossing.south_y_m), crossing.width_m,
+                crossing.north_y_m - crossing.south_y_m, facecolor=CROSSING_COLOUR, edgecolor="#eeeeee",
+                linewidth=0.8, linestyle="--", zorder=2,
+            )
+        )  # fmt: skip
+    return low - 1.0, high + 1.0
+
+
+def animate_encounter(
+    out_dir: Path,
+    run_id: str,
+    encounter_id: str | None,
+    out_file: Path,
+    *,
+    fps: int = 25,
+    start_s: float | None = None,
+    end_s: float | None = None,
+    frame_step: int = 2,
+    dpi: int = 100,
+    cache_dir: Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Path:
+    """Render the replay of one encounter of a density run into a GIF `out_file` (written aside,
+    then renamed). ConfigError for a missing run, encounter or trajectories, or a window outside
+    the run. Returns `out_file`.
+    """
+    out_file = Path(out_file)
+    if out_file.suffix.lower() != ".gif":
+        raise ConfigError("--out", str(out_file), "an encounter replay is written as .gif")
+    encounter = load_encounter(out_dir, run_id, encounter_id, cache_dir)
+    default_start, default_end = default_window_s(encounter)
+    start = default_start if start_s is None else float(start_s)
+    end = default_end if end_s is None else float(end_s)
+    trajectories = encounter.trajectories
+    times = np.unique(trajectories["t_s"].to_numpy(dtype=float))
+    shown = times[(times >= start - 1e-9) & (times <= end + 1e-9)][::frame_step]
+    if shown.size == 0:
+        raise ConfigError(
+            "--start-s",
+            start_s,
+            f"the window {start:g}-{end:g} s holds no step (the run spans {times[0]:g}-{times[-1]:g} s)",
+        )
+    av_id, ped_id = encounter.encounter_id.split(":", 1)
+    ped_rows = trajectories[trajectories["id"] == ped_id]
+    centre_x = (
+        float(ped_rows["x_m"].median()) if not ped_rows.empty else float(encounter.geometry.crossing_x_m)
+    )
+    x0, x1 = centre_x - HALF_VIEW_M, centre_x + HALF_VIEW_M
+
+    size_in, rect = (12.0, 4.4), (0.03, 0.1, 0.94, 0.76)
+    figure = Figure(figsize=size_in, dpi=dpi, facecolor="white")
+    FigureCanvasAgg(figure)
+    axis = figure.add_axes(rect)
+    low, high = _draw_road(axis, encounter.geometry, x0, x1)
+    # Equal scale: the y span the panel's shape gives to the x span, at least the road's width.
+    half = max((x1 - x0) * rect[3] * size_in[1] / (rect[2] * size_in[0]), high - low) / 2
+    ylim = ((low + high) / 2 - half, (low + high) / 2 + half)
+    axis.set_xlim(x0, x1)
+    axis.set_ylim(*ylim)
+    axis.tick_params(labelsize=7)
+    row = encounter.row
+    outcome = (
+        f"collision at {row['impact_speed_mps']:.1f} m/s"
+        if math.isfinite(row["collision_s"])
+        else f"smallest TTC {row['min_ttc_s']:.2f} s"
+    )
+    figure.suptitle(
+        f"{run_id} ({encounter.strategy}): AV {av_id} meets {ped_id}, {outcome}",
+        fontsize=11,
+        fontweight="bold",
+    )
+    bodies = PolyCollection([], closed=True, zorder=4, linewidths=0.6)
+    axis.add_collection(bodies)
+    label = axis.text(x0 + 0.5, ylim[1] - 0.3, "", fontsize=9, va="top", family="monospace", zorder=6)
+    by_time = {t: frame for t, frame in trajectories.groupby("t_s", sort=True)}
+
+    def draw(t: float) -> None:
+        frame = by_time[t]
+        frame = frame[(frame["x_m"] > x0 - 12) & (frame["x_m"] < x1 + 12)]
+        bodies.set_verts(list(_polygons(frame)))
+        bodies.set_facecolor([ROLE_COLOURS.get(str(r), "#bdbdbd") for r in frame["role"]])
+        chosen = frame["id"].isin([av_id, ped_id]).to_numpy()
+        bodies.set_edgecolor(["black" if c else "#555555" for c in chosen])
+        bodies.set_linewidth([1.8 if c else 0.5 for c in chosen])
+        av = by_time[t][by_time[t]["id"] == av_id]
+        if av.empty:
+            where = "not on the road"
+        else:
+            x = float(av["x_m"].iloc[0])
+            side = "" if x0 <= x <= x1 else f", {x - centre_x:+.0f} m from the crossing (off the view)"
+            where = f"{float(av['speed_mps'].iloc[0]):5.2f} m/s{side}"
+        label.set_text(f"t = {t:6.2f} s   AV {av_id}: {where}")
+
+    out_file.parent.mkdir(parents=True, exist_ok=True)
+    handle, name = tempfile.mkstemp(prefix=f".{out_file.stem}.", suffix=".gif", dir=out_file.parent)
+    os.close(handle)
+    tmp = Path(name)
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        writer = PillowWriter(fps=fps)
+        with writer.saving(figure, str(tmp), dpi):
+            for number, t in enumerate(shown, start=1):
+                draw(float(t))
+                writer.grab_frame()
+                if progress is not None:
+                    progress(number, len(shown))
+        os.replace(tmp, out_file)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+        figure.clear()
+    return out_file
