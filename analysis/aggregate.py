@@ -1,9 +1,14 @@
-"""Aggregation over replications (seeds): means with t confidence intervals, pooled rates with
-Wilson score intervals. Pure pandas and numpy.
+"""Aggregation over replications (seeds): means with t confidence intervals, counts with Poisson
+intervals, pooled rates with Wilson score intervals. Pure pandas and numpy.
 
-Two kinds of measure:
+Three kinds of measure:
 - a per-run quantity (peak deceleration, a follower's smallest TTC, the lead time): the mean over
   the runs that have it, with a two-sided 95 % Student-t interval (n - 1 degrees of freedom);
+- a per-run count (encounters, messages, contacts): the mean count per run with the exact
+  (Garwood) Poisson interval of the total, widened by the counts' dispersion over runs
+  (quasi-Poisson: the total divided by max(1, variance / mean) is taken as Poisson, then scaled
+  back), so it is never negative and is the plain Poisson interval when runs vary no more than
+  Poisson counts do;
 - a rate of events among trials (collisions per encounter, rear-end conflicts per braking episode):
   pooled over the runs (sum of events / sum of trials, defined even where a run has no trials)
   with a 95 % Wilson score interval on the effective number of trials. Trials within one run share
@@ -57,6 +62,85 @@ def mean_ci(values: Sequence[float] | np.ndarray) -> tuple[float, float, float, 
     return mean, mean - half, mean + half, n
 
 
+def _gamma_p(a: float, x: float) -> float:
+    """The regularized lower incomplete gamma function P(a, x), a > 0, x >= 0: its power series
+    below x = a + 1, its continued fraction (modified Lentz) above, each to 1e-14.
+    """
+    if x <= 0.0:
+        return 0.0
+    log_prefix = -x + a * math.log(x) - math.lgamma(a)
+    if x < a + 1.0:
+        term = total = 1.0 / a
+        n = a
+        for _ in range(10_000):
+            n += 1.0
+            term *= x / n
+            total += term
+            if abs(term) < abs(total) * 1e-14:
+                break
+        return min(1.0, total * math.exp(log_prefix))
+    tiny = 1e-300
+    b = x + 1.0 - a
+    c, d = 1.0 / tiny, 1.0 / b
+    h = d
+    for i in range(1, 10_000):
+        an = -i * (i - a)
+        b += 2.0
+        d = an * d + b
+        d = tiny if abs(d) < tiny else d
+        c = b + an / c
+        c = tiny if abs(c) < tiny else c
+        d = 1.0 / d
+        delta = d * c
+        h *= delta
+        if abs(delta - 1.0) < 1e-14:
+            break
+    return max(0.0, 1.0 - math.exp(log_prefix) * h)
+
+
+def gamma_quantile(p: float, a: float) -> float:
+    """x with P(a, x) = p: the p-quantile of a Gamma(a, 1) variable (bisection, relative 1e-12)."""
+    high = 2.0 * a + 50.0
+    while _gamma_p(a, high) < p:
+        high *= 2.0
+    low = 0.0
+    for _ in range(200):
+        middle = (low + high) / 2.0
+        if _gamma_p(a, middle) < p:
+            low = middle
+        else:
+            high = middle
+        if high - low <= 1e-12 * max(1.0, high):
+            break
+    return (low + high) / 2.0
+
+
+def poisson_ci(count: float) -> tuple[float, float]:
+    """The exact (Garwood) 95 % interval of a Poisson mean from one observed `count` (which may be
+    fractional, as a dispersion-scaled total is): [0, 3.689] for 0, [4.795, 18.39] for 10.
+    """
+    low = 0.0 if count <= 0.0 else gamma_quantile(0.025, count)
+    return low, gamma_quantile(0.975, count + 1.0)
+
+
+def count_ci(values: Sequence[float] | np.ndarray) -> tuple[float, float, float, int]:
+    """(mean, low, high, n) of per-run counts over the finite values: the quasi-Poisson interval
+    of the module's docstring; NaN without values.
+    """
+    data = np.asarray(values, dtype=float)
+    data = data[np.isfinite(data)]
+    n = int(data.size)
+    if n == 0:
+        return math.nan, math.nan, math.nan, 0
+    total = float(data.sum())
+    mean = total / n
+    dispersion = 1.0
+    if n >= 2 and mean > 0.0:
+        dispersion = max(1.0, float(data.var(ddof=1)) / mean)
+    low, high = poisson_ci(total / dispersion)
+    return mean, low * dispersion / n, high * dispersion / n, n
+
+
 def wilson_ci(events: float, trials: float) -> tuple[float, float, float]:
     """(rate, low, high) of `events` in `trials` with the 95 % Wilson score interval; NaN without trials."""
     if trials <= 0:
@@ -98,19 +182,26 @@ RATES: dict[str, tuple[str, str]] = {
 """Pooled rates: name -> (events column, trials column)."""
 
 MEANS: tuple[str, ...] = (
-    "peak_decel_mps2", "mean_peak_decel_mps2", "peak_jerk_mps3", "hard_braking_mean_s",
-    "follower_min_gap_m", "follower_min_ttc_s", "follower_max_drac_mps2", "follower_contacts",
-    "lead_time_mean_s", "v2v_first_share", "impact_speed_mean_mps", "impact_speed_max_mps", "min_ttc_s",
-    "v2v_age_mean_s", "encounters", "collisions", "rear_end_collisions", "human_ped_contacts",
-    "messages_sent", "messages_delivered", "messages_lost", "depart_delay_mean_s",
+    "peak_decel_max_mps2", "peak_decel_mean_mps2", "peak_jerk_max_mps3", "hard_braking_mean_s",
+    "follower_min_gap_m", "follower_min_ttc_s", "follower_max_drac_mps2", "lead_time_mean_s",
+    "v2v_first_share", "impact_speed_mean_mps", "impact_speed_max_mps", "min_ttc_s", "v2v_age_mean_s",
+    "depart_delay_mean_s",
 )  # fmt: skip
-"""Per-run measures averaged over seeds."""
+"""Per-run measures averaged over seeds (Student-t intervals)."""
+
+COUNTS: tuple[str, ...] = (
+    "encounters", "collisions", "standstill_contacts", "follower_contacts", "rear_end_collisions",
+    "human_ped_contacts", "human_ped_collisions", "sumo_disagreements", "messages_sent",
+    "messages_delivered", "messages_lost", "messages_too_old",
+)  # fmt: skip
+"""Per-run counts averaged over seeds (quasi-Poisson intervals, never negative)."""
 
 
 def aggregate(summary: pd.DataFrame, by: Sequence[str]) -> pd.DataFrame:
     """One row per group of `by` (e.g. speed, strategy, latency): the runs (ok and failed), every
     pooled rate as `<rate>`, `<rate>_low`, `<rate>_high` with its events and trials, and every mean
-    as `<measure>_mean`, `_low`, `_high`. Failed runs (a non-empty error) are left out of the numbers.
+    and count as `<measure>_mean`, `_low`, `_high`. Failed runs (a non-empty error) are left out of
+    the numbers.
     """
     ok = summary[summary["error"].fillna("").astype(str) == ""]
     groups = summary.groupby(list(by), sort=True, dropna=False)
@@ -129,10 +220,37 @@ def aggregate(summary: pd.DataFrame, by: Sequence[str]) -> pd.DataFrame:
             rate, low, high, deff = clustered_rate_ci(events, trials)
             row.update({name: rate, f"{name}_low": low, f"{name}_high": high, f"{name}_deff": deff})
             row[f"{name}_events"], row[f"{name}_trials"] = int(events.sum()), int(trials.sum())
-        for name in MEANS:
-            if name not in runs:
-                continue
-            mean, low, high, n = mean_ci(runs[name].to_numpy(dtype=float))
-            row.update({f"{name}_mean": mean, f"{name}_low": low, f"{name}_high": high, f"{name}_n": n})
+        for names, interval in ((MEANS, mean_ci), (COUNTS, count_ci)):
+            for name in names:
+                if name not in runs:
+                    continue
+                mean, low, high, n = interval(runs[name].to_numpy(dtype=float))
+                row.update({f"{name}_mean": mean, f"{name}_low": low, f"{name}_high": high, f"{name}_n": n})
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+IDENTITY_COLUMNS = ("run_id", "seed")
+"""Columns that differ between replications of one grid point whatever the outcome."""
+
+
+def identical(group: pd.DataFrame) -> bool:
+    """Whether two or more runs of one grid point gave the same results in every column but their
+    id and seed (a deterministic scene replicated): one outcome, not independent samples.
+    """
+    if len(group) < 2:
+        return False
+    outcome = group.drop(columns=[c for c in IDENTITY_COLUMNS if c in group.columns])
+    return len(outcome.astype(str).drop_duplicates()) == 1
+
+
+def one_run_per_point(runs: pd.DataFrame, keys: Sequence[str]) -> pd.DataFrame | None:
+    """One run per grid point of `keys`, where every point holds one run or identical ones; None
+    if some point's replications differ (then they are samples, not one outcome).
+    """
+    firsts = []
+    for _, group in runs.groupby(list(keys), sort=True):
+        if len(group) > 1 and not identical(group):
+            return None
+        firsts.append(group.iloc[0])
+    return pd.DataFrame(firsts)

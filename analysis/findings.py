@@ -1,17 +1,25 @@
-"""The report of the sensitivity sweeps: reads sweep folders, aggregates over seeds, draws the
-figures and states each finding with its numbers, as Markdown and as self-contained HTML.
+"""The report of the sweeps: reads sweep folders, aggregates over seeds, draws the figures and
+states each finding with its numbers, as Markdown and as self-contained HTML.
 
 `write_findings(root)` takes a folder that is itself a sweep's output (summary.csv, manifest.json)
 or holds several of them (e.g. one per shipped sweep), and writes root/report.md, root/report.html
-(figures embedded) and root/figures/*.png. What each sweep yields depends on its grid:
-- paper scene x latency or loss: collision rate against it per speed, the tolerance (the largest
-  value up to which V2V avoids every collision at that speed), a speed x value heatmap;
-- density x strategy (x speed): pedestrian collisions, conflicts, rear-end conflicts, braking
-  peaks and follower measures by strategy, with the answer to "does proportional braking lower the
-  risk behind?";
+(figures embedded) and root/figures/*.png, each figure named after its sweep's folder (a safe
+slug), never after a name read from a file. What each sweep yields depends on its grid:
+- paper scene x speed x strategy (the paper's Table 2): our Table 2 beside the paper's, its
+  figures, and per strategy where it collides and how early V2V informs the AV;
+- paper scene x latency or loss: per strategy and speed, the collisions at each value and the
+  tolerance (the largest value up to which, every smaller one included, no run collided), with
+  lines and a speed x value heatmap per strategy;
+- density x strategy (x speed): pedestrian collisions, conflicts, rear-end conflicts, braking peaks
+  and follower measures by strategy, each comparison speed by speed;
 - density x any other swept key (penetration, flow, latency, loss, parked cars): collision rate
-  against it, per speed (heatmap) or per strategy;
-- anything else: the aggregated table.
+  against it, per speed and strategy;
+- anything else: the aggregated table, numbers formatted.
+
+Rules every sentence follows: a headline is computed per strategy (never pooled over strategies)
+and per speed; replications that give identical results (a deterministic scene run with several
+seeds) are one outcome, stated without an interval, and so is a single run; a count's interval is
+never negative (analysis.aggregate.count_ci); "peak" is one AV's largest value over its run.
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ import base64
 import html
 import json
 import math
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,8 +38,10 @@ import numpy as np
 import pandas as pd
 
 from analysis import plots
-from analysis.aggregate import aggregate, clustered_rate_ci, mean_ci, wilson_ci
-from analysis.io import MANIFEST_FILE, SUMMARY_FILE, read_summary, write_text_atomic
+from analysis.aggregate import aggregate, clustered_rate_ci, identical, mean_ci, one_run_per_point, wilson_ci
+from analysis.io import MANIFEST_FILE, SUMMARY_FILE, read_summary, series_path, write_text_atomic
+from analysis.report import PAPER_FIGURES, build_report, pick_speed
+from analysis.table2 import TABLE2_INTRO, table2_frame
 
 COLUMN_OF: dict[str, str] = {
     "scene.av_speed_mph": "speed_mph",
@@ -58,6 +69,12 @@ NAMES: dict[str, str] = {
 }
 
 STRATEGY_ORDER = ("no_v2v", "v2v", "v2v_full_brake")
+
+MPH_TO_MPS = 0.44704
+NEAR_FULL_DECEL_MPS2 = 8.5
+"""A braking AV whose peak deceleration exceeds this is counted as braking nearly fully."""
+FULL_DECEL_MPS2 = 9.0
+"""The deceleration at full pressure when the sweep's manifest does not say (braking.max_decel_mps2)."""
 
 
 # Document blocks, rendered to Markdown and HTML alike ---------------------------------------------
@@ -173,9 +190,19 @@ def _inline(text: str) -> str:
 # Reading sweeps -------------------------------------------------------------------------------------
 
 
+def safe_slug(text: str) -> str:
+    """A file-name-safe version of `text`: letters, digits, '.', '_' and '-' only, no leading dot,
+    at most 80 characters; "sweep" if nothing is left.
+    """
+    slug = re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("._-")[:80]
+    return slug or "sweep"
+
+
 @dataclass(frozen=True)
 class SweepData:
-    """One sweep's output folder: its name, description, grid (summary columns -> values) and rows."""
+    """One sweep's output folder: its name and description (for the text only), grid (summary
+    columns -> values), rows, and `slug`, the folder's safe name that its figure files carry.
+    """
 
     name: str
     folder: Path
@@ -184,6 +211,8 @@ class SweepData:
     unknown_keys: tuple[str, ...]
     replications: int
     summary: pd.DataFrame
+    slug: str = "sweep"
+    full_decel_mps2: float = FULL_DECEL_MPS2
 
     @property
     def title(self) -> str:
@@ -193,12 +222,17 @@ class SweepData:
     def scenario(self) -> str:
         return "density" if "scenario" in self.summary.columns else "paper"
 
+    def figure(self, figures: Path, kind: str) -> Path:
+        """Where the sweep's figure `kind` goes: figures/<slug>_<kind>.png."""
+        return figures / f"{self.slug}_{safe_slug(kind)}.png"
+
 
 def find_sweeps(root: Path) -> list[SweepData]:
-    """The sweep folders at `root` (itself, or its direct subfolders), in name order."""
+    """The sweep folders at `root` (itself, or its direct subfolders), in folder order."""
     folders = [root] if (root / SUMMARY_FILE).is_file() else []
     folders += sorted(p for p in root.iterdir() if p.is_dir() and (p / SUMMARY_FILE).is_file())
     sweeps = []
+    slugs: set[str] = set()
     for folder in folders:
         manifest: dict[str, Any] = {}
         if (folder / MANIFEST_FILE).is_file():
@@ -206,6 +240,14 @@ def find_sweeps(root: Path) -> list[SweepData]:
         grid_keys = manifest.get("grid", {})
         grid = {COLUMN_OF[k]: list(v) for k, v in grid_keys.items() if k in COLUMN_OF}
         unknown = tuple(k for k in grid_keys if k not in COLUMN_OF)
+        slug = safe_slug(folder.resolve().name)
+        while slug in slugs:
+            slug += "_"
+        slugs.add(slug)
+        braking = manifest.get("base_config", {}).get("braking", {})
+        decel = (
+            braking.get("max_decel_mps2", FULL_DECEL_MPS2) if isinstance(braking, dict) else FULL_DECEL_MPS2
+        )
         sweeps.append(
             SweepData(
                 name=str(manifest.get("sweep", folder.name)),
@@ -215,6 +257,8 @@ def find_sweeps(root: Path) -> list[SweepData]:
                 unknown_keys=unknown,
                 replications=int(manifest.get("replications", 1)),
                 summary=read_summary(folder),
+                slug=slug,
+                full_decel_mps2=float(decel),
             )
         )
     return sweeps
@@ -261,6 +305,21 @@ def _value(v: Any) -> str:
     return f"{v:g}" if isinstance(v, int | float) else str(v)
 
 
+def _cell(value: Any) -> str:
+    """A table cell: numbers with at most 3 significant decimals, missing values as '-'."""
+    if isinstance(value, bool | np.bool_):
+        return "yes" if value else "no"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        return "-" if not math.isfinite(value) else f"{value:.3g}" if abs(value) < 1000 else f"{value:.0f}"
+    return "-" if value is None else str(value)
+
+
+def _formatted(frame: pd.DataFrame) -> pd.DataFrame:
+    return frame.apply(lambda column: column.map(_cell))
+
+
 def _ok(summary: pd.DataFrame) -> pd.DataFrame:
     return summary[summary["error"].fillna("").astype(str) == ""]
 
@@ -276,27 +335,157 @@ def _failed_note(sweep: SweepData) -> list[Block]:
     ]
 
 
+def _strategies(frame: pd.DataFrame) -> list[str]:
+    """The strategies present, in the report's order (registered ones first)."""
+    present = set(frame["strategy"])
+    return [s for s in STRATEGY_ORDER if s in present] + sorted(present - set(STRATEGY_ORDER))
+
+
+def _speeds(speeds: Sequence[float]) -> str:
+    """Speeds as text: runs of the 5 mph grid as ranges (10-55), others listed."""
+    values = sorted(speeds)
+    groups: list[list[float]] = []
+    for v in values:
+        if groups and abs(v - groups[-1][-1] - 5.0) < 1e-9:
+            groups[-1].append(v)
+        else:
+            groups.append([v])
+    return ", ".join(f"{g[0]:g}-{g[-1]:g}" if len(g) > 2 else ", ".join(f"{x:g}" for x in g) for g in groups)
+
+
+# Paper scene x speed x strategy: Table 2 ----------------------------------------------------------
+
+
+def _reference_speed(speeds: Sequence[float]) -> float:
+    """45 mph (the paper's Figure 7 speed) if it was run, else the speed nearest to it."""
+    return pick_speed(speeds)
+
+
+def table2_headlines(runs: pd.DataFrame) -> list[str]:
+    """Per strategy, from one run per speed: where it collides (with impact speeds) and where not,
+    and its peak brake pressures; then how much earlier V2V informs the AV, speed by speed.
+    """
+    lines = []
+    by = {s: runs[runs["strategy"] == s].sort_values("speed_mph") for s in _strategies(runs)}
+    for strategy, rows in by.items():
+        speeds = rows["speed_mph"].astype(float).tolist()
+        hit = rows[rows["collision"].astype(bool)]
+        clear = [s for s in speeds if s not in set(hit["speed_mph"].astype(float))]
+        pressure = rows["max_pressure_bar"].astype(float)
+        text = f"`{strategy}`, paper scene: "
+        if hit.empty:
+            text += f"no collision at any of the {len(speeds)} tested speeds ({_speeds(speeds)} mph)"
+        else:
+            impacts = ", ".join(f"{v:.1f}" for v in hit["impact_speed_mps"].astype(float))
+            text += f"a collision at {_speeds(hit['speed_mph'].astype(float).tolist())} mph (impact speeds {impacts} m/s)"
+            text += f", none at {_speeds(clear)} mph" if clear else ", at every tested speed"
+        text += f"; peak brake pressure {pressure.min():.0f}-{pressure.max():.0f} bar."
+        lines.append(text)
+    if "v2v" in by and "no_v2v" in by:
+        both = by["v2v"].merge(by["no_v2v"], on="speed_mph", suffixes=("_v2v", "_no"))
+        if not both.empty:
+            lead = (both["detected_time_s_no"] - both["detected_time_s_v2v"]).to_numpy(dtype=float)
+            earlier = both.loc[lead > 0, "speed_mph"].astype(float).tolist()
+            later = both.loc[~(lead > 0), "speed_mph"].astype(float).tolist()
+            where = (
+                "at every tested speed"
+                if not later
+                else f"at {_speeds(earlier) or 'no'} mph (not at {_speeds(later)} mph)"
+            )
+            shown = lead[lead > 0] if earlier else lead
+            lines.append(
+                f"V2V gives the AV a valid TTC {np.nanmin(shown):.2f}-{np.nanmax(shown):.2f} s before its own sensor"
+                f" does {where}; the first valid TTC is {both['first_ttc_s_v2v'].min():.2f}-{both['first_ttc_s_v2v'].max():.2f} s"
+                f" with V2V and {both['first_ttc_s_no'].min():.2f}-{both['first_ttc_s_no'].max():.2f} s without."
+            )
+    return lines
+
+
+def paper_table2_section(sweep: SweepData, runs: pd.DataFrame, figures: Path) -> Section:
+    """The paper's grid: our Table 2 beside the paper's, its headlines and figures."""
+    section = Section(sweep.title)
+    section.blocks += _failed_note(sweep)
+    ok = _ok(sweep.summary)
+    replicated = len(ok) > len(runs)
+    section.headlines += table2_headlines(runs)
+    section.blocks.append(Bullets(tuple(section.headlines)))
+    if replicated:
+        section.blocks.append(
+            Para(
+                f"Each point's {len(ok) // max(1, len(runs))} replications gave identical results: one deterministic outcome each."
+            )
+        )
+    section.blocks += [Para(TABLE2_INTRO), Table(table2_frame(runs))]
+    expected = [sweep.folder / name for name in PAPER_FIGURES]
+    if not all(path.is_file() for path in expected):
+        build_report(sweep.folder)
+    speed = _reference_speed(runs["speed_mph"].astype(float).tolist())
+    captions = (
+        f"TTC over time at {speed:g} mph (the paper's Figure 7), whole run and after each strategy's first valid TTC.",
+        f"AV speed, brake pressure and deceleration at {speed:g} mph.",
+        "Per speed: first valid TTC, warning time before the unbraked strike, peak pressure and impact speed (0: no collision).",
+    )
+    section.blocks += [
+        Image(path, caption) for path, caption in zip(expected, captions, strict=True) if path.is_file()
+    ]
+    return section
+
+
 # Paper scene x latency / loss ---------------------------------------------------------------------
 
 
-def paper_rates(summary: pd.DataFrame, by: Sequence[str]) -> pd.DataFrame:
-    """Collision rate per group of the paper scene's runs (one AV, one pedestrian: a run is a trial)."""
+def paper_cells(summary: pd.DataFrame, param: str) -> pd.DataFrame:
+    """One row per (strategy, speed, value) of the paper scene's finished runs: runs, collisions,
+    whether the replications were identical, the collision rate with its Wilson interval (NaN
+    bounds for one run or identical runs: no sampling to bound), the largest impact speed and the
+    smallest footprint gap.
+    """
     rows = []
-    for key, group in _ok(summary).groupby(list(by), sort=True):
-        key = key if isinstance(key, tuple) else (key,)
+    for (strategy, speed, value), group in _ok(summary).groupby(["strategy", "speed_mph", param], sort=True):
         events = int(group["collision"].astype(float).fillna(0).sum())
+        same = identical(group)
         rate, low, high = wilson_ci(events, len(group))
+        if same or len(group) == 1:
+            low = high = math.nan
         impact = group.loc[group["collision"].astype(bool), "impact_speed_mps"]
         rows.append(
             {
-                **dict(zip(by, key, strict=True)),
-                "collision_rate": rate, "collision_rate_low": low, "collision_rate_high": high,
-                "collisions": events, "runs": len(group),
+                "strategy": strategy, "speed_mph": float(speed), param: float(value), "runs": len(group),
+                "collisions": events, "identical": same, "collision_rate": rate,
+                "collision_rate_low": low, "collision_rate_high": high,
                 "impact_speed_max_mps": float(impact.max()) if len(impact) else math.nan,
                 "min_gap_m": float(group["min_gap_m"].min()),
             }
         )  # fmt: skip
     return pd.DataFrame(rows)
+
+
+def outcome_text(runs: int, collisions: int, same: bool) -> str:
+    """A grid point's outcome: one run, identical runs (one deterministic outcome), or a count of
+    independent runs.
+    """
+    if runs == 1:
+        return "1 run, collided" if collisions else "1 run, no collision"
+    if same:
+        return (
+            f"{runs} identical runs, all collided: one deterministic outcome"
+            if collisions
+            else f"{runs} identical runs, no collision"
+        )
+    return f"{collisions} of {runs} runs collided"
+
+
+def _quantity(param: str, value: float) -> str:
+    """A swept value in a sentence: '0.75 s of latency', 'a loss probability of 0.3', ..."""
+    text = {
+        "latency_s": "{:g} s of latency",
+        "loss_probability": "a loss probability of {:g}",
+        "equipped_share": "a penetration of {:.0%}",
+        "flow_veh_per_h_per_lane": "{:g} veh/h/lane",
+        "av_share": "an AV share of {:.0%}",
+        "parked_per_side": "{:g} parked cars per side",
+    }.get(param, param + " {:g}")
+    return text.format(value)
 
 
 def tolerance(table: pd.DataFrame, param: str, rate: str = "collision_rate") -> dict[float, float]:
@@ -314,134 +503,138 @@ def tolerance(table: pd.DataFrame, param: str, rate: str = "collision_rate") -> 
     return found
 
 
-def _quantity(param: str, value: float) -> str:
-    """A swept value in a sentence: '0.75 s of latency', 'loss 0.3', ..."""
-    text = {
-        "latency_s": "{:g} s of latency",
-        "loss_probability": "a loss probability of {:g}",
-        "equipped_share": "a penetration of {:.0%}",
-        "flow_veh_per_h_per_lane": "{:g} veh/h/lane",
-        "av_share": "an AV share of {:.0%}",
-        "parked_per_side": "{:g} parked cars per side",
-    }.get(param, param + " {:g}")
-    return text.format(value)
+def tolerance_sentence(strategy: str, param: str, cells: pd.DataFrame) -> str:
+    """What one strategy tolerates, speed by speed, from its cells (paper_cells): which speeds see
+    no collision at any tested value, up to which value each other speed stays free of collisions
+    and where its first collision is, and which tolerate none of the tested values.
+    """
+    values = sorted(cells[param].unique())
+    label = NAMES.get(param, param)
+    clear: list[float] = []
+    parts: list[str] = []
+    every: list[float] = []
+    for speed, part in cells.groupby("speed_mph", sort=True):
+        part = part.sort_values(param)
+        hits = part[part["collisions"] > 0]
+        if hits.empty:
+            clear.append(float(speed))
+            continue
+        first = hits.iloc[0]
+        outcome = outcome_text(int(first["runs"]), int(first["collisions"]), bool(first["identical"]))
+        if len(hits) == len(part):
+            every.append(float(speed))
+        elif first[param] == part[param].iloc[0]:
+            parts.append(
+                f"at {speed:g} mph a collision already at the smallest tested value, {_quantity(param, float(first[param]))}"
+                f" ({outcome}): it tolerates none of the tested values"
+            )
+        else:
+            safe = float(part.loc[part[param] < first[param], param].max())
+            parts.append(
+                f"at {speed:g} mph no collision up to {_quantity(param, safe)}, the first at"
+                f" {_quantity(param, float(first[param]))} ({outcome})"
+            )
+    if every:
+        parts.append(f"at {_speeds(every)} mph a collision at every tested value: it tolerates none of them")
+    if clear:
+        parts.insert(0, f"no collision at any tested value at {_speeds(clear)} mph")
+    span = f"{values[0]:g}-{values[-1]:g}" if len(values) > 1 else f"{values[0]:g}"
+    return f"`{strategy}`, paper scene, {label} {span}: " + "; ".join(parts) + "."
 
 
 def paper_sensitivity_section(sweep: SweepData, param: str, figures: Path) -> Section:
-    """Collision against latency or loss in the paper scene, per speed, with the tolerance."""
-    table = paper_rates(sweep.summary, ["speed_mph", param])
+    """Collisions against latency or loss in the paper scene, per strategy and speed, with the
+    tolerance of each.
+    """
+    cells = paper_cells(sweep.summary, param)
     label = NAMES[param]
     section = Section(sweep.title)
     section.blocks += _failed_note(sweep)
-    if table.empty:
+    if cells.empty:
         section.blocks.append(Para("No finished runs."))
         return section
-    tol = tolerance(table, param)
-    largest = max(sweep.grid.get(param, table[param].tolist()))
-    lines = plots.rate_lines(
-        table, param, "collision_rate", "speed_mph", figures / f"{sweep.name}_lines.png",
-        x_label=label, y_label="share of runs with a collision",
-        title=f"Paper scene: collision against {label} (triangles: tolerance)",
-        markers={s: v for s, v in tol.items() if v < largest}, series_label="{:g} mph",
-        bands=sweep.replications > 1,
-    )  # fmt: skip
-    heat = plots.rate_heatmap(
-        table, param, "speed_mph", "collision_rate", figures / f"{sweep.name}_heatmap.png",
-        x_label=label, y_label="speed (mph)", title=f"Paper scene: collision rate, speed x {label}",
-    )  # fmt: skip
-    rows = []
-    for speed in sorted(tol):
-        part = table[table["speed_mph"] == speed]
-        colliding = part[part["collision_rate"] > 0]
-        value = tol[speed]
-        rows.append(
-            {
-                "speed (mph)": f"{speed:g}",
-                f"tolerance ({label})": "none" if math.isnan(value) else (
-                    f">= {value:g} (all tested)" if value >= largest else f"{value:g}"
-                ),
-                "first colliding value": _value(colliding[param].min()) if len(colliding) else "-",
-                "largest impact speed (m/s)": _num(float(part["impact_speed_max_mps"].max())),
-            }
-        )  # fmt: skip
-    finite = {s: v for s, v in tol.items() if math.isfinite(v)}
-    never = [s for s, v in tol.items() if math.isnan(v)]
-    limited = {s: v for s, v in finite.items() if v < largest}
-    text = []
-    if limited:
-        worst = min(limited.values())
-        worst_speeds = ", ".join(f"{s:g}" for s, v in sorted(limited.items()) if v == worst)
-        safe = [s for s, v in sorted(finite.items()) if v >= largest]
-        text.append(
-            f"{sweep.name}: in the paper scene V2V avoids every collision with up to {_quantity(param, worst)}"
-            f" at every tested speed{' that has a tolerance' if never else ''}; the tolerance is"
-            f" smallest at {worst_speeds} mph"
-            + (f", and no tested value causes a collision at {_speeds(safe)} mph." if safe else ".")
-        )
-        text.append(
-            "Tolerance by speed: "
-            + ", ".join(f"{s:g} mph: {_quantity(param, v)}" for s, v in sorted(finite.items()) if v < largest)
-            + "."
-        )
-    elif finite:
-        text.append(
-            f"{sweep.name}: V2V avoids every collision at every tested speed with up to {_quantity(param, largest)}."
-        )
-    if never:
-        text.append(
-            f"Already at the smallest value V2V does not avoid the collision at {', '.join(f'{s:g}' for s in never)} mph."
-        )
-    reps = sweep.replications
-    section.headlines += text[:1]
-    reference = _reference_speed(table)
     ok = _ok(sweep.summary)
+    blocks: list[Block] = []
+    for strategy in _strategies(cells):
+        part = cells[cells["strategy"] == strategy]
+        headline = tolerance_sentence(strategy, param, part)
+        section.headlines.append(headline)
+        sampled = not part["identical"].all() and (part["runs"] > 1).any()
+        tol = tolerance(part, param)
+        largest = float(part[param].max())
+        lines = plots.rate_lines(
+            part, param, "collision_rate", "speed_mph", sweep.figure(figures, f"{strategy}_lines"),
+            x_label=label, y_label="share of runs with a collision",
+            title=f"Paper scene, {strategy}: collision against {label} (triangles: tolerance)",
+            markers={s: v for s, v in tol.items() if v < largest}, series_label="{:g} mph", bands=sampled,
+        )  # fmt: skip
+        heat = plots.rate_heatmap(
+            part, param, "speed_mph", "collision_rate", sweep.figure(figures, f"{strategy}_heatmap"),
+            x_label=label, y_label="speed (mph)", title=f"Paper scene, {strategy}: collision rate, speed x {label}",
+        )  # fmt: skip
+        table = pd.DataFrame(
+            {
+                "strategy": part["strategy"],
+                "speed (mph)": part["speed_mph"].map(_value),
+                label: part[param].map(_value),
+                "outcome": [
+                    outcome_text(int(r.runs), int(r.collisions), bool(r.identical)) for r in part.itertuples()
+                ],
+                "95 % interval": [
+                    "-"
+                    if not math.isfinite(r.collision_rate_low)
+                    else f"[{_pct(r.collision_rate_low)}, {_pct(r.collision_rate_high)}]"
+                    for r in part.itertuples()
+                ],
+                "largest impact speed (m/s)": part["impact_speed_max_mps"].map(lambda v: _num(v)),
+                "closest gap (m)": part["min_gap_m"].map(lambda v: _num(v)),
+            }
+        )
+        blocks += [
+            Heading(f"Strategy `{strategy}`", 3),
+            Para(headline),
+            Image(lines, f"`{strategy}`: share of runs with an AV-pedestrian collision against {label}, per speed"
+                  + ("; bands are 95 % Wilson intervals over the seeds." if sampled else " (one outcome per point: no interval).")),
+            Image(heat, f"`{strategy}`: collision rate over speed x {label}."),
+            Table(table),
+        ]  # fmt: skip
+        if strategy != "no_v2v" and "v2v_first_arrival_s" in ok.columns:
+            blocks += _why(ok[ok["strategy"] == strategy], param, label)
+    reps = sweep.replications
+    section.blocks += [
+        Para(f"{len(ok)} finished runs ({reps} seed{'s' if reps > 1 else ''} per point)."),
+        Bullets(tuple(section.headlines)),
+        *blocks,
+    ]
+    return section
+
+
+def _why(ok: pd.DataFrame, param: str, label: str) -> list[Block]:
+    """At the reference speed: when the first message arrives, when the AV has a valid TTC, and
+    its closest gap, at each value (means over seeds).
+    """
+    if ok.empty:
+        return []
+    reference = _reference_speed(ok["speed_mph"].astype(float).unique().tolist())
     at_ref = ok[ok["speed_mph"] == reference].groupby(param)
     detail = pd.DataFrame(
         {
             label: [_value(v) for v in at_ref.groups],
             "first V2V arrival (s)": [_num(v) for v in at_ref["v2v_first_arrival_s"].mean()],
             "first valid TTC (s)": [_num(v) for v in at_ref["detected_time_s"].mean()],
-            "source": list(at_ref["detected_source"].agg(lambda v: ", ".join(sorted(set(v))))),
+            "source": list(at_ref["detected_source"].agg(lambda v: ", ".join(sorted(set(map(str, v)))))),
             "closest gap (m)": [_num(v) for v in at_ref["min_gap_m"].mean()],
             "collisions": [
                 f"{int(c)}/{n}" for c, n in zip(at_ref["collision"].sum(), at_ref.size(), strict=True)
             ],
         }
     )
-    text.append(
-        f"Why, at {reference:g} mph (means over seeds): the first V2V message arrives at"
-        f" {detail.iloc[0, 1]} s with {_quantity(param, float(detail.iloc[0, 0]))} and at {detail.iloc[-1, 1]} s with"
-        f" {_quantity(param, float(detail.iloc[-1, 0]))}; the AV has a valid TTC at {detail.iloc[0, 2]} s and"
-        f" {detail.iloc[-1, 2]} s; its closest gap to the pedestrian is {detail.iloc[0, 4]} m and {detail.iloc[-1, 4]} m."
-    )
-    section.blocks += [
-        Para(f"{len(_ok(sweep.summary))} runs ({reps} seed{'s' if reps > 1 else ''} per point, strategy `v2v`)."),
-        Bullets(tuple(text)),
-        Image(lines, f"Share of runs with an AV-pedestrian collision against {label}, per speed; bands are 95 % Wilson intervals over the seeds."),
-        Image(heat, f"Collision rate over speed x {label}."),
-        Table(pd.DataFrame(rows)),
-        Para(f"At {reference:g} mph, by {label} (means over seeds; source: where the first valid TTC came from):"),
+    return [
+        Para(
+            f"At {reference:g} mph, by {label} (means over seeds; source: where the first valid TTC came from):"
+        ),
         Table(detail),
-    ]  # fmt: skip
-    return section
-
-
-def _speeds(speeds: Sequence[float]) -> str:
-    """Speeds as text: runs of the 5 mph grid as ranges (10-55), others listed."""
-    values = sorted(speeds)
-    groups: list[list[float]] = []
-    for v in values:
-        if groups and abs(v - groups[-1][-1] - 5.0) < 1e-9:
-            groups[-1].append(v)
-        else:
-            groups.append([v])
-    return ", ".join(f"{g[0]:g}-{g[-1]:g}" if len(g) > 2 else ", ".join(f"{x:g}" for x in g) for g in groups)
-
-
-def _reference_speed(table: pd.DataFrame) -> float:
-    """45 mph (the paper's Figure 7 speed) if it was run, else the fastest speed run."""
-    speeds = sorted(table["speed_mph"].unique())
-    return 45.0 if 45.0 in speeds else float(speeds[-1])
+    ]
 
 
 # Density x strategy ---------------------------------------------------------------------------------
@@ -465,8 +658,42 @@ def _compare(a: tuple[float, float, float, int, int], b: tuple[float, float, flo
     return "not distinguishable (the 95 % intervals overlap)"
 
 
+def compare_by_speed(ok: pd.DataFrame, a: str, b: str, events: str, trials: str, what: str) -> str:
+    """One headline: strategy `a` against `b` on one pooled rate, speed by speed (each speed's rate
+    pooled over its seeds), which speeds differ (disjoint 95 % intervals), and all speeds pooled.
+    """
+    parts, lower, higher = [], [], []
+    for speed in sorted(ok["speed_mph"].astype(float).unique()):
+        at = ok[ok["speed_mph"] == speed]
+        ra = _pooled(at[at["strategy"] == a], events, trials)
+        rb = _pooled(at[at["strategy"] == b], events, trials)
+        parts.append(f"{speed:g} mph {_rate_text(*ra)} against {_rate_text(*rb)}")
+        verdict = _compare(ra, rb)
+        if verdict == "lower":
+            lower.append(speed)
+        elif verdict == "higher":
+            higher.append(speed)
+    if lower or higher:
+        verdict = "; ".join(
+            text for text in (
+                f"lower with `{a}` at {_speeds(lower)} mph" if lower else "",
+                f"higher with `{a}` at {_speeds(higher)} mph" if higher else "",
+            ) if text
+        ) + "; at the other speeds the 95 % intervals overlap"  # fmt: skip
+    else:
+        verdict = "at no speed are the two 95 % intervals apart"
+    pooled_a = _pooled(ok[ok["strategy"] == a], events, trials)
+    pooled_b = _pooled(ok[ok["strategy"] == b], events, trials)
+    return (
+        f"{what}, `{a}` against `{b}`, speed by speed: "
+        + "; ".join(parts)
+        + f". {verdict[0].upper()}{verdict[1:]}"
+        f" (all speeds pooled: {_rate_text(*pooled_a)} against {_rate_text(*pooled_b)})."
+    )
+
+
 def strategy_section(sweep: SweepData, figures: Path) -> Section:
-    """The three strategies on the same random scenes: pedestrian and rear-end risk, braking."""
+    """The strategies on the same random scenes: pedestrian and rear-end risk, braking."""
     ok = _ok(sweep.summary)
     table = aggregate(ok, ["speed_mph", "strategy"])
     section = Section(sweep.title)
@@ -474,19 +701,15 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
     if table.empty:
         section.blocks.append(Para("No finished runs."))
         return section
-    panels = plots.strategy_panels(
-        table, figures / f"{sweep.name}_panels.png", title=f"{sweep.name}: by strategy"
-    )
+    panels = plots.strategy_panels(table, sweep.figure(figures, "panels"), title=f"{sweep.name}: by strategy")
     overall = aggregate(ok.assign(all="all"), ["all", "strategy"])
     bars = plots.grouped_bars(
-        table, "speed_mph", "rear_end_conflict_rate", figures / f"{sweep.name}_rear_end.png",
+        table, "speed_mph", "rear_end_conflict_rate", sweep.figure(figures, "rear_end"),
         x_label="speed (mph)", y_label="rear-end conflicts per braking episode",
         title="Rear-end conflict rate by strategy (95 % Wilson intervals)",
     )  # fmt: skip
-    by = {s: ok[ok["strategy"] == s] for s in STRATEGY_ORDER if s in set(ok["strategy"])}
+    by = {s: ok[ok["strategy"] == s] for s in _strategies(ok)}
     events = _event_tables(sweep)
-    ped = {s: _pooled(r, "collisions", "encounters") for s, r in by.items()}
-    rear = {s: _pooled(r, "rear_end_conflicts", "followed_episodes") for s, r in by.items()}
     bullets = []
     for s in by:
         row = overall[overall["strategy"] == s].iloc[0]
@@ -494,54 +717,56 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
         impacts = runs["impact_speed_max_mps"].dropna()
         anatomy = _collision_anatomy(sweep, events, s)
         bullets.append(
-            f"`{s}`: pedestrian collisions per encounter {_rate_text(*ped[s])}"
+            f"`{s}`, all speeds pooled: pedestrian collisions per encounter {_row_rate(row, 'collision_rate')}"
             + (f" ({anatomy})" if anatomy else "")
             + (f", impact speeds up to {impacts.max():.1f} m/s" if len(impacts) else "")
-            + f"; conflicts (sphere TTC <= 1.5 s) per encounter {_row_rate(row, 'conflict_rate')};"
-            f" rear-end conflicts per braking episode {_rate_text(*rear[s])}, follower contacts"
+            + f"; standstill contacts {int(runs['standstill_contacts'].sum())};"
+            f" conflicts (sphere TTC <= 1.5 s) per encounter {_row_rate(row, 'conflict_rate')};"
+            f" rear-end conflicts per braking episode {_row_rate(row, 'rear_end_conflict_rate')}, follower contacts"
             f" {int(runs['follower_contacts'].sum())}, SUMO rear-end collisions"
             f" {int(runs['rear_end_collisions'].sum())} (an AV hit: {int(runs['av_rear_end_collisions'].sum())});"
-            f" braking AVs: peak deceleration {_mean_text(row, 'peak_decel_mps2')} m/s^2, peak jerk"
-            f" {_mean_text(row, 'peak_jerk_mps3', 0)} m/s^3, {_mean_text(row, 'hard_braking_mean_s')} s above 4 m/s^2;"
+            f" a braking AV's peak deceleration {_mean_text(row, 'peak_decel_mean_mps2')} m/s^2 (mean over a run's"
+            f" braking AVs, then over runs), the largest peak in a run {_mean_text(row, 'peak_decel_max_mps2')} m/s^2,"
+            f" the largest peak jerk in a run {_mean_text(row, 'peak_jerk_max_mps3', 0)} m/s^3,"
+            f" {_mean_text(row, 'hard_braking_mean_s')} s above 4 m/s^2;"
             f" smallest follower gap {_mean_text(row, 'follower_min_gap_m')} m; V2V per run: sent"
             f" {_mean_text(row, 'messages_sent', 0)}, delivered {_mean_text(row, 'messages_delivered', 0)}, lost"
             f" {_mean_text(row, 'messages_lost', 0)}; age of the V2V information behind brake decisions"
             f" {_mean_text(row, 'v2v_age_mean_s')} s; pedestrians hit by human drivers"
-            f" {int(runs['human_ped_contacts'].sum())}."
+            f" {int(runs['human_ped_contacts'].sum())} ({int(runs['human_ped_collisions'].sum())} with the vehicle"
+            f" moving); vehicle-pedestrian contacts SUMO's own check disagrees on {int(runs['sumo_disagreements'].sum())}."
         )
     headlines = []
     if "v2v" in by and "no_v2v" in by:
-        lower = []
-        for speed in sorted(ok["speed_mph"].unique()):
-            at = {k: _pooled(r[r["speed_mph"] == speed], "collisions", "encounters") for k, r in by.items()}
-            if _compare(at["v2v"], at["no_v2v"]) == "lower":
-                lower.append(float(speed))
-        verdict = _compare(ped["v2v"], ped["no_v2v"])
-        verdict += (
-            f"; speed by speed, lower with V2V at {_speeds(lower)} mph"
-            if lower
-            else "; speed by speed, at no speed are the two intervals apart"
-        )
         headlines.append(
-            f"Random traffic ({len(ok)} runs): with V2V the AVs hit {_rate_text(*ped['v2v'])} of the pedestrians they"
-            f" met, without V2V {_rate_text(*ped['no_v2v'])}: {verdict}."
-        )  # fmt: skip
+            compare_by_speed(
+                ok,
+                "v2v",
+                "no_v2v",
+                "collisions",
+                "encounters",
+                "Random traffic, AV-pedestrian collisions per encounter",
+            )
+        )
     if "v2v" in by and "v2v_full_brake" in by:
-        verdict = _compare(rear["v2v"], rear["v2v_full_brake"])
-        decel_p = overall[overall["strategy"] == "v2v"].iloc[0]
-        decel_f = overall[overall["strategy"] == "v2v_full_brake"].iloc[0]
-        drac_p, drac_f = (
-            mean_ci(by[s]["follower_max_drac_mps2"].to_numpy(dtype=float)) for s in ("v2v", "v2v_full_brake")
-        )
         headlines.append(
-            f"Does proportional braking lower the risk behind? Rear-end conflicts per braking episode:"
-            f" proportional {_rate_text(*rear['v2v'])} against full braking {_rate_text(*rear['v2v_full_brake'])}:"
-            f" {verdict}. A braking AV's peak deceleration, mean per run:"
-            f" {_mean_text(decel_p, 'mean_peak_decel_mps2')} against {_mean_text(decel_f, 'mean_peak_decel_mps2')} m/s^2"
-            + _hard_share(sweep, events, ("v2v", "v2v_full_brake"))
-            + f"; the follower's largest DRAC {drac_p[0]:.2f}"
-            f" against {drac_f[0]:.2f} m/s^2 (mean over runs); pedestrian collisions per encounter"
-            f" {_rate_text(*ped['v2v'])} against {_rate_text(*ped['v2v_full_brake'])}."
+            compare_by_speed(
+                ok, "v2v", "v2v_full_brake", "rear_end_conflicts", "followed_episodes",
+                "Does proportional braking lower the risk behind? Rear-end conflicts per braking episode",
+            )
+        )  # fmt: skip
+        decel = []
+        for speed in sorted(ok["speed_mph"].astype(float).unique()):
+            means = [
+                mean_ci(by[s].loc[by[s]["speed_mph"] == speed, "peak_decel_mean_mps2"].to_numpy(dtype=float))[
+                    0
+                ]
+                for s in ("v2v", "v2v_full_brake")
+            ]
+            decel.append(f"{speed:g} mph {_num(means[0])} against {_num(means[1])}")
+        headlines.append(
+            "A braking AV's peak deceleration (m/s^2, mean over a run's braking AVs, then over runs), `v2v`"
+            " against `v2v_full_brake`, speed by speed: " + "; ".join(decel) + _hard_share(sweep, events, ("v2v", "v2v_full_brake")) + "."
         )  # fmt: skip
     section.headlines += headlines
     rows = []
@@ -554,8 +779,8 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
                 "collisions / encounters": _row_rate(row, "collision_rate"),
                 "conflicts (TTC <= 1.5 s)": _pct(row["conflict_rate"]),
                 "rear-end conflicts / episodes": _row_rate(row, "rear_end_conflict_rate"),
-                "braking AV peak decel (m/s^2)": _mean_text(row, "mean_peak_decel_mps2"),
-                "peak jerk (m/s^3)": _mean_text(row, "peak_jerk_mps3", 0),
+                "braking AV peak decel (m/s^2)": _mean_text(row, "peak_decel_mean_mps2"),
+                "largest peak jerk (m/s^3)": _mean_text(row, "peak_jerk_max_mps3", 0),
                 "follower min TTC (s)": _mean_text(row, "follower_min_ttc_s"),
                 "follower max DRAC (m/s^2)": _mean_text(row, "follower_max_drac_mps2"),
                 "lead time (s)": _mean_text(row, "lead_time_mean_s"),
@@ -563,7 +788,7 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
         )  # fmt: skip
     section.blocks += [
         Bullets(tuple(headlines + bullets)),
-        Image(panels, "By strategy against speed: pedestrian collisions per encounter and rear-end conflicts per braking episode (95 % Wilson bands, pooled over seeds); a braking AV's peak deceleration (mean per run, then over seeds) and the smallest follower TTC (95 % t bands over seeds)."),
+        Image(panels, "By strategy against speed: pedestrian collisions per encounter and rear-end conflicts per braking episode (95 % Wilson bands, pooled over seeds); a braking AV's peak deceleration (mean over a run's braking AVs, then over seeds) and the smallest follower TTC (95 % t bands over seeds)."),
         Image(bars, "Rear-end conflicts (follower TTC <= 1.5 s or DRAC > 3.35 m/s^2) per braking episode, by strategy and speed."),
         Table(pd.DataFrame(rows)),
     ]  # fmt: skip
@@ -574,7 +799,7 @@ def _event_tables(sweep: SweepData) -> dict[str, pd.DataFrame] | None:
     """Every finished run's event table (runs/<run_id>.parquet), read once; None if one is missing."""
     tables = {}
     for run_id in _ok(sweep.summary)["run_id"]:
-        path = sweep.folder / "runs" / f"{run_id}.parquet"
+        path = series_path(sweep.folder, run_id)
         if not path.is_file():
             return None
         tables[run_id] = pd.read_parquet(path)
@@ -583,7 +808,7 @@ def _event_tables(sweep: SweepData) -> dict[str, pd.DataFrame] | None:
 
 def _hard_share(sweep: SweepData, events: dict[str, pd.DataFrame] | None, strategies: Sequence[str]) -> str:
     """From the runs' event tables: the share of braking AVs whose peak deceleration exceeds
-    8.5 m/s^2 (near full braking), per strategy; '' when the tables are not there.
+    NEAR_FULL_DECEL_MPS2 (near full braking), per strategy; '' when the tables are not there.
     """
     if events is None:
         return ""
@@ -596,18 +821,19 @@ def _hard_share(sweep: SweepData, events: dict[str, pd.DataFrame] | None, strate
             peaks += table.loc[table["kind"] == "av", "peak_decel_mps2"].tolist()
         if not peaks:
             return ""
-        near = sum(p > 8.5 for p in peaks)
+        near = sum(p > NEAR_FULL_DECEL_MPS2 for p in peaks)
         shares.append(f"{100.0 * near / len(peaks):.0f} % ({near}/{len(peaks)})")
-    return f"; braking AVs peaking above 8.5 m/s^2 (near full braking): {' against '.join(shares)}"
+    return (
+        f"; braking AVs peaking above {NEAR_FULL_DECEL_MPS2:g} m/s^2 (near full braking), all speeds pooled:"
+        f" {' against '.join(shares)}"
+    )
 
 
-def _collision_anatomy(
-    sweep: SweepData, events: dict[str, pd.DataFrame] | None, strategy: str, max_decel_mps2: float = 9.0
-) -> str:
+def _collision_anatomy(sweep: SweepData, events: dict[str, pd.DataFrame] | None, strategy: str) -> str:
     """From the event tables: how the strategy's collisions came about. The warning is the time from
     the first information the strategy can use (its own detection; with V2V, also the first
-    message) to the collision; under v / max_decel (the scene's speed) not even full braking from
-    that instant stops the AV in time.
+    message) to the collision; under v / full deceleration (the scene's speed) not even full
+    braking from that instant stops the AV in time.
     """
     if events is None:
         return ""
@@ -622,14 +848,17 @@ def _collision_anatomy(
             if strategy != "no_v2v" and (math.isnan(first) or hit["v2v_first_s"] < first):
                 first = hit["v2v_first_s"]
             warning = hit["collision_s"] - first if math.isfinite(first) else 0.0
-            stop_s = float(run["speed_mph"]) * 0.44704 / max_decel_mps2
+            stop_s = float(run["speed_mph"]) * MPH_TO_MPS / sweep.full_decel_mps2
             if warning < stop_s:
                 short += 1
             else:
                 long_speeds.append(float(hit["impact_speed_mps"]))
     if total == 0:
         return ""
-    text = f"{short} of its {total} collisions came with less warning than full braking needs to stop (v / 9 m/s^2)"
+    text = (
+        f"{short} of its {total} collisions came with less warning than full braking needs to stop"
+        f" (v / {sweep.full_decel_mps2:g} m/s^2)"
+    )
     if long_speeds:
         text += (
             f"; the other {len(long_speeds)}, after a longer warning, at impact speeds of"
@@ -654,34 +883,33 @@ def density_param_section(sweep: SweepData, param: str, figures: Path) -> Sectio
     if table.empty:
         section.blocks.append(Para("No finished runs."))
         return section
-    varied = [k for k in ("speed_mph", "strategy") if table[k].nunique() > 1] or ["strategy"]
 
     def name(row: pd.Series) -> str:
-        return ", ".join(f"{row[k]:g} mph" if k == "speed_mph" else str(row[k]) for k in varied)
+        return f"{row['speed_mph']:g} mph, `{row['strategy']}`"
 
     table = table.assign(series=table.apply(name, axis=1))
-    strategies = sorted(table["strategy"].unique())
-    fixed = f" (strategy `{strategies[0]}`)" if len(strategies) == 1 else ""
     blocks: list[Block] = []
     lines = plots.rate_lines(
-        table, param, "collision_rate", "series", figures / f"{sweep.name}_lines.png",
+        table, param, "collision_rate", "series", sweep.figure(figures, "lines"),
         x_label=label, y_label="AV-pedestrian collisions per encounter",
-        title=f"Random traffic: collisions per encounter against {label}{fixed.replace('`', '')}",
+        title=f"Random traffic: collisions per encounter against {label}",
     )  # fmt: skip
     blocks.append(
         Image(
             lines,
-            f"Collisions per AV-pedestrian encounter against {label}{fixed}, per {' and '.join(NAMES.get(k, k) for k in varied)}"
+            f"Collisions per AV-pedestrian encounter against {label}, per speed and strategy"
             " (pooled over seeds, 95 % intervals with the runs' design effect).",
         )
     )
-    if varied == ["speed_mph"] and table[param].nunique() > 1:
-        heat = plots.rate_heatmap(
-            table, param, "speed_mph", "collision_rate", figures / f"{sweep.name}_heatmap.png",
-            x_label=label, y_label="speed (mph)",
-            title=f"Random traffic: collisions per encounter, speed x {label}{fixed.replace('`', '')}",
-        )  # fmt: skip
-        blocks.append(Image(heat, f"Collisions per encounter over speed x {label}{fixed}."))
+    for strategy in _strategies(table):
+        part = table[table["strategy"] == strategy]
+        if part["speed_mph"].nunique() > 1 and part[param].nunique() > 1:
+            heat = plots.rate_heatmap(
+                part, param, "speed_mph", "collision_rate", sweep.figure(figures, f"{strategy}_heatmap"),
+                x_label=label, y_label="speed (mph)",
+                title=f"Random traffic, {strategy}: collisions per encounter, speed x {label}",
+            )  # fmt: skip
+            blocks.append(Image(heat, f"`{strategy}`: collisions per encounter over speed x {label}."))
     rows = []
     for _, row in table.iterrows():
         rows.append(
@@ -702,20 +930,41 @@ def density_param_section(sweep: SweepData, param: str, figures: Path) -> Sectio
         ordered = part.sort_values(param)
         first, last = ordered.iloc[0], ordered.iloc[-1]
         headlines.append(
-            f"{series}: collisions per encounter {_row_rate(first, 'collision_rate')} with"
+            f"{sweep.name}, {series}: collisions per encounter {_row_rate(first, 'collision_rate')} with"
             f" {_quantity(param, float(first[param]))}, {_row_rate(last, 'collision_rate')} with"
-            f" {_quantity(param, float(last[param]))}."
+            f" {_quantity(param, float(last[param]))}"
+            + (
+                f" ({'the 95 % intervals overlap' if _compare(_agg_rate(first), _agg_rate(last)).startswith('not') else 'the 95 % intervals are apart'})"
+                if len(ordered) > 1
+                else ""
+            )
+            + "."
         )
-    section.headlines.append(f"{sweep.name}{fixed}: " + " ".join(headlines))
+    section.headlines += headlines
     section.blocks += [Bullets(tuple(headlines)), *blocks, Table(pd.DataFrame(rows))]
     return section
 
 
+def _agg_rate(row: pd.Series, name: str = "collision_rate") -> tuple[float, float, float, int, int]:
+    return (
+        float(row[name]),
+        float(row[f"{name}_low"]),
+        float(row[f"{name}_high"]),
+        int(row[f"{name}_events"]),
+        int(row[f"{name}_trials"]),
+    )
+
+
 def generic_section(sweep: SweepData) -> Section:
-    """Any other sweep: its aggregated table."""
+    """Any other sweep: its aggregated table, numbers formatted, and per strategy how many runs
+    collided.
+    """
     keys = [k for k in sweep.grid if k in sweep.summary.columns] or ["speed_mph", "strategy"]
+    if "strategy" not in keys and "strategy" in sweep.summary.columns:
+        keys.append("strategy")
     section = Section(sweep.title)
     section.blocks += _failed_note(sweep)
+    ok = _ok(sweep.summary)
     if sweep.unknown_keys:
         section.blocks.append(
             Para(
@@ -724,16 +973,44 @@ def generic_section(sweep: SweepData) -> Section:
                 + "."
             )
         )
+    if ok.empty:
+        section.blocks.append(Para("No finished runs."))
+        return section
     if sweep.scenario == "paper":
-        table = paper_rates(sweep.summary, keys)
-        frame = table.assign(collision_rate=table["collision_rate"].map(_pct))
-    else:
-        table = aggregate(_ok(sweep.summary), keys)
-        frame = table[[*keys, "runs", "collision_rate", "rear_end_conflict_rate"]].assign(
-            collision_rate=lambda t: t["collision_rate"].map(_pct),
-            rear_end_conflict_rate=lambda t: t["rear_end_conflict_rate"].map(_pct),
+        frame = pd.DataFrame(
+            [
+                {
+                    **dict(zip(keys, key if isinstance(key, tuple) else (key,), strict=True)),
+                    "runs": len(group),
+                    "outcome": outcome_text(
+                        len(group), int(group["collision"].astype(bool).sum()), identical(group)
+                    ),
+                    "smallest gap (m)": float(group["min_gap_m"].min()),
+                }
+                for key, group in ok.groupby(keys, sort=True)
+            ]
         )
-    section.blocks.append(Table(frame))
+        for strategy in _strategies(ok):
+            runs = ok[ok["strategy"] == strategy]
+            section.headlines.append(
+                f"{sweep.name}, `{strategy}`, paper scene: a collision in {int(runs['collision'].astype(bool).sum())}"
+                f" of {len(runs)} runs (see its table for where)."
+            )
+    else:
+        table = aggregate(ok, keys)
+        frame = table[[*keys, "runs"]].assign(
+            collisions_per_encounter=[_row_rate(r, "collision_rate") for _, r in table.iterrows()],
+            rear_end_conflicts_per_episode=[
+                _row_rate(r, "rear_end_conflict_rate") for _, r in table.iterrows()
+            ],
+        )
+        for strategy in _strategies(ok):
+            pooled = _pooled(ok[ok["strategy"] == strategy], "collisions", "encounters")
+            section.headlines.append(
+                f"{sweep.name}, `{strategy}`, all grid points pooled: collisions per encounter {_rate_text(*pooled)}"
+                " (see its table for each point)."
+            )
+    section.blocks += [Bullets(tuple(section.headlines)), Table(_formatted(frame))]
     return section
 
 
@@ -744,6 +1021,11 @@ def section_for(sweep: SweepData, figures: Path) -> Section:
         params = [k for k in swept if k in ("latency_s", "loss_probability")]
         if len(params) == 1 and len(swept) == 1:
             return paper_sensitivity_section(sweep, params[0], figures)
+        if not swept and not sweep.unknown_keys:
+            ok = _ok(sweep.summary)
+            runs = one_run_per_point(ok, ["speed_mph", "strategy"]) if not ok.empty else None
+            if runs is not None:
+                return paper_table2_section(sweep, runs, figures)
         return generic_section(sweep)
     if not swept and "strategy" in sweep.grid:
         return strategy_section(sweep, figures)
@@ -767,16 +1049,20 @@ def write_findings(root: Path, progress: Callable[[str], None] | None = None) ->
             progress(f"report: {sweep.name} ({len(sweep.summary)} runs)")
         sections.append(section_for(sweep, figures))
     runs = sum(len(s.summary) for s in sweeps)
+    finished = sum(len(_ok(s.summary)) for s in sweeps)
+    headlines = tuple(h for s in sections for h in s.headlines)
     blocks: list[Block] = [
         Heading("V2V collision avoidance: sensitivity and traffic experiments", 1),
         Para(
-            f"{len(sweeps)} sweep{'s' if len(sweeps) > 1 else ''}, {runs} runs, read from `{root}`."
-            " Rates are pooled over seeds with 95 % Wilson intervals [low, high] (on the trials divided"
-            " by the runs' design effect where a run holds many) and their counts;"
-            ' means over seeds carry 95 % Student-t intervals. Definitions: README, "Density metrics".'
+            f"{len(sweeps)} sweep{'s' if len(sweeps) > 1 else ''}, {runs} runs ({finished} finished), read from `{root}`."
+            " Collisions are our footprint contacts with the AV moving. Rates are pooled over seeds with 95 % Wilson"
+            " intervals [low, high] (on the trials divided by the runs' design effect where a run holds many) and"
+            " their counts; means over seeds carry 95 % Student-t intervals, counts quasi-Poisson ones; a single"
+            " run, or replications with identical results, is one outcome and has no interval. Every finding is"
+            ' per strategy. Definitions: README, "Density metrics".'
         ),
         Heading("Findings"),
-        Bullets(tuple(h for s in sections for h in s.headlines) or ("No findings: no finished runs.",)),
+        Bullets(headlines or (("No findings: no finished runs.",) if finished == 0 else ("No findings.",))),
     ]
     for section in sections:
         blocks.append(Heading(section.title))

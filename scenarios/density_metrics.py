@@ -21,8 +21,11 @@ Definitions (the README's "Density metrics" repeats them):
   in contact and the other did not.
 - Detection lead time: for an encounter, the AV's first own detection of the pedestrian minus its
   first V2V message about it (positive: V2V told it earlier).
-- Braking, per AV that braked: peak deceleration, peak jerk (the change of SUMO's acceleration over
-  one step) and the time spent decelerating above 4 m/s^2 (the row gives its mean over those AVs).
+- Braking, per AV that braked: its peak deceleration and peak jerk (an AV's largest deceleration,
+  and its largest change of SUMO's acceleration over one step, over the run: "peak" always means
+  one AV's largest value) and the time it spent decelerating above 4 m/s^2. The row gives, over
+  the run's braking AVs, the largest peak (`peak_decel_max_mps2`, `peak_jerk_max_mps3`), the mean
+  peak (`peak_decel_mean_mps2`) and the mean time above 4 m/s^2 (`hard_braking_mean_s`).
 - Secondary risk, per braking episode (from an AV's first brake decision until `follow_window_s`
   after it hands back to SUMO): its follower's smallest gap, smallest car-following TTC and largest
   DRAC (v2v_controller.surrogate); a rear-end conflict if TTC <= rear_ttc_s or DRAC > rear_drac_mps2.
@@ -375,9 +378,9 @@ class DensityMetrics:
             "lead_time_mean_s": _mean(leads),
             "v2v_first_share": len(v2v_first) / len(encounters) if encounters else math.nan,
             "braking_avs": len(braking),
-            "peak_decel_mps2": _max([a.peak_decel_mps2 for a in braking]),
-            "mean_peak_decel_mps2": _mean([a.peak_decel_mps2 for a in braking]),
-            "peak_jerk_mps3": _max([a.peak_jerk_mps3 for a in braking]),
+            "peak_decel_max_mps2": _max([a.peak_decel_mps2 for a in braking]),
+            "peak_decel_mean_mps2": _mean([a.peak_decel_mps2 for a in braking]),
+            "peak_jerk_max_mps3": _max([a.peak_jerk_mps3 for a in braking]),
             "hard_braking_mean_s": _mean([a.hard_braking_s for a in braking]),
             "brake_episodes": len(watches),
             "followed_episodes": len(followed),

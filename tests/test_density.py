@@ -217,7 +217,7 @@ def test_small_density_run_detects_brakes_and_measures(small_run) -> None:
     assert row["messages_delivered"] > 0, "equipped vehicles broadcast what they see"
     assert row["encounters"] > 0 and row["braking_avs"] > 0, "AVs meet pedestrians and brake"
     assert row["followed_episodes"] > 0 and math.isfinite(row["follower_min_gap_m"])
-    assert 0.0 < row["peak_decel_mps2"] <= 9.0 + 1e-6
+    assert 0.0 < row["peak_decel_mean_mps2"] <= row["peak_decel_max_mps2"] <= 9.0 + 1e-6
     # Headways leave SUMO room to insert every vehicle on time: the planned flow is the one driven.
     assert row["vehicles_departed"] >= row["vehicles_planned"] - 2
     assert row["depart_delay_max_s"] <= 0.5

@@ -58,7 +58,7 @@ def test_aggregate_pools_events_over_runs_and_skips_failures() -> None:
             "conflicts": [1, 0, 3, 9],
             "rear_end_conflicts": [0, 0, 1, 0],
             "followed_episodes": [2, 0, 3, 0],
-            "peak_decel_mps2": [8.0, math.nan, 9.0, 1.0],
+            "peak_decel_max_mps2": [8.0, math.nan, 9.0, 1.0],
             "error": ["", "", "", "SumoError: boom"],
         }
     )
@@ -67,7 +67,7 @@ def test_aggregate_pools_events_over_runs_and_skips_failures() -> None:
     assert row["collision_rate"] == pytest.approx(3 / 10)
     assert (row["collision_rate_events"], row["collision_rate_trials"]) == (3, 10)
     assert row["rear_end_conflict_rate"] == pytest.approx(1 / 5)
-    assert row["peak_decel_mps2_mean"] == pytest.approx(8.5) and row["peak_decel_mps2_n"] == 2
+    assert row["peak_decel_max_mps2_mean"] == pytest.approx(8.5) and row["peak_decel_max_mps2_n"] == 2
 
 
 def test_tolerance_is_the_largest_value_before_the_first_collision() -> None:
@@ -108,8 +108,10 @@ def test_report_of_a_paper_latency_sweep_states_the_tolerance(tmp_path: Path) ->
     _paper_sweep(tmp_path / "latency")
     written = write_findings(tmp_path)
     text = (tmp_path / "report.md").read_text()
-    assert "up to 0 s of latency" in text and "smallest at 70 mph" in text
-    assert "no tested value causes a collision at 30, 45 mph" in text
+    assert (
+        "`v2v`, paper scene, V2V latency (s) 0-2: no collision at any tested value at 30, 45 mph; at 70 mph no"
+        " collision up to 0 s of latency, the first at 1 s of latency (1 run, collided)." in text
+    )
     page = (tmp_path / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 2  # self-contained: lines and heatmap embedded
     assert all(path.exists() for path in written)

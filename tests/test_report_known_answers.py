@@ -1,0 +1,265 @@
+"""Known-answer tests of the report: stores with planted outcomes, and every headline sentence the
+report writes for them asserted word for word (analysis.findings)."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from analysis.aggregate import count_ci, identical, mean_ci, poisson_ci
+from analysis.findings import find_sweeps, safe_slug, write_findings
+from analysis.io import write_summary
+
+
+def _headlines(root: Path) -> list[str]:
+    """The report's findings, as written under '## Findings'."""
+    text = (root / "report.md").read_text()
+    block = text.split("## Findings\n\n", 1)[1].split("\n\n## ", 1)[0]
+    return [line[2:] for line in block.splitlines() if line.startswith("- ")]
+
+
+def _manifest(folder: Path, name: str, grid: dict, replications: int) -> None:
+    manifest = {"sweep": name, "description": "planted", "replications": replications, "grid": grid}
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+
+
+def _paper_row(speed: float, strategy: str, seed: int, collided: bool, **values: object) -> dict:
+    row = {
+        "run_id": f"{speed:g}mph_{strategy}_{seed}_{values.get('latency_s', 0.1)}_{values.get('loss_probability', 0)}",
+        "speed_mph": speed, "strategy": strategy, "latency_s": 0.1, "latency_distribution": "fixed",
+        "loss_probability": 0.0, "seed": seed, "collision": collided,
+        "impact_speed_mps": 12.5 if collided else math.nan, "min_gap_m": 0.0 if collided else 2.0,
+        "v2v_first_arrival_s": 5.0, "detected_time_s": 14.0, "detected_source": "v2v",
+        "first_ttc_s": 2.7, "max_pressure_bar": 150.0, "strike_time_s": 16.0, "error": "",
+    }  # fmt: skip
+    row.update(values)
+    return row
+
+
+def _readme_grid(folder: Path) -> None:
+    """The README's example sweep: 30, 50, 70 mph x latency 0.1, 0.5, 1 s x v2v, no_v2v, 3 seeds.
+    Planted: v2v collides at 70 mph with 1 s; no_v2v at 70 mph with every latency; the scene is
+    deterministic (each point's three seeds give identical results).
+    """
+    rows = []
+    for speed in (30.0, 50.0, 70.0):
+        for latency in (0.1, 0.5, 1.0):
+            for strategy in ("v2v", "no_v2v"):
+                hit = speed == 70.0 and (strategy == "no_v2v" or latency == 1.0)
+                for seed in (0, 11, 22):
+                    rows.append(_paper_row(speed, strategy, seed, hit, latency_s=latency))
+    folder.mkdir(parents=True)
+    write_summary(folder, rows)
+    grid = {
+        "scene.av_speed_mph": [30, 50, 70],
+        "v2v.latency_s": [0.1, 0.5, 1.0],
+        "run.strategy": ["v2v", "no_v2v"],
+    }
+    _manifest(folder, "latency", grid, 3)
+
+
+def test_the_readme_example_grid_states_each_strategys_tolerance_and_the_70_mph_failure(tmp_path) -> None:
+    _readme_grid(tmp_path / "example")
+    write_findings(tmp_path / "example")
+    assert _headlines(tmp_path / "example") == [
+        "`no_v2v`, paper scene, V2V latency (s) 0.1-1: no collision at any tested value at 30, 50 mph;"
+        " at 70 mph a collision at every tested value: it tolerates none of them.",
+        "`v2v`, paper scene, V2V latency (s) 0.1-1: no collision at any tested value at 30, 50 mph;"
+        " at 70 mph no collision up to 0.5 s of latency, the first at 1 s of latency (3 identical runs, all"
+        " collided: one deterministic outcome).",
+    ]
+    text = (tmp_path / "example" / "report.md").read_text()
+    # Deterministic replications are one outcome: no interval anywhere in the tables.
+    assert "3 identical runs, no collision" in text and "[0.0 %" not in text
+
+
+def test_a_speed_that_tolerates_no_tested_value_is_said_so(tmp_path) -> None:
+    rows = []
+    for speed, latencies_hit in (
+        (30.0, ()),
+        (60.0, (0.5, 1.0)),
+        (70.0, (0.25, 1.0)),
+        (75.0, (0.25, 0.5, 1.0)),
+    ):
+        for latency in (0.25, 0.5, 1.0):
+            rows.append(_paper_row(speed, "v2v", 0, latency in latencies_hit, latency_s=latency))
+    folder = tmp_path / "lat"
+    folder.mkdir()
+    write_summary(folder, rows)
+    _manifest(folder, "lat", {"scene.av_speed_mph": [30, 60, 70, 75], "v2v.latency_s": [0.25, 0.5, 1.0]}, 1)
+    write_findings(folder)
+    assert _headlines(folder) == [
+        "`v2v`, paper scene, V2V latency (s) 0.25-1: no collision at any tested value at 30 mph;"
+        " at 60 mph no collision up to 0.25 s of latency, the first at 0.5 s of latency (1 run, collided);"
+        " at 70 mph a collision already at the smallest tested value, 0.25 s of latency (1 run, collided):"
+        " it tolerates none of the tested values; at 75 mph a collision at every tested value: it tolerates"
+        " none of them."
+    ]
+
+
+def test_random_replications_are_samples_with_intervals(tmp_path) -> None:
+    # Loss draws random numbers: the seeds differ, and the counts get Wilson intervals.
+    rows = []
+    for loss in (0.0, 0.9):
+        for seed in range(10):
+            hit = loss == 0.9 and seed < 2
+            rows.append(
+                _paper_row(
+                    70.0, "v2v", seed, hit, loss_probability=loss, min_gap_m=0.0 if hit else 1.0 + seed
+                )
+            )
+    folder = tmp_path / "loss"
+    folder.mkdir()
+    write_summary(folder, rows)
+    _manifest(folder, "loss", {"scene.av_speed_mph": [70], "v2v.loss_probability": [0.0, 0.9]}, 10)
+    write_findings(folder)
+    assert _headlines(folder) == [
+        "`v2v`, paper scene, V2V loss probability 0-0.9: at 70 mph no collision up to a loss probability of 0,"
+        " the first at a loss probability of 0.9 (2 of 10 runs collided)."
+    ]
+    text = (folder / "report.md").read_text()
+    assert "[5.7 %, 51.0 %]" in text  # the Wilson interval of 2/10
+
+
+def _table2_sweep(folder: Path, replications: int = 1) -> None:
+    rows = []
+    impacts = {60.0: 6.3, 65.0: 10.5, 70.0: 13.9}
+    for speed in [float(s) for s in range(10, 75, 5)]:
+        for strategy in ("v2v", "no_v2v"):
+            hit = strategy == "no_v2v" and speed in impacts
+            for seed in range(replications):
+                rows.append(
+                    _paper_row(
+                        speed, strategy, seed, hit,
+                        detected_time_s=100.0 / speed + (0.0 if strategy == "v2v" else 0.5 + speed / 100),
+                        first_ttc_s=2.6 + speed / 1000 if strategy == "v2v" else 1.5 + 1 / speed,
+                        max_pressure_bar=140.0 + speed / 5 if strategy == "v2v" else 160.0 + speed / 2,
+                        impact_speed_mps=impacts.get(speed, math.nan) if hit else math.nan,
+                    )
+                )  # fmt: skip
+    folder.mkdir(parents=True)
+    write_summary(folder, rows)
+    grid = {"scene.av_speed_mph": list(range(10, 75, 5)), "run.strategy": ["v2v", "no_v2v"]}
+    _manifest(folder, "paper", grid, replications)
+
+
+@pytest.mark.parametrize("replications", [1, 3])
+def test_the_paper_grid_states_table_2s_findings(tmp_path, replications) -> None:
+    _table2_sweep(tmp_path / "paper", replications)
+    write_findings(tmp_path / "paper")
+    assert _headlines(tmp_path / "paper") == [
+        "`no_v2v`, paper scene: a collision at 60-70 mph (impact speeds 6.3, 10.5, 13.9 m/s), none at 10-55 mph;"
+        " peak brake pressure 165-195 bar.",
+        "`v2v`, paper scene: no collision at any of the 13 tested speeds (10-70 mph); peak brake pressure 142-154 bar.",
+        "V2V gives the AV a valid TTC 0.60-1.20 s before its own sensor does at every tested speed; the first"
+        " valid TTC is 2.61-2.67 s with V2V and 1.51-1.60 s without.",
+    ]
+    text = (tmp_path / "paper" / "report.md").read_text()
+    assert "No findings" not in text
+    assert "| 45 | 2.22 / 7.82 |" in text  # our Table 2 beside the paper's, formatted
+    assert "nan" not in text.lower()
+    assert ("replications gave identical results" in text) == (replications > 1)
+
+
+def test_a_report_without_finished_runs_says_so(tmp_path) -> None:
+    folder = tmp_path / "failed"
+    folder.mkdir()
+    write_summary(folder, [_paper_row(45.0, "v2v", 0, False, error="SumoError: boom")])
+    write_findings(folder)
+    assert _headlines(folder) == ["No findings: no finished runs."]
+
+
+def _density_row(
+    speed: float, strategy: str, seed: int, collisions: int, encounters: int, **values: object
+) -> dict:
+    row = {
+        "run_id": f"density_{speed:g}_{strategy}_{seed}", "scenario": "density", "speed_mph": speed,
+        "strategy": strategy, "seed": seed, "collisions": collisions, "encounters": encounters,
+        "conflicts": 1, "standstill_contacts": 0, "rear_end_conflicts": 0, "followed_episodes": 2,
+        "messages_sent": 100, "error": "",
+    }  # fmt: skip
+    row.update(values)
+    return row
+
+
+def test_density_strategies_are_compared_speed_by_speed(tmp_path) -> None:
+    rows = []
+    for seed in range(4):
+        rows.append(_density_row(20.0, "no_v2v", seed, 0, 20))
+        rows.append(_density_row(20.0, "v2v", seed, 0, 20))
+        rows.append(_density_row(50.0, "no_v2v", seed, 5, 10))
+        rows.append(_density_row(50.0, "v2v", seed, 0, 10))
+    folder = tmp_path / "strategies"
+    folder.mkdir()
+    write_summary(folder, rows)
+    _manifest(folder, "s", {"scene.av_speed_mph": [20, 50], "run.strategy": ["no_v2v", "v2v"]}, 4)
+    write_findings(folder)
+    (headline,) = _headlines(folder)
+    # Worked by hand: Wilson 0/n has upper bound z^2 / (n + z^2) (4.6 % for 80, 8.8 % for 40, 3.1 %
+    # for 120); 20/40 is [35.2 %, 64.8 %] (every run 5/10: no extra variance, design effect 1).
+    # Pooled no_v2v, 20/120 over 8 runs whose residuals e - p t are -3.33 (x4) and +3.33 (x4):
+    # clustered variance 8/7 x 88.9 / 120^2 = 0.00705 against the binomial 0.00116, design effect
+    # 6.10, so Wilson on 120 / 6.10 = 19.7 trials: [6.1 %, 38.1 %].
+    assert headline == (
+        "Random traffic, AV-pedestrian collisions per encounter, `v2v` against `no_v2v`, speed by speed:"
+        " 20 mph 0.0 % [0.0 %, 4.6 %] (0/80) against 0.0 % [0.0 %, 4.6 %] (0/80);"
+        " 50 mph 0.0 % [0.0 %, 8.8 %] (0/40) against 50.0 % [35.2 %, 64.8 %] (20/40)."
+        " Lower with `v2v` at 50 mph; at the other speeds the 95 % intervals overlap"
+        " (all speeds pooled: 0.0 % [0.0 %, 3.1 %] (0/120) against 16.7 % [6.1 %, 38.1 %] (20/120))."
+    )
+
+
+def test_counts_never_get_negative_intervals(tmp_path) -> None:
+    # The issue's case: a mean count with a t interval of [-15300, 52448]; counts get Poisson ones.
+    sent = [100, 40000, 100, 100, 52000, 100]
+    assert mean_ci(sent)[1] < 0
+    mean, low, high, n = count_ci(sent)
+    assert n == 6 and 0 < low < mean < high
+    # Garwood's exact values; no dispersion: the plain Poisson interval of the total.
+    assert poisson_ci(0) == pytest.approx((0.0, 3.6889), abs=1e-4)
+    assert poisson_ci(10) == pytest.approx((4.7954, 18.3904), abs=1e-4)
+    assert count_ci([10]) == pytest.approx((10.0, 4.7954, 18.3904, 1), abs=1e-4)
+    assert count_ci([5, 5]) == pytest.approx((5.0, 4.7954 / 2, 18.3904 / 2, 2), abs=1e-4)
+    rows = [_density_row(30.0, "v2v", seed, 0, 5, messages_sent=value) for seed, value in enumerate(sent)]
+    folder = tmp_path / "counts"
+    folder.mkdir()
+    write_summary(folder, rows)
+    _manifest(folder, "c", {"run.strategy": ["v2v"]}, 6)
+    write_findings(folder)
+    text = (folder / "report.md").read_text()
+    found = re.search(r"sent (\d+) \[(-?\d+), (-?\d+)\]", text)
+    assert found is not None and int(found.group(2)) > 0
+
+
+def test_identical_means_every_outcome_column() -> None:
+    a = pd.DataFrame(
+        {"run_id": ["a", "b"], "seed": [0, 9], "collision": [True, True], "min_gap_m": [0.0, 0.0]}
+    )
+    assert identical(a)
+    assert not identical(a.assign(min_gap_m=[0.0, 1e-9]))
+    assert not identical(a.iloc[:1])
+
+
+def test_figures_are_named_after_the_folder_never_a_files_name(tmp_path) -> None:
+    # Two sweeps calling themselves the same, one of them with a name that climbs out of the folder.
+    for folder, name in (("first", "../../escape"), ("second", "../../escape")):
+        _readme_grid(tmp_path / "root" / folder)
+        manifest = json.loads((tmp_path / "root" / folder / "manifest.json").read_text())
+        (tmp_path / "root" / folder / "manifest.json").write_text(json.dumps({**manifest, "sweep": name}))
+    written = write_findings(tmp_path / "root")
+    figures = sorted(p.name for p in (tmp_path / "root" / "figures").iterdir())
+    assert figures == sorted(
+        f"{f}_{s}_{k}.png"
+        for f in ("first", "second")
+        for s in ("no_v2v", "v2v")
+        for k in ("heatmap", "lines")
+    )
+    assert all(path.resolve().is_relative_to((tmp_path / "root").resolve()) for path in written)
+    assert not (tmp_path / "escape").exists() and not any(tmp_path.glob("**/escape*"))
+    assert [s.slug for s in find_sweeps(tmp_path / "root")] == ["first", "second"]
+    assert safe_slug("../../x y") == "x_y" and safe_slug("..") == "sweep"
