@@ -1,0 +1,31 @@
+"""The README's example sweep, run as written: its report states each strategy's outcome per speed,
+the 70 mph failure with V2V at 1 s of latency included."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_the_readmes_example_sweep_reports_the_70_mph_failure(tmp_path) -> None:
+    found = re.search(r"```toml\n(name = \"latency\".*?)```", README.read_text(), re.S)
+    assert found is not None, "the README's example sweep definition"
+    definition = tmp_path / "example.toml"
+    definition.write_text(found.group(1))
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [sys.executable, "-m", "scenarios.cli", "sweep", str(definition), "--out", str(out), "--jobs", "2", "--quiet"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    text = (out / "report.md").read_text()
+    assert (
+        "`v2v`, paper scene, V2V latency (s) 0.1-1: no collision at any tested value at 30, 50 mph; at 70 mph no"
+        " collision up to 0.5 s of latency, the first at 1 s of latency (3 identical runs, all collided: one"
+        " deterministic outcome)." in text
+    )
+    assert "`no_v2v`, paper scene, V2V latency (s) 0.1-1:" in text
