@@ -41,8 +41,8 @@ BATCH_MIN_PAIRS = 8
 
 class FleetArrays(NamedTuple):
     """Every vehicle of a snapshot as arrays (row i = vehicles[i]): heading unit (V, 2), footprint
-    centre (V, 2), length and width (V,), half-diagonal (V,), sensor origin (V, 2) and the unit's
-    view axis (V, 2), in metres.
+    centre (V, 2), length and width (V,), half-diagonal (V,), sensor origin (V, 2), the unit's
+    view axis (V, 2) and the front bumper (V, 2), in metres.
     """
 
     unit: FloatArray
@@ -53,17 +53,29 @@ class FleetArrays(NamedTuple):
     origin: FloatArray
     height: FloatArray
     view: FloatArray
+    front: FloatArray
 
 
-def fleet_arrays(vehicles: tuple[VehicleState, ...], config: SensorConfig) -> FleetArrays:
+def fleet_arrays(
+    vehicles: tuple[VehicleState, ...], config: SensorConfig, like: FleetArrays | None = None
+) -> FleetArrays:
     """The vehicles as arrays, with the same arithmetic as VehicleState.centre, sensor_origin and
-    view_axis.
+    view_axis. `like`: the same vehicles' arrays for another sensor unit, whose bodies are reused
+    (only the mount and the view axis differ between units).
     """
-    _, xs, ys, headings, _, _, lengths, widths, heights = zip(*vehicles, strict=True)
-    unit = np.array([heading_unit(h) for h in headings])
-    front = np.column_stack([xs, ys])
-    length = np.array(lengths)
-    width = np.array(widths)
+    headings = [v.heading_deg for v in vehicles]
+    if like is not None:
+        unit, front, length, width = like.unit, like.front, like.length, like.width
+        centre, reach, height = like.centre, like.reach, like.height
+    else:
+        _, xs, ys, _, _, _, lengths, widths, heights = zip(*vehicles, strict=True)
+        unit = np.array([heading_unit(h) for h in headings])
+        front = np.column_stack([xs, ys])
+        length = np.array(lengths)
+        width = np.array(widths)
+        centre = front - unit * (length / 2.0)[:, None]
+        reach = 0.5 * np.sqrt(length * length + width * width)
+        height = np.array(heights, dtype=float)
     left = np.stack([-unit[:, 1], unit[:, 0]], axis=1)
     if config.mount_side == "centre":
         lateral: FloatArray | float = config.mount_lateral_m
@@ -73,13 +85,14 @@ def fleet_arrays(vehicles: tuple[VehicleState, ...], config: SensorConfig) -> Fl
     view = unit if config.yaw_deg == 0.0 else np.array([heading_unit(h - config.yaw_deg) for h in headings])
     return FleetArrays(
         unit=unit,
-        centre=front - unit * (length / 2.0)[:, None],
+        centre=centre,
         length=length,
         width=width,
-        reach=0.5 * np.sqrt(length * length + width * width),
+        reach=reach,
         origin=front + unit * config.mount_forward_m + left * lateral,
-        height=np.array(heights, dtype=float),
+        height=height,
         view=view,
+        front=front,
     )
 
 
@@ -192,9 +205,12 @@ class SensorSuite:
         self.sensors: dict[str, PedestrianSensor] = {}
         self._tracking: set[str] = set()
 
-    def observe(self, snapshot: WorldSnapshot) -> dict[str, list[Detection]]:
+    def observe(
+        self, snapshot: WorldSnapshot, shared: _SharedFleet | None = None
+    ) -> dict[str, list[Detection]]:
         """Update every due sensor: {vehicle id: confirmed detections} for those that updated with
         something in view or being confirmed (a sensor left out detected nothing now nor before).
+        `shared`: the snapshot's vehicle arrays, built once for all of a vehicle's units.
         """
         time_s = snapshot.time_s
         equipped = self._equipped
@@ -216,7 +232,7 @@ class SensorSuite:
                 sensor = sensors[vehicle_id] = PedestrianSensor(vehicle_id, self.config, rng=self.rng)
             if sensor.due(time_s):
                 due_rows.append(row)
-        shares = self._shares(snapshot, due_rows)
+        shares = self._shares(snapshot, due_rows, shared)
         peds = snapshot.pedestrians
         result: dict[str, list[Detection]] = {}
         period_s = self.config.update_period_s
@@ -235,7 +251,9 @@ class SensorSuite:
         self._tracking = {vid for vid in self._tracking | set(result) if sensors[vid].visible_since_s}
         return result
 
-    def _shares(self, snapshot: WorldSnapshot, due_rows: list[int]) -> dict[int, dict[str, float]]:
+    def _shares(
+        self, snapshot: WorldSnapshot, due_rows: list[int], shared: _SharedFleet | None = None
+    ) -> dict[int, dict[str, float]]:
         """{observer row: {pedestrian id: visible share}} for the pairs that see something (others 0)."""
         peds = snapshot.pedestrians
         if not peds or not due_rows:
@@ -254,7 +272,7 @@ class SensorSuite:
                         pair_obs.append(row)
                         pair_ped.append(p)
         else:
-            fleet = fleet_arrays(vehicles, config)
+            fleet = shared.arrays(config) if shared is not None else fleet_arrays(vehicles, config)
             rows = np.array(due_rows)
             origins = fleet.origin[rows]
             centres = np.array([(ped.x_m, ped.y_m) for ped in peds])
@@ -287,12 +305,27 @@ class SensorSuite:
                     shares.setdefault(row, {})[peds[p].ped_id] = value
             return shares
         if fleet is None:
-            fleet = fleet_arrays(vehicles, config)
+            fleet = shared.arrays(config) if shared is not None else fleet_arrays(vehicles, config)
         values = visible_shares_batch(vehicles, np.array(pair_obs), np.array(pair_ped), peds, config, fleet)
         for row, p, value in zip(pair_obs, pair_ped, values.tolist(), strict=True):
             if value > 0.0:
                 shares.setdefault(row, {})[peds[p].ped_id] = value
         return shares
+
+
+class _SharedFleet:
+    """One snapshot's vehicle arrays, built at most once and shared by a vehicle set's units."""
+
+    def __init__(self, vehicles: tuple[VehicleState, ...]) -> None:
+        self._vehicles = vehicles
+        self._first: FleetArrays | None = None
+
+    def arrays(self, config: SensorConfig) -> FleetArrays:
+        """The arrays with `config`'s mount and view axis."""
+        if self._first is None:
+            self._first = fleet_arrays(self._vehicles, config)
+            return self._first
+        return fleet_arrays(self._vehicles, config, like=self._first)
 
 
 class SensorSet:
@@ -343,8 +376,9 @@ class SensorSet:
         time_s = snapshot.time_s
         count = len(self.units)
         updated: set[str] = set()
+        shared = _SharedFleet(snapshot.vehicles)
         for index, suite in enumerate(self.units):
-            for vehicle_id, detections in suite.observe(snapshot).items():
+            for vehicle_id, detections in suite.observe(snapshot, shared).items():
                 self._reports.setdefault(vehicle_id, [[] for _ in range(count)])[index] = detections
                 updated.add(vehicle_id)
         result: dict[str, list[Detection]] = {}
