@@ -117,6 +117,8 @@ def summarise(
       the other did not.
     - min_gap_m: the smallest footprint clearance; min_distance_m: the smallest distance between the
       AV's sphere centre and the pedestrian's centre.
+    - max_pressure_bar: eq. 18's largest command (the post-contact rule's P_max left out: it is no
+      decision of the braking law); max_applied_pressure_bar and max_decel_mps2 over every step.
     - stop_gap_m: if the AV ended at rest without contact, the distance along the road from its
       front bumper to the near edge of the pedestrian's path: the crossing centreline minus the
       pedestrian's half-extent along the road (it walks across the road, so its half-width);
@@ -156,7 +158,7 @@ def summarise(
         "min_distance_m": float(series["distance_m"].min()),
         "min_gap_m": float(series["gap_m"].min()),
         "max_decel_mps2": max(0.0, float(-series["av_accel_mps2"].min())),
-        "max_pressure_bar": float(series["pressure_bar"].max()),
+        "max_pressure_bar": float(series.loc[~series["post_contact"].astype(bool), "pressure_bar"].max()),
         "max_applied_pressure_bar": float(series["applied_pressure_bar"].max()),
         "final_speed_mps": final_speed,
         "stop_gap_m": stop_gap,

@@ -208,3 +208,9 @@ def test_after_a_collision_the_av_brakes_at_full_pressure_to_rest() -> None:
     v0 = summary["impact_speed_mps"]
     travelled = after["av_x_m"].iloc[-1] - after["av_x_m"].iloc[0]
     assert travelled == pytest.approx(v0 * v0 / (2 * 9.0), abs=v0 * 0.02)
+    # The peak pressure is the braking law's (eq. 18 at the smallest TTC before the contact), not
+    # the post-contact rule's P_max.
+    before = series[series["t_s"] < summary["collision_time_s"]]
+    law = (10.0 - before.loc[before["ttc_s"] <= 10.0, "ttc_s"].clip(lower=0.0)) / 10.0 * 200.0
+    assert summary["max_pressure_bar"] == pytest.approx(law.max(), abs=1e-9) and law.max() < 200.0
+    assert summary["max_applied_pressure_bar"] == 200.0
