@@ -62,7 +62,8 @@ class SceneConfig:
       geometry), which is not the paper's fully occluded case.
     - strike_lateral_m = 0: where the pedestrian's centre is, measured from the AV's right side towards
       its left, when an unbraked AV's front bumper reaches the crossing's centreline. 0 puts half the
-      pedestrian's body in the AV's path: the latest entry that still gives a strike (the worst case).
+      pedestrian's body in the AV's path: a placement that gives a strike, not the result of a search
+      for the worst one (other valid placements make the AV's own warning shorter).
     - transmitter_settle_s = 1: the transmitter is at rest this long before the pedestrian walks.
     - ped_notice_s = 1: the pedestrian stands at the kerb this long before the transmitter has to
       start braking for it.
