@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +34,7 @@ from matplotlib.patches import Ellipse, Rectangle
 from matplotlib.transforms import ScaledTranslation
 from PIL import Image
 
-from analysis.io import MANIFEST_FILE, read_series, read_summary, series_path
+from analysis.io import MANIFEST_FILE, atomic_write, read_series, read_summary, series_path
 from scenarios.config import MPH_TO_MPS, RunConfig, apply_overrides
 from sumo_net import build_network, read_geometry
 from sumo_net.geometry import RoadGeometry
@@ -716,14 +714,8 @@ def animate_run(
         writer = _PalettePillowWriter(fps=fps, palette=scene.palette)
     else:  # h264 in yuv420p (matplotlib's default) needs even frame sizes: pad by a pixel if odd
         writer = FFMpegWriter(fps=fps, extra_args=["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"])
-    out_file.parent.mkdir(parents=True, exist_ok=True)
-    handle, name = tempfile.mkstemp(prefix=f".{out_file.stem}.", suffix=out_file.suffix, dir=out_file.parent)
-    os.close(handle)
-    tmp = Path(name)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; the result is an ordinary file
+
+    def render(tmp: Path) -> None:
         # The writer is driven directly (matplotlib's MovieWriter protocol): FuncAnimation.save would
         # draw every frame twice on an Agg canvas (draw_idle after the update, then the grab).
         with writer.saving(scene.figure, str(tmp), dpi):
@@ -732,9 +724,9 @@ def animate_run(
                 writer.grab_frame()
                 if progress is not None:
                     progress(number, len(rows))
-        os.replace(tmp, out_file)
+
+    try:
+        atomic_write(out_file, render)
     finally:
-        if tmp.exists():
-            tmp.unlink()
         scene.figure.clear()
     return out_file

@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +35,7 @@ from analysis.animation import (
     SIDEWALK_COLOUR,
     TX_COLOUR,
 )
-from analysis.io import MANIFEST_FILE, read_series, series_path, trajectories_path
+from analysis.io import MANIFEST_FILE, atomic_write, read_series, series_path, trajectories_path
 from scenarios.config import RunConfig, apply_overrides
 from sumo_net import build_network, read_geometry
 from sumo_net.geometry import RoadGeometry
@@ -290,14 +288,7 @@ def animate_encounter(
             where = f"{float(av['speed_mps'].iloc[0]):5.2f} m/s{side}"
         label.set_text(f"t = {t:6.2f} s   AV {av_id}: {where}")
 
-    out_file.parent.mkdir(parents=True, exist_ok=True)
-    handle, name = tempfile.mkstemp(prefix=f".{out_file.stem}.", suffix=".gif", dir=out_file.parent)
-    os.close(handle)
-    tmp = Path(name)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
+    def render(tmp: Path) -> None:
         writer = PillowWriter(fps=fps)
         with writer.saving(figure, str(tmp), dpi):
             for number, t in enumerate(shown, start=1):
@@ -305,9 +296,9 @@ def animate_encounter(
                 writer.grab_frame()
                 if progress is not None:
                     progress(number, len(shown))
-        os.replace(tmp, out_file)
+
+    try:
+        atomic_write(out_file, render)
     finally:
-        if tmp.exists():
-            tmp.unlink()
         figure.clear()
     return out_file

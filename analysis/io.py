@@ -29,9 +29,11 @@ RUNS_DIR = "runs"
 
 
 def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    """Call `write(tmp)` on a temporary file beside `path`, then rename it onto `path`."""
+    """Call `write(tmp)` on a temporary file beside `path` (with its suffix, for writers that pick
+    the format by it), then rename it onto `path`.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, name = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
     os.close(handle)
     tmp = Path(name)
     try:

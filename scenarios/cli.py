@@ -401,36 +401,20 @@ def _animate(args: argparse.Namespace) -> int:
         if not args.quiet and (done == total or done % 50 == 0):
             print(f"frame {done}/{total}", file=sys.stderr, flush=True)
 
+    options: dict[str, Any] = dict(
+        fps=args.fps, start_s=args.start_s, end_s=args.end_s, frame_step=args.frame_step, progress=progress
+    )
     if args.encounter is not None or run_scenario(args.dir, args.run_id) == "density":
         name = (
             f"{args.run_id}_{args.encounter.replace(':', '_')}.gif"
             if args.encounter
             else f"{args.run_id}.gif"
         )
-        path = animate_encounter(
-            args.dir,
-            args.run_id,
-            args.encounter,
-            args.out if args.out is not None else args.dir / name,
-            fps=args.fps,
-            start_s=args.start_s,
-            end_s=args.end_s,
-            frame_step=args.frame_step,
-            progress=progress,
-        )
-        print(f"wrote {path}")
-        return EXIT_OK
-    out = args.out if args.out is not None else args.dir / f"{args.run_id}.gif"
-    path = animate_run(
-        args.dir,
-        args.run_id,
-        out,
-        fps=args.fps,
-        start_s=args.start_s,
-        end_s=args.end_s,
-        frame_step=args.frame_step,
-        progress=progress,
-    )
+        out = args.out if args.out is not None else args.dir / name
+        path = animate_encounter(args.dir, args.run_id, args.encounter, out, **options)
+    else:
+        out = args.out if args.out is not None else args.dir / f"{args.run_id}.gif"
+        path = animate_run(args.dir, args.run_id, out, **options)
     print(f"wrote {path}")
     return EXIT_OK
 
