@@ -9,7 +9,8 @@ Three kinds of measure:
   (quasi-Poisson: the total divided by max(1, variance / mean) is taken as Poisson, then scaled
   back), so it is never negative and is the plain Poisson interval when runs vary no more than
   Poisson counts do;
-- a rate of events among trials (collisions per encounter, rear-end conflicts per braking episode):
+- a rate of events among trials (collisions per encounter, rear-end conflicts per followed braking
+  episode, the encounters where V2V informed the AV first):
   pooled over the runs (sum of events / sum of trials, defined even where a run has no trials)
   with a 95 % Wilson score interval on the effective number of trials. Trials within one run share
   its traffic, so they are not independent: the design effect (Kish) of the runs as clusters, the
@@ -178,16 +179,21 @@ RATES: dict[str, tuple[str, str]] = {
     "collision_rate": ("collisions", "encounters"),
     "conflict_rate": ("conflicts", "encounters"),
     "rear_end_conflict_rate": ("rear_end_conflicts", "followed_episodes"),
+    "v2v_first_rate": ("v2v_first_encounters", "encounters"),
 }
 """Pooled rates: name -> (events column, trials column)."""
 
 MEANS: tuple[str, ...] = (
     "peak_decel_max_mps2", "peak_decel_mean_mps2", "peak_jerk_max_mps3", "hard_braking_mean_s",
     "follower_min_gap_m", "follower_min_ttc_s", "follower_max_drac_mps2", "lead_time_mean_s",
-    "v2v_first_share", "impact_speed_mean_mps", "impact_speed_max_mps", "min_ttc_s", "v2v_age_mean_s",
+    "impact_speed_mean_mps", "impact_speed_max_mps", "min_ttc_s", "v2v_age_mean_s",
     "depart_delay_mean_s",
 )  # fmt: skip
 """Per-run measures averaged over seeds (Student-t intervals)."""
+
+SIGNED: frozenset[str] = frozenset({"lead_time_mean_s"})
+"""The means that can be negative; every other one is of a quantity that cannot (a deceleration, a
+gap, a TTC, a time), and its t interval is cut off at 0."""
 
 COUNTS: tuple[str, ...] = (
     "encounters", "collisions", "standstill_contacts", "follower_contacts", "rear_end_collisions",
@@ -225,6 +231,8 @@ def aggregate(summary: pd.DataFrame, by: Sequence[str]) -> pd.DataFrame:
                 if name not in runs:
                     continue
                 mean, low, high, n = interval(runs[name].to_numpy(dtype=float))
+                if name not in SIGNED and math.isfinite(low):
+                    low = max(0.0, low)
                 row.update({f"{name}_mean": mean, f"{name}_low": low, f"{name}_high": high, f"{name}_n": n})
         rows.append(row)
     return pd.DataFrame(rows)

@@ -705,7 +705,7 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
     overall = aggregate(ok.assign(all="all"), ["all", "strategy"])
     bars = plots.grouped_bars(
         table, "speed_mph", "rear_end_conflict_rate", sweep.figure(figures, "rear_end"),
-        x_label="speed (mph)", y_label="rear-end conflicts per braking episode",
+        x_label="speed (mph)", y_label="rear-end conflicts per followed braking episode",
         title="Rear-end conflict rate by strategy (95 % Wilson intervals)",
     )  # fmt: skip
     by = {s: ok[ok["strategy"] == s] for s in _strategies(ok)}
@@ -722,7 +722,7 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
             + (f", impact speeds up to {impacts.max():.1f} m/s" if len(impacts) else "")
             + f"; standstill contacts {int(runs['standstill_contacts'].sum())};"
             f" conflicts (sphere TTC <= 1.5 s) per encounter {_row_rate(row, 'conflict_rate')};"
-            f" rear-end conflicts per braking episode {_row_rate(row, 'rear_end_conflict_rate')}, follower contacts"
+            f" rear-end conflicts per followed braking episode {_row_rate(row, 'rear_end_conflict_rate')}, follower contacts"
             f" {int(runs['follower_contacts'].sum())}, SUMO rear-end collisions"
             f" {int(runs['rear_end_collisions'].sum())} (an AV hit: {int(runs['av_rear_end_collisions'].sum())});"
             f" a braking AV's peak deceleration {_mean_text(row, 'peak_decel_mean_mps2')} m/s^2 (mean over a run's"
@@ -752,7 +752,7 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
         headlines.append(
             compare_by_speed(
                 ok, "v2v", "v2v_full_brake", "rear_end_conflicts", "followed_episodes",
-                "Does proportional braking lower the risk behind? Rear-end conflicts per braking episode",
+                "Does proportional braking lower the risk behind? Rear-end conflicts per followed braking episode",
             )
         )  # fmt: skip
         decel = []
@@ -778,7 +778,7 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
                 "runs": int(row["runs"]),
                 "collisions / encounters": _row_rate(row, "collision_rate"),
                 "conflicts (TTC <= 1.5 s)": _pct(row["conflict_rate"]),
-                "rear-end conflicts / episodes": _row_rate(row, "rear_end_conflict_rate"),
+                "rear-end conflicts / followed episodes": _row_rate(row, "rear_end_conflict_rate"),
                 "braking AV peak decel (m/s^2)": _mean_text(row, "peak_decel_mean_mps2"),
                 "largest peak jerk (m/s^3)": _mean_text(row, "peak_jerk_max_mps3", 0),
                 "follower min TTC (s)": _mean_text(row, "follower_min_ttc_s"),
@@ -788,8 +788,8 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
         )  # fmt: skip
     section.blocks += [
         Bullets(tuple(headlines + bullets)),
-        Image(panels, "By strategy against speed: pedestrian collisions per encounter and rear-end conflicts per braking episode (95 % Wilson bands, pooled over seeds); a braking AV's peak deceleration (mean over a run's braking AVs, then over seeds) and the smallest follower TTC (95 % t bands over seeds)."),
-        Image(bars, "Rear-end conflicts (follower TTC <= 1.5 s or DRAC > 3.35 m/s^2) per braking episode, by strategy and speed."),
+        Image(panels, "By strategy against speed: pedestrian collisions per encounter and rear-end conflicts per followed braking episode (95 % Wilson bands, pooled over seeds); a braking AV's peak deceleration (mean over a run's braking AVs, then over seeds) and the smallest follower TTC (95 % t bands over seeds)."),
+        Image(bars, "Rear-end conflicts (follower TTC <= 1.5 s or DRAC > 3.35 m/s^2) per followed braking episode (one with a vehicle behind), by strategy and speed."),
         Table(pd.DataFrame(rows)),
     ]  # fmt: skip
     return section
@@ -919,9 +919,9 @@ def density_param_section(sweep: SweepData, param: str, figures: Path) -> Sectio
                 "collisions / encounters": _row_rate(row, "collision_rate"),
                 "conflicts": _pct(row["conflict_rate"]),
                 "encounters per run": _mean_text(row, "encounters", 1),
-                "V2V first": _mean_text(row, "v2v_first_share"),
+                "V2V first": _row_rate(row, "v2v_first_rate") if "v2v_first_rate" in row else "n/a",
                 "lead time (s)": _mean_text(row, "lead_time_mean_s"),
-                "rear-end conflicts / episodes": _pct(row.get("rear_end_conflict_rate", math.nan)),
+                "rear-end conflicts / followed episodes": _pct(row.get("rear_end_conflict_rate", math.nan)),
                 "V2V delivered per run": _mean_text(row, "messages_delivered", 0),
             }
         )  # fmt: skip

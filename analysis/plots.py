@@ -227,7 +227,7 @@ def strategy_panels(table: pd.DataFrame, path: Path, *, title: str) -> Path:
     """
     panels = (
         ("collision_rate", "AV-pedestrian collisions per encounter"),
-        ("rear_end_conflict_rate", "rear-end conflicts per braking episode"),
+        ("rear_end_conflict_rate", "rear-end conflicts per followed braking episode"),
         ("peak_decel_mean_mps2_mean", "a braking AV's peak deceleration (m/s$^2$)"),
         ("follower_min_ttc_s_mean", "follower's smallest TTC (s)"),
     )

@@ -30,6 +30,7 @@ DENSITY_COLUMNS: tuple[str, ...] = (
     "equipped_planned", "avs_seen", "max_vehicles", "pedestrians", "encounters", "conflicts",
     "collisions", "collision_rate", "conflict_rate", "standstill_contacts", "impact_speed_mean_mps",
     "impact_speed_max_mps", "min_ttc_s", "min_gap_m", "lead_time_mean_s", "v2v_first_share",
+    "v2v_first_encounters",
     "braking_avs", "peak_decel_max_mps2", "peak_decel_mean_mps2", "peak_jerk_max_mps3",
     "hard_braking_mean_s",
     "brake_episodes", "followed_episodes", "follower_min_gap_m", "follower_min_ttc_s",

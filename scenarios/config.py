@@ -173,6 +173,7 @@ _ADDED_KEYS: dict[tuple[str, str], Any] = {
     ("sensor", "yaw_deg"): 0.0,
     # Not inert: its default (the near-field units) changes what a run sees, so run ids change.
     ("sensor", "extra_units"): (),
+    ("density", "lane_changes"): True,
     ("density", "lane_change_duration_s"): 0.0,
 }
 

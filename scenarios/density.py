@@ -23,6 +23,7 @@ import numpy as np
 from sumo_net.geometry import CrossingInfo, RoadGeometry, edge_at
 from v2v_controller.validation import (
     ConfigError,
+    require_bool,
     require_choice,
     require_in_range,
     require_int,
@@ -113,11 +114,24 @@ class DensityConfig:
     - rear_ttc_s = 1.5, rear_drac_mps2 = 3.35: a follower's conflict thresholds: car-following TTC at
       or under 1.5 s (Hayward's classic threshold), or a deceleration rate to avoid the crash above
       3.35 m/s^2 (Archer's DRAC threshold).
-    - lane_change_duration_s = 5: a lane change moves a vehicle sideways continuously over 5 s
-      (SUMO's --lanechange.duration; naturalistic lane changes take about 5-6 s on average, Toledo
-      & Zohar, "Modeling duration of lane changes", TRR 1999, 2007). SUMO's default, 0, moves a
-      vehicle a whole lane (3.66 m) sideways in one 0.02 s step, through anything beside it: a
-      pedestrian on the crossing was struck that way at up to 10 m/s.
+    - lane_changes = false: every vehicle holds its lane (SUMO's lane-change mode 0 from its
+      departure on, and again when an AV is handed back). SUMO's lane changes either move a
+      vehicle a whole lane (3.66 m) sideways in one 0.02 s step, through anything beside it (its
+      default; a pedestrian on the crossing was struck that way at up to 10 m/s), or, made
+      continuous, slide and turn a vehicle that stops mid-manoeuvre (measured over the 875 runs of
+      the shipped density sweeps: 5,085 steps of vehicles moving sideways at standstill, bodies
+      turned up to 53 degrees off their lane, three AV "standstill contacts" that were the AV's
+      body sliding into a pedestrian). Holding vehicles in lane keeps every footprint where its
+      lane puts it. Traffic still flows in all four lanes; a vehicle behind one stopped at the
+      crossing waits (passing a vehicle stopped at a crosswalk is unlawful: Uniform Vehicle Code
+      11-502(d)), and the AV that passes it in the next lane, the paper's case, still does.
+    - lane_change_duration_s = 5, with lane_changes = true: lane changes move a vehicle sideways
+      continuously over 5 s (SUMO's --lanechange.duration; naturalistic lane changes take about
+      5-6 s on average, Toledo & Zohar, "Modeling duration of lane changes", TRR 1999, 2007), at
+      most 0.1 x its speed sideways and not at all at rest (SUMO's lcMaxSpeedLatFactor and
+      lcMaxSpeedLatStanding; an AV under the controller's command likewise). SUMO does not keep
+      to those bounds everywhere: a vehicle it stops mid-manoeuvre (for a pedestrian) can still
+      slide; prefer the default for collision counts.
     All vehicles drive at the scene's speed (`scene.av_speed_mph`), pedestrians walk at
     `scene.ped_speed_mps`.
     """
@@ -140,6 +154,7 @@ class DensityConfig:
     resume_clear_m: float = 20.0
     rear_ttc_s: float = 1.5
     rear_drac_mps2: float = 3.35
+    lane_changes: bool = False
     lane_change_duration_s: float = 5.0
 
     def __post_init__(self) -> None:
@@ -176,7 +191,8 @@ class DensityConfig:
         require_non_negative("density.resume_clear_m", self.resume_clear_m)
         require_positive("density.rear_ttc_s", self.rear_ttc_s)
         require_positive("density.rear_drac_mps2", self.rear_drac_mps2)
-        require_non_negative("density.lane_change_duration_s", self.lane_change_duration_s)
+        require_bool("density.lane_changes", self.lane_changes)
+        require_positive("density.lane_change_duration_s", self.lane_change_duration_s)
 
 
 class PlannedVehicle(NamedTuple):
@@ -396,6 +412,9 @@ def density_routes_xml(plan: DensityPlan, geometry: RoadGeometry) -> str:
             f'length="{body.length_m}" width="{body.width_m}" height="{body.height_m}" minGap="{MIN_GAP_M}"'
             f' accel="{body.accel_mps2}" decel="{body.decel_mps2}"'
             f' emergencyDecel="{body.emergency_decel_mps2}" maxSpeed="{speed}" sigma="0" speedDev="0"'
+            # With lane changes on (DensityConfig.lane_changes): no sideways motion at rest, at
+            # most 0.1 x the speed while moving.
+            ' lcMaxSpeedLatStanding="0" lcMaxSpeedLatFactor="0.1"'
         )
         v_class = "truck" if name == "truck" else "delivery" if name == "van" else "passenger"
         lines.append(f'  <vType id="{name}" vClass="{v_class}" {common}/>')

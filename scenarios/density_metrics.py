@@ -377,6 +377,7 @@ class DensityMetrics:
             "min_gap_m": _min([r.min_gap_m for r in encounters]),
             "lead_time_mean_s": _mean(leads),
             "v2v_first_share": len(v2v_first) / len(encounters) if encounters else math.nan,
+            "v2v_first_encounters": len(v2v_first),
             "braking_avs": len(braking),
             "peak_decel_max_mps2": _max([a.peak_decel_mps2 for a in braking]),
             "peak_decel_mean_mps2": _mean([a.peak_decel_mps2 for a in braking]),

@@ -129,7 +129,8 @@ def run_density(
     walking: dict[str, PlannedPedestrian] = {}
     controlled: set[str] = set()
     steps = 0
-    options = SumoOptions(step_s, config.run.seed, lane_change_duration_s=density.lane_change_duration_s)
+    continuous = density.lane_change_duration_s if density.lane_changes else 0.0
+    options = SumoOptions(step_s, config.run.seed, lane_change_duration_s=continuous)
     with SumoSession(net_path, density_routes_xml(plan, geometry), options, backend) as sim:
         sim.prune_arrivals()
         if watch and controller and recorder is None:
@@ -143,6 +144,10 @@ def run_density(
             time_s = sim.step()
             stepped = time.perf_counter()
             steps += 1
+            departed = sim.departures()
+            if not density.lane_changes:
+                for vehicle_id, _ in departed:
+                    sim.hold_lane(vehicle_id)
             if not controller:
                 if step_times is not None:
                     step_times.append((stepped - started, stepped - started, 0, 0))
@@ -157,7 +162,7 @@ def run_density(
                         sim.take_control(av_id, FOLLOWING_SPEED_MODE)
                         controlled.add(av_id)
                         metrics.brake_started(av_id, time_s)
-                    sim.set_speed(av_id, decision.cmd_speed_mps)
+                    _command(sim, av_id, decision.cmd_speed_mps, density.lane_changes)
                 elif av_id in controlled:
                     av_controller = cosim.controllers[av_id]
                     if (
@@ -165,18 +170,18 @@ def run_density(
                         and av_controller.may_release
                         and av_controller.path_clear(snapshot, density.resume_clear_m)
                     ):
-                        sim.release_control(av_id)
+                        sim.release_control(av_id, density.lane_changes)
                         controlled.discard(av_id)
                         metrics.brake_released(av_id, time_s)
                     else:
                         # No decision, but still commanded: a lagging brake, or holding (eq. 17).
-                        sim.set_speed(av_id, decision.cmd_speed_mps)
+                        _command(sim, av_id, decision.cmd_speed_mps, density.lane_changes)
             truth = _true_motion(snapshot.pedestrians, walking)
             metrics.observe(time_s, snapshot.vehicles, truth, outcome, sim.vehicle_count())
             if recorder is not None:
                 recorder.record(time_s, snapshot.vehicles, truth)
             metrics.brake_decision_steps(outcome.decisions)
-            metrics.departures(sim.departures())
+            metrics.departures(departed)
             # Our footprint contacts are the collisions of record; a vehicle read only for sensing
             # has no speed in the snapshot, so it is read from SUMO at its contact (rare).
             metrics.footprint_contacts(
@@ -209,6 +214,15 @@ def run_density(
         loop_wall_s=loop_wall_s,
         trajectories=recorder.frame() if recorder is not None else None,
     )
+
+
+def _command(sim: SumoSession, av_id: str, speed_mps: float, lane_changes: bool) -> None:
+    """The controller's speed for the next step; with lane changes on, a lane change SUMO still
+    finishes under the command moves the AV sideways at most 0.1 x that speed.
+    """
+    sim.set_speed(av_id, speed_mps)
+    if lane_changes:
+        sim.cap_lateral_speed(av_id, 0.1 * speed_mps)
 
 
 def _place_pedestrians(

@@ -292,13 +292,17 @@ class SumoSession:
         self._sumo.vehicle.setSpeedMode(vehicle_id, speed_mode)
         self._sumo.vehicle.setLaneChangeMode(vehicle_id, 0)
 
-    def release_control(self, vehicle_id: str) -> None:
-        """Give the vehicle back to SUMO's own driver model (SUMO's default speed and lane-change
-        modes).
+    def release_control(self, vehicle_id: str, lane_changes: bool = True) -> None:
+        """Give the vehicle back to SUMO's own driver model (SUMO's default speed mode, and its
+        default lane-change mode, or none with `lane_changes` False).
         """
         self._sumo.vehicle.setSpeed(vehicle_id, -1.0)
         self._sumo.vehicle.setSpeedMode(vehicle_id, _DEFAULT_SPEED_MODE)
-        self._sumo.vehicle.setLaneChangeMode(vehicle_id, _DEFAULT_LANE_CHANGE_MODE)
+        self._sumo.vehicle.setLaneChangeMode(vehicle_id, _DEFAULT_LANE_CHANGE_MODE if lane_changes else 0)
+
+    def cap_lateral_speed(self, vehicle_id: str, speed_mps: float) -> None:
+        """The vehicle's largest sideways speed in a (continuous) lane change from now on (m/s)."""
+        self._sumo.vehicle.setMaxSpeedLat(vehicle_id, max(speed_mps, 1e-6))
 
     def hold_lane(self, vehicle_id: str) -> None:
         """No lane changes for a SUMO-driven vehicle (the scene has none)."""

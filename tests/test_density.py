@@ -260,11 +260,20 @@ def test_contacts_of_record_are_the_footprint_overlaps_in_the_trajectories(small
     assert row["sumo_disagreements"] >= len(found) - len(sumo) > 0
 
 
-def test_lane_changes_move_vehicles_sideways_continuously(small_run) -> None:
-    # SUMO's default lane change moves a vehicle 3.66 m sideways in one step; with
-    # density.lane_change_duration_s = 5 its front bumper moves 3.66 / 5 m/s sideways (0.0146 m per
-    # step; the body turns about it by the angle of that lateral speed).
+def test_vehicles_hold_their_lanes(small_run) -> None:
+    # density.lane_changes = false (the default): no vehicle moves sideways or turns, ever.
     vehicles = small_run.trajectories
+    vehicles = vehicles[vehicles["role"].isin(["av", "equipped", "plain"])]
+    assert set(vehicles["heading_deg"].round(9)) <= {90.0, 270.0}
+    assert (vehicles.groupby("id", observed=True)["y_m"].agg(lambda y: y.max() - y.min()) < 1e-9).all()
+
+
+def test_lane_changes_if_on_move_vehicles_sideways_continuously() -> None:
+    # SUMO's default lane change moves a vehicle 3.66 m sideways in one step; with
+    # density.lane_changes = true they take density.lane_change_duration_s = 5 s: the front bumper
+    # moves at most 3.66 / 5 m/s sideways (0.0146 m per step; the body turns about it).
+    result = run_density(_config(lane_changes=True), trajectories=True)
+    vehicles = result.trajectories
     vehicles = vehicles[vehicles["role"].isin(["av", "equipped", "plain"])].sort_values(["id", "t_s"])
     front_y = vehicles["y_m"] + np.cos(np.radians(vehicles["heading_deg"])) * vehicles["length_m"] / 2
     step = vehicles.assign(front_y=front_y).groupby("id", observed=True)[["t_s", "front_y"]].diff()

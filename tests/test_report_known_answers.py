@@ -263,3 +263,26 @@ def test_figures_are_named_after_the_folder_never_a_files_name(tmp_path) -> None
     assert not (tmp_path / "escape").exists() and not any(tmp_path.glob("**/escape*"))
     assert [s.slug for s in find_sweeps(tmp_path / "root")] == ["first", "second"]
     assert safe_slug("../../x y") == "x_y" and safe_slug("..") == "sweep"
+
+
+def test_shares_are_pooled_rates_and_non_negative_means_stay_non_negative() -> None:
+    from analysis.aggregate import aggregate
+
+    # V2V first in 0 of 10 encounters in one run and 3 of 10 in the other: pooled 3/20, never below 0.
+    summary = pd.DataFrame(
+        {
+            "speed_mph": [30.0, 30.0],
+            "strategy": ["v2v", "v2v"],
+            "encounters": [10, 10],
+            "v2v_first_encounters": [0, 3],
+            "follower_min_gap_m": [0.2, 9.0],  # a gap: its t interval would reach below 0
+            "lead_time_mean_s": [-2.0, 3.0],  # a lead time can be negative
+            "error": ["", ""],
+        }
+    )
+    row = aggregate(summary, ["speed_mph", "strategy"]).iloc[0]
+    assert row["v2v_first_rate"] == pytest.approx(0.15) and row["v2v_first_rate_low"] >= 0.0
+    assert (row["v2v_first_rate_events"], row["v2v_first_rate_trials"]) == (3, 20)
+    assert mean_ci([0.2, 9.0])[1] < 0.0 and row["follower_min_gap_m_low"] == 0.0
+    assert row["lead_time_mean_s_low"] == pytest.approx(mean_ci([-2.0, 3.0])[1])
+    assert row["lead_time_mean_s_low"] < 0.0
