@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import sys
 from collections.abc import Iterable
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -26,10 +27,11 @@ from typing import Any
 
 import pandas as pd
 
+from analysis import io
 from analysis.io import atomic_write, series_path, trajectories_path, write_summary, write_text_atomic
 from analysis.summary import row_columns
 
-STORE_DIR = "store"
+STORE_DIR = io.STORE_DIR
 SUMMARY_PARQUET = "summary.parquet"
 STATUS_OK, STATUS_FAILED = "ok", "failed"
 
@@ -90,27 +92,55 @@ def write_record(
     return path
 
 
-def read_record(out_dir: Path, key: str) -> dict[str, Any] | None:
-    """A run's record, or None if the run has not finished."""
-    path = record_path(out_dir, key)
+def warn(message: str) -> None:
+    """A one-line warning on stderr (a damaged record, a rebuilt cache): the work goes on."""
+    print(f"v2v-sim: warning: {message}", file=sys.stderr, flush=True)
+
+
+def parse_record(path: Path) -> tuple[dict[str, Any] | None, str]:
+    """A record file as (record, "") if it is one, else (None, what is wrong with it)."""
     try:
-        return dict(json.loads(path.read_text()))
+        document = json.loads(path.read_bytes().decode("utf-8"))
     except FileNotFoundError:
+        return None, "missing"
+    except OSError as error:
+        return None, f"cannot be read ({error.strerror})"
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        return None, f"not a JSON record ({type(error).__name__})"
+    if not isinstance(document, dict):
+        return None, "not a JSON object"
+    for name, kind in (("key", str), ("status", str), ("row", dict), ("config", dict)):
+        if not isinstance(document.get(name), kind):
+            return None, f"its {name!r} is missing or not a {kind.__name__}"
+    if document["status"] not in (STATUS_OK, STATUS_FAILED):
+        return None, f"unknown status {document['status']!r}"
+    missing = [name for name in row_columns(document["row"]) if name not in document["row"]]
+    if missing:
+        return None, f"its row lacks {', '.join(missing[:3])}" + (" ..." if len(missing) > 3 else "")
+    return document, ""
+
+
+def read_record(out_dir: Path, key: str) -> dict[str, Any] | None:
+    """A run's record, or None if the run has not finished or its record cannot be read (then a
+    warning names the file: the run is treated as missing and runs again).
+    """
+    path = record_path(out_dir, key)
+    if not path.exists():
         return None
+    record, problem = parse_record(path)
+    if record is None:
+        warn(f"{path}: {problem}; the run runs again")
+    return record
 
 
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def finished_ok(out_dir: Path, key: str, run_id: str, trajectories: bool = False) -> bool:
-    """Whether the run finished without error and its series (and, if `trajectories`, its
-    trajectories) is the one its record was written with (so it is skipped when the sweep runs
-    again); a missing or replaced file means no.
+def files_match(out_dir: Path, record: dict[str, Any], run_id: str, trajectories: bool = False) -> bool:
+    """Whether the run's series (and, if `trajectories`, its trajectories) is the one its record was
+    written with; a missing or replaced file means no.
     """
-    record = read_record(out_dir, key)
-    if record is None or record["status"] != STATUS_OK:
-        return False
     series = series_path(out_dir, run_id)
     if not series.is_file() or record.get("series_sha256") != _sha256(series):
         return False
@@ -118,6 +148,18 @@ def finished_ok(out_dir: Path, key: str, run_id: str, trajectories: bool = False
         return True
     path = trajectories_path(out_dir, run_id)
     return path.is_file() and record.get("trajectories_sha256") == _sha256(path)
+
+
+def finished_ok(out_dir: Path, key: str, run_id: str, trajectories: bool = False) -> bool:
+    """Whether the run finished without error and its files are the ones its record was written
+    with. (A sweep trusts a record only after scenarios.sweep.trusted's further checks.)
+    """
+    record = read_record(out_dir, key)
+    return (
+        record is not None
+        and record["status"] == STATUS_OK
+        and files_match(out_dir, record, run_id, trajectories)
+    )
 
 
 def record_row(record: dict[str, Any]) -> dict[str, Any]:
@@ -137,12 +179,15 @@ def read_records(out_dir: Path) -> pd.DataFrame:
     """Every record in the store as a table: status, traceback and the summary row's columns."""
     rows = []
     for path in sorted((out_dir / STORE_DIR).glob("*.json")):
-        record = json.loads(path.read_text())
+        record, problem = parse_record(path)
+        if record is None:
+            warn(f"{path}: {problem}; left out")
+            continue
         rows.append(
             {
                 "key": record["key"],
                 "status": record["status"],
-                "traceback": record["traceback"],
+                "traceback": str(record.get("traceback", "")),
                 **record_row(record),
             }
         )

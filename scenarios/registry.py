@@ -7,6 +7,7 @@ from typing import Any, Protocol
 
 from scenarios.config import SCENARIOS
 from scenarios.density_run import run_density
+from scenarios.recheck import recheck_density_row, recheck_paper_row
 from scenarios.runner import RunResult, run_paper_scene
 from v2v_controller.validation import ConfigError
 
@@ -22,6 +23,13 @@ RUNNERS: dict[str, Runner] = {
     "density": run_density,
 }
 assert tuple(RUNNERS) == SCENARIOS, "every scenario family of the configuration needs its runner"
+
+RECHECKS: dict[str, Any] = {
+    "paper": recheck_paper_row,
+    "density": recheck_density_row,
+}
+"""Scenario family -> recheck(config, series, row) -> disagreeing columns (scenarios.recheck)."""
+assert tuple(RECHECKS) == SCENARIOS, "every scenario family needs its recheck"
 
 
 def runner_for(scenario: str) -> Runner:

@@ -12,7 +12,9 @@ import logging
 import math
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from collections import deque
@@ -23,11 +25,86 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from analysis.io import write_series, write_trajectories
-from analysis.store import finished_ok, package_version, read_record, record_row, run_key, write_record
+from analysis.io import read_series, remove_stray_temporaries, write_series, write_trajectories
+from analysis.store import (
+    STATUS_OK,
+    files_match,
+    package_version,
+    parse_record,
+    read_record,
+    record_path,
+    record_row,
+    run_key,
+    warn,
+    write_record,
+)
 from analysis.summary import DENSITY_COLUMNS, SUMMARY_COLUMNS, run_identity
 from scenarios.config import RunConfig
 from v2v_controller.validation import ConfigError
+
+RUN_TIMEOUT_S = 3600.0
+"""The default --run-timeout-s: a run still going after an hour is recorded as failed (the longest
+shipped run, a density run at 10 mph, takes well under a minute on one core)."""
+
+
+STOPPED_GRACE_S = 10.0
+"""A run times itself out inside its worker; a worker that has not answered this long after the
+limit (stopped, or stuck in C code) is killed and replaced by the sweep."""
+
+
+class RunTimeout(BaseException):
+    """A run exceeded its time limit. A BaseException, like KeyboardInterrupt, so that no
+    `except Exception` on the way (SUMO's adapter wraps its start-up errors) turns it into another
+    error; execute_run records it as the run's failure."""
+
+
+def trusted(out_dir: Path, key: str, config: RunConfig, trajectories: bool = False) -> bool:
+    """Whether the store's record of a run can stand for the run: it parses, its key and
+    configuration are this run's, its row has the schema and this run's id, it finished without
+    error, its files are the ones it was written with, and its row is what its series gives again
+    (scenarios.registry.RECHECKS). A record that fails a check is ignored with a one-line warning
+    and the run runs again; a failed run or a missing record simply runs again.
+    """
+    path = record_path(out_dir, key)
+    if not path.exists():
+        return False
+    record, problem = parse_record(path)
+    if record is None:
+        warn(f"{path}: {problem}; the run runs again")
+        return False
+    if record["status"] != STATUS_OK and record["row"].get("error"):
+        return False  # a failed run: run it again, nothing to warn about
+    problem = _record_problem(out_dir, record, key, config)
+    if problem:
+        warn(f"{path}: {problem}; the run runs again")
+        return False
+    # Written without trajectories (or they changed): it runs again to record them, no warning.
+    return not trajectories or files_match(out_dir, record, config.run_id(), trajectories=True)
+
+
+def _record_problem(out_dir: Path, record: dict[str, Any], key: str, config: RunConfig) -> str:
+    import json
+
+    from scenarios.registry import RECHECKS
+
+    row = record["row"]
+    if record["key"] != key:
+        return f"its key {record['key']!r} is not its file's"
+    if record["config"] != json.loads(json.dumps(config.to_dict())):
+        return "its configuration is not the run's"
+    if row.get("run_id") != config.run_id():
+        return f"its row's run_id {row.get('run_id')!r} is not {config.run_id()!r}"
+    if record["status"] != STATUS_OK or row.get("error"):
+        return "its status and its error disagree"
+    if not files_match(out_dir, record, config.run_id()):
+        return "its series is missing or not the one it was written with"
+    try:
+        wrong = RECHECKS[config.run.scenario](
+            config, read_series(out_dir, config.run_id()), record_row(record)
+        )
+    except Exception as error:  # an unreadable series is a damaged record like any other
+        return f"its series cannot be rechecked ({type(error).__name__})"
+    return f"its row disagrees with its series in {', '.join(wrong)}" if wrong else ""
 
 
 def failed_row(config: RunConfig, error: BaseException) -> dict[str, Any]:
@@ -53,27 +130,30 @@ def execute_run(
     cache_dir: Path | None = None,
     *,
     store_key: str | None = None,
+    run_timeout_s: float | None = None,
     **run_options: Any,
 ) -> dict[str, Any]:
     """Run one configuration and write its series; never raises: a failure becomes its row.
 
     With a `store_key`, the run's record (row, error, traceback) is written last, atomically, so a
-    killed sweep leaves only whole results. `run_options` go to the scenario's runner
-    (scenarios.registry).
+    killed sweep leaves only whole results. `run_timeout_s`: the run (and the writing of its files)
+    is stopped with RunTimeout after this long (SIGALRM, in a process's main thread), and recorded
+    as failed. `run_options` go to the scenario's runner (scenarios.registry).
     """
-    # Imported here so that a worker process loads the runners (and SUMO) only when it runs.
-    from scenarios.registry import runner_for
-
     traceback_text = ""
     series_file: Path | None = None
     trajectories_file: Path | None = None
     try:
-        result = runner_for(config.run.scenario)(config, cache_dir, **run_options)
-        series_file = write_series(out_dir, result.run_id, result.series)
-        if result.trajectories is not None:
-            trajectories_file = write_trajectories(out_dir, result.run_id, result.trajectories)
-        row = result.summary
-    except Exception as error:  # fault isolation: one bad run must not take the sweep down
+        with _time_limit(run_timeout_s):
+            # Imported here so that a worker process loads the runners (and SUMO) only when it runs.
+            from scenarios.registry import runner_for
+
+            result = runner_for(config.run.scenario)(config, cache_dir, **run_options)
+            series_file = write_series(out_dir, result.run_id, result.series)
+            if result.trajectories is not None:
+                trajectories_file = write_trajectories(out_dir, result.run_id, result.trajectories)
+            row = result.summary
+    except (Exception, RunTimeout) as error:  # fault isolation: one bad run must not take the sweep down
         row = failed_row(config, error)
         traceback_text = traceback.format_exc()
     if store_key is not None:
@@ -172,6 +252,7 @@ def run_many(
     retries: int = 0,
     scheduler: str | None = None,
     trajectories: bool = False,
+    run_timeout_s: float = RUN_TIMEOUT_S,
 ) -> list[dict[str, Any]]:
     """Run every configuration not yet in the store of `out_dir` (all of them with `force`), in
     `jobs` worker processes (in this process if jobs == 1), and return every run's row in the order
@@ -185,11 +266,19 @@ def run_many(
     Dask LocalCluster of `jobs` single-threaded worker processes. Workers must see `out_dir`.
     `trajectories`: every run also writes runs/<run_id>.trajectories.parquet (a run the store holds
     without them runs again).
+    `run_timeout_s`: a run still going after this long is recorded as failed (RunTimeout) and its
+    worker replaced (in processes and in this process; on Dask its own limits apply).
+
+    A record the store holds is used only if `trusted` accepts it. SIGINT and SIGTERM (raised here
+    as KeyboardInterrupt or another BaseException) end the workers before they propagate; a run cut
+    short leaves no record, so it runs again on resume.
     """
     if jobs < 1:
         raise ConfigError("--jobs", jobs, "must be an integer >= 1")
     if retries < 0:
         raise ConfigError("--retries", retries, "must be an integer >= 0")
+    if not run_timeout_s > 0:
+        raise ConfigError("--run-timeout-s", run_timeout_s, "must be > 0")
     seen: set[str] = set()
     for config in configs:
         if config.run_id() in seen:
@@ -198,12 +287,14 @@ def run_many(
     out_dir = out_dir.resolve()  # workers elsewhere (Dask) must find the same folder
     package = package_version()
     keys = [run_key(c.digest(), package) for c in configs]
+    for path in remove_stray_temporaries(out_dir):
+        warn(f"removed {path}, left by an earlier run that was killed")
     pending = [
-        i
-        for i, key in enumerate(keys)
-        if force or not finished_ok(out_dir, key, configs[i].run_id(), trajectories)
+        i for i, key in enumerate(keys) if force or not trusted(out_dir, key, configs[i], trajectories)
     ]
     options: dict[str, Any] = {"backend": backend, "trajectories": trajectories}
+    if scheduler is None:
+        options["run_timeout_s"] = run_timeout_s
     progress = progress if progress is not None else SweepProgress(quiet=True)
     progress.start(len(configs), len(configs) - len(pending))
     if pending:
@@ -229,9 +320,14 @@ def run_many(
         while queue:
             i = queue.popleft()
             attempts[i] += 1
-            settle(i, execute_run(configs[i], out_dir, cache_dir, store_key=keys[i], **options))
+            row = execute_run(configs[i], out_dir, cache_dir, store_key=keys[i], **options)
+            if row.get("error", "").startswith(RunTimeout.__name__):
+                attempts[i] = retries + 1  # a run that hangs is not tried again
+            settle(i, row)
     else:
-        _run_in_pool(configs, keys, out_dir, jobs, cache_dir, options, queue, attempts, settle, retries)
+        _run_in_pool(
+            configs, keys, out_dir, jobs, cache_dir, options, queue, attempts, settle, retries, run_timeout_s
+        )
     progress.close()
     rows = []
     for config, key in zip(configs, keys, strict=True):
@@ -242,6 +338,58 @@ def run_many(
             else failed_row(config, RuntimeError("no record was written for this run (internal error)"))
         )
     return rows
+
+
+@contextlib.contextmanager
+def _time_limit(seconds: float | None) -> Any:
+    """Raise RunTimeout in this (main) thread after `seconds` (SIGALRM); elsewhere, or with None,
+    no limit."""
+    if (
+        seconds is None
+        or threading.current_thread() is not threading.main_thread()
+        or not hasattr(signal, "setitimer")
+    ):
+        yield
+        return
+
+    def expire(signum: int, frame: Any) -> None:
+        raise RunTimeout(f"the run exceeded --run-timeout-s = {seconds:g} s")
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def _end_workers(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool at once: no more runs start, and its worker processes are killed (SIGKILL also
+    ends a stopped one) and reaped. A run cut short has written no record.
+    """
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.kill()
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.join(5)
+
+
+def _close_pool(pool: ProcessPoolExecutor, grace_s: float = 10.0) -> None:
+    """Shut an idle pool down; a worker that does not exit within `grace_s` (a stopped one never
+    reads the request to) is killed, so the sweep never waits on it."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False)
+    until = time.monotonic() + grace_s
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.join(max(0.0, until - time.monotonic()))
+            if process.is_alive():
+                process.kill()
+                process.join(5)
 
 
 def _run_on_dask(
@@ -328,8 +476,13 @@ def _run_in_pool(
     attempts: dict[int, int],
     settle: Callable[[int, dict[str, Any]], None],
     retries: int,
+    run_timeout_s: float = RUN_TIMEOUT_S,
 ) -> None:
-    """Keep `jobs` workers busy with at most 2 x jobs runs in flight, until the queue is empty."""
+    """Keep `jobs` workers busy, one run each, until the queue is empty. With no more runs in flight
+    than workers, a run starts when it is submitted, so its deadline is honest; a run past it is
+    recorded as failed and the pool replaced (the other runs in flight go back in the queue, their
+    attempt not counted).
+    """
     context = multiprocessing.get_context("spawn")
 
     def new_pool() -> ProcessPoolExecutor:
@@ -337,23 +490,37 @@ def _run_in_pool(
 
     pool = new_pool()
     in_flight: dict[Future[dict[str, Any]], int] = {}
+    deadline: dict[Future[dict[str, Any]], float] = {}
     try:
         while queue or in_flight:
-            while queue and len(in_flight) < 2 * jobs:
+            while queue and len(in_flight) < jobs:
                 i = queue.popleft()
                 attempts[i] += 1
                 future = pool.submit(
                     execute_run, configs[i], out_dir, cache_dir, store_key=keys[i], **options
                 )
                 in_flight[future] = i
-            finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+                deadline[future] = time.monotonic() + run_timeout_s + STOPPED_GRACE_S
+            soonest = min(deadline[f] for f in in_flight)
+            finished, _ = wait(
+                in_flight, timeout=max(0.0, soonest - time.monotonic()), return_when=FIRST_COMPLETED
+            )
             suspects = []
             for future in finished:
                 i = in_flight.pop(future)
+                deadline.pop(future)
                 try:
                     settle(i, future.result())
                 except BrokenProcessPool:
                     suspects.append(i)
+            now = time.monotonic()
+            expired = [f for f in in_flight if deadline[f] <= now and not f.done()]
+            if expired:
+                pool = _replace_after_timeout(
+                    pool, new_pool, expired, in_flight, deadline, configs, keys, out_dir, queue,
+                    attempts, settle, retries, run_timeout_s,
+                )  # fmt: skip
+                continue
             if suspects:
                 # A worker died and took the pool down. Keep what finished; which of the others
                 # killed it cannot be told, so each runs alone to find out.
@@ -363,14 +530,54 @@ def _run_in_pool(
                     else:
                         suspects.append(i)
                 in_flight.clear()
-                pool.shutdown(wait=False, cancel_futures=True)
+                deadline.clear()
+                _end_workers(pool)
                 for i in sorted(suspects):
                     _run_alone(
-                        i, configs, keys, out_dir, cache_dir, options, attempts, settle, retries, context
-                    )
+                        i, configs, keys, out_dir, cache_dir, options, attempts, settle, retries, context,
+                        run_timeout_s,
+                    )  # fmt: skip
                 pool = new_pool()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    except BaseException:
+        # Ctrl-C, SIGTERM or a bug: end the workers now instead of leaving them running.
+        _end_workers(pool)
+        raise
+    _close_pool(pool)
+
+
+def _replace_after_timeout(
+    pool: ProcessPoolExecutor,
+    new_pool: Callable[[], ProcessPoolExecutor],
+    expired: list[Future[dict[str, Any]]],
+    in_flight: dict[Future[dict[str, Any]], int],
+    deadline: dict[Future[dict[str, Any]], float],
+    configs: Sequence[RunConfig],
+    keys: list[str],
+    out_dir: Path,
+    queue: deque[int],
+    attempts: dict[int, int],
+    settle: Callable[[int, dict[str, Any]], None],
+    retries: int,
+    run_timeout_s: float,
+) -> ProcessPoolExecutor:
+    """Record the expired runs as failed, kill the pool's workers (which process runs which run
+    cannot be told) and put the other runs in flight back in the queue."""
+    for future in expired:
+        i = in_flight.pop(future)
+        deadline.pop(future)
+        error = RunTimeout(f"the run exceeded --run-timeout-s = {run_timeout_s:g} s; its worker was replaced")
+        attempts[i] = retries + 1  # a run that hangs is not tried again
+        settle(i, _record_failure(out_dir, keys[i], configs[i], error, "run timed out"))
+    _end_workers(pool)
+    for future, i in list(in_flight.items()):
+        if future.done() and not future.cancelled() and future.exception() is None:
+            settle(i, future.result())
+        else:
+            attempts[i] -= 1
+            queue.appendleft(i)
+    in_flight.clear()
+    deadline.clear()
+    return new_pool()
 
 
 def _run_alone(
@@ -384,24 +591,36 @@ def _run_alone(
     settle: Callable[[int, dict[str, Any]], None],
     retries: int,
     context: Any,
+    run_timeout_s: float = RUN_TIMEOUT_S,
 ) -> None:
     """Run one suspect in a worker of its own: a death now is its own doing; after retries + 1 such
     deaths it is recorded as failed. Its attempt in the broken pool is not held against it.
     """
     deaths = 0
     while True:
-        with ProcessPoolExecutor(max_workers=1, mp_context=context) as alone:
+        alone = ProcessPoolExecutor(max_workers=1, mp_context=context)
+        try:
             future = alone.submit(execute_run, configs[i], out_dir, cache_dir, store_key=keys[i], **options)
             try:
-                row = future.result()
+                row = future.result(timeout=run_timeout_s + STOPPED_GRACE_S)
+            except TimeoutError:
+                _end_workers(alone)
+                error = RunTimeout(f"the run exceeded --run-timeout-s = {run_timeout_s:g} s")
+                row = _record_failure(out_dir, keys[i], configs[i], error, "run timed out")
+                attempts[i] = retries + 1
             except BrokenProcessPool:
                 deaths += 1
                 if deaths <= retries:
+                    alone.shutdown(wait=False)
                     continue
                 died = RuntimeError("the worker process running it died")
                 row = _record_failure(
                     out_dir, keys[i], configs[i], died, "worker process died (killed or crashed)"
                 )
                 attempts[i] = retries + 1  # recorded: settle must not queue it again
+        except BaseException:
+            _end_workers(alone)
+            raise
+        alone.shutdown(wait=True)
         settle(i, row)
         return

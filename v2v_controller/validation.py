@@ -21,6 +21,18 @@ class ConfigError(ValueError):
         super().__init__(f"{field}: invalid value {value!r} ({reason})")
 
 
+class InputFileError(ConfigError):
+    """A file given as input (a results folder's summary.csv or manifest.json) that cannot be used:
+    the message names the file and what is wrong with it."""
+
+    def __init__(self, path: Any, reason: str) -> None:
+        super().__init__(str(path), None, reason)
+        self.args = (f"{path}: {reason}",)
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
 def _is_real(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
@@ -56,10 +68,12 @@ def require_in_range(field: str, value: Any, low: float, high: float) -> float:
     return number
 
 
-def require_int(field: str, value: Any, minimum: int) -> int:
-    """An integer >= minimum (bools are rejected)."""
+def require_int(field: str, value: Any, minimum: int, maximum: int | None = None) -> int:
+    """An integer >= minimum (and <= maximum, if given); bools are rejected."""
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ConfigError(field, value, f"must be an integer >= {minimum}")
+    if maximum is not None and value > maximum:
+        raise ConfigError(field, value, f"must be an integer <= {maximum}")
     return value
 
 
