@@ -175,7 +175,8 @@ def frame_rows(
     """Row positions of `series` to draw, one per frame.
 
     Default window: from LEAD_IN_S before the pedestrian first appears (or the series' start) to the
-    series' end; given bounds are clamped to the series. Every `frame_step`-th step is drawn.
+    series' end; a window overlapping the series is clamped to it, one that misses it is a ConfigError
+    showing the series' span. Every `frame_step`-th step is drawn.
     """
     if isinstance(frame_step, bool) or not isinstance(frame_step, int) or frame_step < 1:
         raise ConfigError("--frame-step", frame_step, "must be an integer >= 1")
@@ -192,6 +193,12 @@ def frame_rows(
     else:
         start = float(start_s)
     end = last_t if end_s is None else float(end_s)
+    span = f"the series spans {first_t:g}-{last_t:g} s"
+    # A window that misses the series is the user's mistake, not a one-frame replay.
+    if start_s is not None and start > last_t:
+        raise ConfigError("--start-s", start_s, f"after the series' end ({span})")
+    if end_s is not None and end < first_t:
+        raise ConfigError("--end-s", end_s, f"before the series' start ({span})")
     start, end = min(max(start, first_t), last_t), min(max(end, first_t), last_t)
     if end < start:
         raise ConfigError(

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -18,6 +20,13 @@ from v2v_controller.strategy import STRATEGIES
 from v2v_controller.validation import ConfigError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_SIGINT, EXIT_SIGTERM = 128 + signal.SIGINT, 128 + signal.SIGTERM  # 130, 143: the shells' codes
+
+SEED_MAX = 2**63 - 1  # scenarios.config.SEED_MAX (kept here so parsing needs no heavy import)
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived (timeout, a batch scheduler, kill): unwind like Ctrl-C, ending the workers."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -30,6 +39,7 @@ class _Parser(argparse.ArgumentParser):
 
 def _number(field: str) -> Any:
     def parse(text: str) -> float:
+        # (also checked by _join_signed_values: "-inf" after an option must reach this parser)
         try:
             value = float(text)
         except ValueError:
@@ -41,23 +51,69 @@ def _number(field: str) -> Any:
     return parse
 
 
-def _int_at_least(field: str, minimum: int) -> Any:
+def _int_at_least(field: str, minimum: int, maximum: int | None = None) -> Any:
     def parse(text: str) -> int:
+        # int(), never float(): a seed such as 9007199254740993 must not lose its last digit.
         try:
-            value = int(text)
+            value = int(text.strip())
         except ValueError:
             raise argparse.ArgumentTypeError(
                 f"{field}: invalid value {text!r} (must be an integer)"
             ) from None
         if value < minimum:
             raise argparse.ArgumentTypeError(f"{field}: invalid value {text!r} (must be >= {minimum})")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"{field}: invalid value {text!r} (must be <= {maximum})")
         return value
 
     return parse
 
 
-def parse_speeds(text: str) -> list[float]:
-    """'10:70:5' (start:stop:step, inclusive) or '10,25,45' -> speeds in mph."""
+def _folder(field: str) -> Any:
+    def parse(text: str) -> Path:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"{field}: invalid value {text!r} (must name a folder)")
+        return Path(text)
+
+    return parse
+
+
+def _join_signed_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """`--speed-mph -inf` as `--speed-mph=-inf`: argparse takes a value that starts with '-' and is
+    not a plain negative number for an option, and fails without naming it; joined, the option's
+    own check names the value.
+    """
+    takes_value = set()
+    stack = [parser]
+    while stack:
+        current = stack.pop()
+        for action in current._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                stack.extend(action.choices.values())
+            elif action.option_strings and action.nargs is None:
+                takes_value.update(action.option_strings)
+    joined: list[str] = []
+    i = 0
+    while i < len(argv):
+        token = argv[i]
+        if token in takes_value and i + 1 < len(argv) and argv[i + 1].startswith("-"):
+            try:
+                float(argv[i + 1])
+            except ValueError:
+                pass
+            else:
+                joined.append(f"{token}={argv[i + 1]}")
+                i += 2
+                continue
+        joined.append(token)
+        i += 1
+    return joined
+
+
+def parse_speeds(text: str, max_count: int = 1_000_000) -> list[float]:
+    """'10:70:5' (start:stop:step, inclusive) or '10,25,45' -> speeds in mph; at most `max_count`
+    of them (counted before they are listed).
+    """
     field = "--speeds"
     try:
         if ":" in text:
@@ -65,9 +121,11 @@ def parse_speeds(text: str) -> list[float]:
             if len(parts) != 3:
                 raise ValueError
             start, stop, step = parts
-            if step <= 0 or stop < start:
-                raise ConfigError(field, text, "needs start <= stop and step > 0")
+            if not all(math.isfinite(p) for p in parts) or step <= 0 or stop < start:
+                raise ConfigError(field, text, "needs finite start <= stop and step > 0")
             count = math.floor((stop - start) / step + 1e-9) + 1
+            if count > max_count:
+                raise ConfigError(field, text, f"lists {count:,} speeds, more than {max_count:,}")
             speeds = [round(start + i * step, 9) for i in range(count)]
         else:
             speeds = [float(p) for p in text.split(",") if p.strip()]
@@ -88,8 +146,12 @@ def _parser() -> argparse.ArgumentParser:
         sub.add_argument("--config", type=Path, help="TOML file with [run], [scene], [v2v], ... tables")
         sub.add_argument("--latency-s", type=_number("--latency-s"), help="V2V latency (s)")
         sub.add_argument("--loss", type=_number("--loss"), help="V2V message loss probability [0, 1]")
-        sub.add_argument("--seed", type=_number("--seed"), help="seed of the run's random generator")
-        sub.add_argument("--out", type=Path, required=out_required, help="output folder")
+        sub.add_argument(
+            "--seed",
+            type=_int_at_least("--seed", 0, SEED_MAX),
+            help="seed of the run's random generator: an integer in [0, 2^63 - 1]",
+        )
+        sub.add_argument("--out", type=_folder("--out"), required=out_required, help="output folder")
         sub.add_argument("--quiet", action="store_true", help="no progress lines")
         sub.add_argument(
             "--backend",
@@ -111,6 +173,9 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="do not write runs/<run_id>.trajectories.parquet (every body, every step)",
     )
+    run.add_argument(
+        "--force", action="store_true", help="replace a different run the output folder already holds"
+    )
     common(run)
 
     sweep = commands.add_parser(
@@ -123,6 +188,19 @@ def _parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument("--jobs", type=_int_at_least("--jobs", 1), help="worker processes (default: cores)")
     sweep.add_argument("--dry-run", action="store_true", help="list the runs and their count; run nothing")
+    sweep.add_argument(
+        "--max-runs",
+        type=_int_at_least("--max-runs", 1),
+        default=None,
+        help="refuse a sweep of more runs than this (default 1,000,000)",
+    )
+    sweep.add_argument(
+        "--run-timeout-s",
+        type=_number("--run-timeout-s"),
+        default=None,
+        help="a run still going after this long is recorded as failed and its worker replaced"
+        " (default 3600; the longest shipped run takes under a minute)",
+    )
     sweep.add_argument(
         "--scheduler",
         help="run on Dask distributed: tcp://HOST:PORT of a running scheduler, or local (a LocalCluster"
@@ -194,9 +272,7 @@ def _config_from(args: argparse.Namespace, base: Any = None) -> Any:
     if args.loss is not None:
         overrides.setdefault("v2v", {})["loss_probability"] = args.loss
     if args.seed is not None:
-        if not float(args.seed).is_integer():
-            raise ConfigError("--seed", args.seed, "must be an integer >= 0")
-        overrides.setdefault("run", {})["seed"] = int(args.seed)
+        overrides.setdefault("run", {})["seed"] = args.seed
     if getattr(args, "speed_mph", None) is not None:
         overrides.setdefault("scene", {})["av_speed_mph"] = args.speed_mph
     if getattr(args, "strategy", None) is not None:
@@ -205,12 +281,14 @@ def _config_from(args: argparse.Namespace, base: Any = None) -> Any:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from analysis.io import write_manifest, write_summary
+    from analysis.io import check_out_dir, write_manifest, write_summary
     from scenarios.sweep import execute_run
 
     config = _config_from(args)
-    # Validate the scene before starting SUMO, so a bad combination is a usage error.
+    # Validate the scene and the folder before starting SUMO, so a bad combination is a usage error.
     _check_scene(config)
+    check_out_dir(args.out)
+    _refuse_other_run(args.out, config.run_id(), args.force)
     if args.gui_delay_ms < 0:
         raise ConfigError("--gui-delay-ms", args.gui_delay_ms, "must be >= 0")
     if args.gui and args.backend == "libsumo":
@@ -261,17 +339,47 @@ def _gui_options(args: argparse.Namespace) -> dict[str, Any]:
     return {"backend": "traci", "gui": GuiOptions(delay_ms=args.gui_delay_ms), "observer": GuiOverlay()}
 
 
+def _refuse_other_run(out_dir: Path, run_id: str, force: bool) -> None:
+    """`run` keeps its folder consistent: one run, its summary row and its files in runs/. A folder
+    holding another run is refused; with --force that run's files are removed first. A sweep's
+    folder (store/) is always refused: its summary belongs to the sweep.
+    """
+    import csv
+
+    from analysis.io import RUNS_DIR, SUMMARY_FILE
+    from analysis.store import STORE_DIR
+
+    if (out_dir / STORE_DIR).is_dir():
+        raise ConfigError("--out", str(out_dir), "holds a sweep (store/); run into another folder")
+    runs = out_dir / RUNS_DIR
+    files = (
+        sorted(p for p in runs.glob("*.parquet") if p.name.split(".", 1)[0] != run_id)
+        if runs.is_dir()
+        else []
+    )
+    listed: set[str] = set()
+    if (out_dir / SUMMARY_FILE).is_file():
+        with open(out_dir / SUMMARY_FILE, newline="", errors="replace") as file:
+            listed = {row.get("run_id") or "" for row in csv.DictReader(file)} - {run_id}
+    others = sorted({p.name.split(".", 1)[0] for p in files} | listed)
+    if not others:
+        return  # empty, or the same run again (it replaces itself)
+    if not force:
+        raise ConfigError(
+            "--out",
+            str(out_dir),
+            f"holds another run ({others[0]}); use another folder, or --force to replace it",
+        )
+    for path in files:
+        path.unlink()
+
+
 def _check_scene(config: Any) -> None:
+    from scenarios.config import check_speeds
     from scenarios.paper import paper_timeline
     from sumo_net import build_network, read_geometry
 
-    fastest_mps = config.scene.av_speed_mps * max(1.0, config.scene.transmitter_speed_factor)
-    if fastest_mps > config.road.speed_limit_mps + 1e-9:
-        raise ConfigError(
-            "scene.av_speed_mph",
-            config.scene.av_speed_mph,
-            f"cars would exceed road.speed_limit_mps = {config.road.speed_limit_mps:g}; SUMO refuses",
-        )
+    check_speeds(config)
     if config.run.scenario == "paper":
         paper_timeline(config, read_geometry(build_network(config.road)))
     else:
@@ -280,27 +388,79 @@ def _check_scene(config: Any) -> None:
         require_insertable(config.density, config.scene.av_speed_mps)
 
 
-def _sweep(args: argparse.Namespace) -> int:
-    from analysis.io import write_manifest
-    from analysis.report import build_report
-    from analysis.store import consolidate
-    from scenarios.sweep import SweepProgress, default_jobs, run_many
-    from scenarios.sweep_spec import resolve_sweep
+# Command-line options and the configuration key each sets (a sweep's grid may set the same key).
+_OPTION_KEYS = {"latency_s": "v2v.latency_s", "loss": "v2v.loss_probability", "seed": "run.seed"}
 
-    spec = resolve_sweep(args.name)
-    # The definition's base, then --config, then the command line's options.
-    spec = spec.with_base(_config_from(args, spec.base))
-    if args.speeds:
-        spec = spec.with_values("scene.av_speed_mph", tuple(parse_speeds(args.speeds)))
-    configs = spec.configs()
-    if args.dry_run:
-        for point, config in zip(spec.points(), configs, strict=True):
+
+def _refuse_overridden(args: argparse.Namespace, spec: Any) -> None:
+    """An option (or --config key) that the sweep's grid sets would be silently ignored: refuse."""
+    from scenarios.config import read_toml
+
+    grid_keys = {key for key, _ in spec.grid}
+    for option, key in _OPTION_KEYS.items():
+        if getattr(args, option) is not None and key in grid_keys:
+            flag = "--" + option.replace("_", "-")
+            raise ConfigError(
+                flag, getattr(args, option), f"the sweep's grid sets {key}; drop the option or edit the grid"
+            )
+    if args.config is not None:
+        for table, values in read_toml(args.config, "--config").items():
+            for name in values if isinstance(values, dict) else ():
+                if f"{table}.{name}" in grid_keys:
+                    raise ConfigError(
+                        "--config",
+                        str(args.config),
+                        f"sets {table}.{name}, which the sweep's grid sets; drop it or edit the grid",
+                    )
+    if args.jobs is not None and args.scheduler not in (None, "local"):
+        raise ConfigError(
+            "--jobs",
+            args.jobs,
+            f"the workers of {args.scheduler} are the scheduler's; --jobs applies to processes and"
+            " --scheduler local",
+        )
+
+
+def _dry_run(spec: Any) -> int:
+    """List the runs as they are made (the first lines come at once, whatever the size)."""
+    count = 0
+    try:
+        for point, config in spec.iter_configs():
             values = "  ".join(f"{key}={value}" for key, value in point.items())
             print(f"{config.run_id()}  {values}  seed={config.run.seed}")
-        print(f"{len(configs)} runs")
-        return EXIT_OK
+            count += 1
+        print(f"{count} runs")
+        sys.stdout.flush()
+    except BrokenPipeError:  # `| head`: the reader has seen enough
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    return EXIT_OK
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from analysis.io import check_out_dir, write_manifest
+    from analysis.report import build_report
+    from analysis.store import consolidate
+    from scenarios.sweep import RUN_TIMEOUT_S, SweepProgress, default_jobs, run_many
+    from scenarios.sweep_spec import MAX_RUNS, resolve_sweep
+
+    spec = resolve_sweep(args.name)
+    _refuse_overridden(args, spec)
+    max_runs = args.max_runs if args.max_runs is not None else MAX_RUNS
+    # The definition's base, then --config, then the command line's options.
+    spec = spec.with_base(_config_from(args, spec.base))
+    if args.speeds is not None:
+        spec = spec.with_values("scene.av_speed_mph", tuple(parse_speeds(args.speeds, max_runs)))
+    spec.require_size(max_runs)
+    if args.dry_run:
+        return _dry_run(spec)
     if args.out is None:
         raise ConfigError("--out", None, "an output folder is required (or --dry-run)")
+    timeout_s = args.run_timeout_s if args.run_timeout_s is not None else RUN_TIMEOUT_S
+    if timeout_s <= 0:
+        raise ConfigError("--run-timeout-s", timeout_s, "must be > 0")
+    check_out_dir(args.out)
+    configs = spec.configs(max_runs)
     for config in configs:
         _check_scene(config)
     base = spec.base
@@ -321,6 +481,7 @@ def _sweep(args: argparse.Namespace) -> int:
         retries=args.retries,
         scheduler=args.scheduler,
         trajectories=args.trajectories,
+        run_timeout_s=timeout_s,
     )
     consolidate(args.out, rows)
     write_manifest(
@@ -396,6 +557,12 @@ def _bench(args: argparse.Namespace) -> int:
 def _animate(args: argparse.Namespace) -> int:
     from analysis.animation import animate_run
     from analysis.encounter_replay import animate_encounter, run_scenario
+    from analysis.io import SAFE_TOKEN
+
+    if not SAFE_TOKEN.fullmatch(args.run_id):
+        raise ConfigError("run_id", args.run_id, "a run id is letters, digits, '.', '_' and '-'")
+    if args.encounter is not None and not all(SAFE_TOKEN.fullmatch(p) for p in args.encounter.split(":", 1)):
+        raise ConfigError("--encounter", args.encounter, "must be AV_ID:PEDESTRIAN_ID")
 
     def progress(done: int, total: int) -> None:
         if not args.quiet and (done == total or done % 50 == 0):
@@ -423,21 +590,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `v2v-sim` console script; returns the exit code."""
     parser = _parser()
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(_join_signed_values(parser, list(sys.argv[1:] if argv is None else argv)))
     except SystemExit as exit_:
         return int(exit_.code) if isinstance(exit_.code, int) else EXIT_USAGE
     handlers = {"run": _run, "sweep": _sweep, "report": _report, "bench": _bench, "animate": _animate}
+    previous = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return handlers[args.command](args)
     except ConfigError as error:
         print(f"v2v-sim: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("v2v-sim: interrupted", file=sys.stderr)
-        return 130
+        print("v2v-sim: interrupted; finished runs are kept, the others run on resume", file=sys.stderr)
+        return EXIT_SIGINT
+    except Terminated:
+        print("v2v-sim: terminated; finished runs are kept, the others run on resume", file=sys.stderr)
+        return EXIT_SIGTERM
     except Exception as error:  # a last guard: one line, never a traceback
         print(f"v2v-sim: failed: {type(error).__name__}: {error}", file=sys.stderr)
         return EXIT_FAILED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    # Raised in the main thread wherever it is; run_many ends its workers on the way out.
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise Terminated
 
 
 if __name__ == "__main__":

@@ -9,9 +9,13 @@ the dotted key and the value.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
+import os
+import stat
 import tomllib
+import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +39,13 @@ from v2v_controller.validation import (
 )
 
 MPH_TO_MPS = 0.44704
+
+SEED_MAX = 2**63 - 1
+"""Seeds are integers in [0, 2^63 - 1]: they fit the summary's 64-bit integer column and numpy's
+SeedSequence takes them whole (a float seed would silently lose digits above 2^53)."""
+
+MAX_TOML_BYTES = 1_000_000
+"""A configuration or sweep file larger than this is refused (the shipped ones are under 2 kB)."""
 
 SCENARIOS: tuple[str, ...] = ("paper", "density")
 """Scenario families: the paper's case study (one AV, one transmitter, one pedestrian) and random
@@ -117,7 +128,7 @@ class RunSettings:
     def __post_init__(self) -> None:
         require_choice("run.scenario", self.scenario, SCENARIOS)
         require_choice("run.strategy", self.strategy, STRATEGIES)
-        require_int("run.seed", self.seed, 0)
+        require_int("run.seed", self.seed, 0, SEED_MAX)
         require_positive("run.step_length_s", self.step_length_s)
         require_positive("run.max_duration_s", self.max_duration_s)
 
@@ -134,6 +145,12 @@ class RunConfig:
     braking: BrakingConfig = field(default_factory=BrakingConfig)
     ttc: TTCConfig = field(default_factory=TTCConfig)
     density: DensityConfig = field(default_factory=DensityConfig)
+
+    def __post_init__(self) -> None:
+        # Every value as its field's type, whatever the entry point (TOML, CLI, Python): 60 and 60.0
+        # are one speed, one digest, one run id.
+        for table in TABLES:
+            object.__setattr__(self, table, normalised(getattr(self, table), table))
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Plain nested dict (TOML tables) of every value."""
@@ -189,18 +206,66 @@ TABLES: dict[str, type] = {
 }
 
 
-def _coerce(value: Any, annotation: Any, field: str) -> Any:
-    # TOML writes 45 for 45.0: accept an integer where a float is expected, so digests agree.
-    if annotation in (float, "float") and isinstance(value, int) and not isinstance(value, bool):
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def normalised(table: Any, name: str) -> Any:
+    """A configuration table with every value as its field's declared type (ints where floats are
+    declared become floats, lists become tuples); ConfigError naming the field for a value of the
+    wrong kind (a string where a number belongs, a list where one value belongs).
+    """
+    hints = _hints(type(table))
+    changes = {}
+    for item in dataclasses.fields(table):
+        if not item.init:
+            continue
+        value = getattr(table, item.name)
+        typed = _typed(value, hints.get(item.name), f"{name}.{item.name}")
+        if repr(typed) != repr(value):
+            changes[item.name] = typed
+    return dataclasses.replace(table, **changes) if changes else table
+
+
+def _typed(value: Any, annotation: Any, field: str) -> Any:
+    """`value` as `annotation` (float, int, bool, str, tuple[...], Optional, a table), checked before
+    it is converted, so a wrong kind of value is a ConfigError and never a raw TypeError.
+    """
+    origin = typing.get_origin(annotation)
+    if origin in (typing.Union, types.UnionType):
+        if value is None:
+            return None
+        options = [a for a in typing.get_args(annotation) if a is not type(None)]
+        return _typed(value, options[0], field) if len(options) == 1 else value
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(field, value, "must be a number")
         return float(value)
-    if typing.get_origin(annotation) is tuple and isinstance(value, list):
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(field, value, "must be an integer")
+        return value
+    if annotation is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(field, value, "must be true or false")
+        return value
+    if annotation is str or origin is typing.Literal:
+        if not isinstance(value, str):
+            raise ConfigError(field, value, "must be a string")
+        return value
+    if origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise ConfigError(field, value, "must be a list")
         (item, *_) = typing.get_args(annotation)
-        return tuple(_coerce(v, item, field) for v in value)
+        return tuple(_typed(v, item, f"{field}[{i}]") for i, v in enumerate(value))
     if dataclasses.is_dataclass(annotation) and isinstance(annotation, type):
+        if isinstance(value, annotation):
+            return normalised(value, field)
         # A table inside a table (an array of tables in TOML): e.g. [[sensor.extra_units]].
         if not isinstance(value, dict):
             raise ConfigError(field, value, "each entry must be a table")
-        hints = typing.get_type_hints(annotation)
+        hints = _hints(annotation)
         names = {f.name for f in dataclasses.fields(annotation) if f.init}
         for key in value:
             if key not in names:
@@ -209,7 +274,7 @@ def _coerce(value: Any, annotation: Any, field: str) -> Any:
                 )
         try:
             return annotation(
-                **{key: _coerce(v, hints.get(key), f"{field}.{key}") for key, v in value.items()}
+                **{key: _typed(v, hints.get(key), f"{field}.{key}") for key, v in value.items()}
             )
         except TypeError as error:  # a required key missing
             raise ConfigError(field, value, str(error)) from None
@@ -227,28 +292,83 @@ def apply_overrides(base: RunConfig, data: dict[str, Any], source: str = "config
         if not isinstance(values, dict):
             raise ConfigError(table, values, "must be a table")
         cls = TABLES[table]
-        hints = typing.get_type_hints(cls)
+        hints = _hints(cls)
         names = {f.name for f in dataclasses.fields(cls) if f.init}
         current = getattr(base, table)
         changes = {}
         for key, value in values.items():
             if key not in names:
                 raise ConfigError(f"{table}.{key}", value, "unknown key")
-            changes[key] = _coerce(value, hints.get(key), f"{table}.{key}")
+            changes[key] = _typed(value, hints.get(key), f"{table}.{key}")
         updates[table] = dataclasses.replace(current, **changes)
     return dataclasses.replace(base, **updates)
 
 
+def blame(config: RunConfig, fields: tuple[str, ...], reason: str) -> ConfigError:
+    """A ConfigError for a rule that several fields decide together, naming the one the user set.
+
+    `fields` are dotted keys, most likely culprit first; the error names the first of them that
+    differs from its default (or the first, if all hold their defaults) with its value, and the
+    others the user set, so the message points at what was typed, never at a field left alone.
+    """
+    defaults = RunConfig()
+
+    def value(obj: RunConfig, key: str) -> Any:
+        table, name = key.split(".", 1)
+        return getattr(getattr(obj, table), name)
+
+    chosen = [key for key in fields if value(config, key) != value(defaults, key)] or [fields[0]]
+    head, *others = chosen
+    also = "".join(f"; with {key} = {value(config, key)!r}" for key in others)
+    return ConfigError(head, value(config, head), reason + also)
+
+
+def check_speeds(config: RunConfig) -> None:
+    """ConfigError unless every car's speed is within the road's limit (SUMO refuses a departure
+    above it). Called by every runner before SUMO starts, and by the CLI before a sweep starts.
+    """
+    scene, limit = config.scene, config.road.speed_limit_mps
+    factor = max(1.0, scene.transmitter_speed_factor) if config.run.scenario == "paper" else 1.0
+    fastest = scene.av_speed_mps * factor
+    if fastest > limit + 1e-9:
+        who = "the AV" if factor == 1.0 else "the transmitter (transmitter_speed_factor x the AV's speed)"
+        raise blame(
+            config,
+            ("scene.av_speed_mph", "scene.transmitter_speed_factor", "road.speed_limit_mps"),
+            f"{who} would drive at {fastest:.2f} m/s, above road.speed_limit_mps = {limit:g}; SUMO refuses",
+        )
+
+
 def read_toml(path: Path, field: str) -> dict[str, Any]:
-    """A TOML file's tables; ConfigError naming `field` and the path if it is missing, unreadable
-    or malformed.
+    """A TOML file's tables; ConfigError naming `field` and the path if it is missing, not a regular
+    file (a FIFO or a device would block or never end), too large, not UTF-8 text, or malformed.
     """
     try:
-        text = path.read_text()
+        # O_NONBLOCK: opening a FIFO must not wait for a writer; only a regular file is then read.
+        handle = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
     except FileNotFoundError:
         raise ConfigError(field, str(path), "file not found") from None
     except OSError as error:
         raise ConfigError(field, str(path), error.strerror or "cannot be read") from None
+    info = os.fstat(handle)
+    if not stat.S_ISREG(info.st_mode):
+        os.close(handle)
+        raise ConfigError(
+            field, str(path), "a folder, not a file" if stat.S_ISDIR(info.st_mode) else "not a regular file"
+        )
+    with os.fdopen(handle, "rb") as file:
+        if info.st_size > MAX_TOML_BYTES:
+            raise ConfigError(field, str(path), f"larger than {MAX_TOML_BYTES:,} bytes")
+        try:
+            data = file.read(MAX_TOML_BYTES + 1)
+        except OSError as error:
+            raise ConfigError(field, str(path), error.strerror or "cannot be read") from None
+    if b"\0" in data:
+        raise ConfigError(field, str(path), "a binary file, not TOML text")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ConfigError(field, str(path), f"not UTF-8 text (byte {error.start})") from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:

@@ -172,9 +172,10 @@ class DensityConfig:
             raise ConfigError(
                 "density.vehicle_mix", mix, f"must list {len(TYPE_NAMES)} shares: {', '.join(TYPE_NAMES)}"
             )
-        object.__setattr__(self, "vehicle_mix", tuple(float(v) for v in mix))
-        for share in mix:
-            require_non_negative("density.vehicle_mix", share)
+        # Each share checked before it is converted: a string or a nested list is a ConfigError.
+        shares = [require_non_negative(f"density.vehicle_mix[{i}]", v) for i, v in enumerate(mix)]
+        object.__setattr__(self, "vehicle_mix", tuple(shares))
+        mix = self.vehicle_mix
         if abs(sum(mix) - 1.0) > 1e-6:
             raise ConfigError("density.vehicle_mix", list(mix), "shares must add up to 1")
         for name in ("av_share", "equipped_share", "child_share"):

@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.summary import run_identity
-from scenarios.config import RunConfig
+from scenarios.config import RunConfig, check_speeds
 from scenarios.density import (
     PED_LENGTH_M,
     PED_WIDTH_M,
@@ -86,6 +86,7 @@ def run_density(
     (SUMO's step s, the whole step s, vehicles read, pedestrians read). Neither changes a result.
     Raises ConfigError for a scene that does not fit, SumoError if SUMO fails.
     """
+    check_speeds(config)
     net_path = build_network(config.road, cache_dir)
     geometry = read_geometry(net_path)
     step_s = config.run.step_length_s

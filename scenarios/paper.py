@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
-from scenarios.config import RunConfig
+from scenarios.config import RunConfig, blame
 from sumo_net.geometry import RoadGeometry
 from v2v_controller.validation import ConfigError
 
@@ -88,8 +88,11 @@ def paper_timeline(config: RunConfig, geometry: RoadGeometry) -> PaperTimeline:
     strike_time = scene.av_start_distance_m / v_av
     av_start_x = geometry.crossing_x_m - scene.av_start_distance_m
     if av_start_x - scene.av_length_m < geometry.road_start_x_m:
-        raise ConfigError(
-            "scene.av_start_distance_m", scene.av_start_distance_m, "puts the AV before the start of the road"
+        raise blame(
+            config,
+            ("scene.av_start_distance_m", "scene.av_length_m"),
+            f"the AV's rear would start {geometry.road_start_x_m - av_start_x + scene.av_length_m:.2f} m"
+            " before the start of the road",
         )
     # The pedestrian walks north (+y) from the south (right) kerb of the eastbound carriageway.
     wait_y = (
@@ -100,7 +103,13 @@ def paper_timeline(config: RunConfig, geometry: RoadGeometry) -> PaperTimeline:
     )
     strike_y = inside.centre_y_m - scene.av_width_m / 2.0 + scene.strike_lateral_m
     if strike_y <= wait_y:
-        raise ConfigError("scene.strike_lateral_m", scene.strike_lateral_m, "puts the strike behind the kerb")
+        raise blame(
+            config,
+            ("scene.strike_lateral_m", "scene.av_width_m", "scene.transmitter_width_m",
+             "scene.ped_width_m", "scene.ped_wait_inset_m"),
+            f"the strike point (y = {strike_y:.2f} m, the AV's right side + strike_lateral_m) would lie"
+            f" at or behind where the pedestrian waits (y = {wait_y:.2f} m)",
+        )  # fmt: skip
     end_y = geometry.crossing_north_y_m - KERB_INSET_M
     walk_time = strike_time - (strike_y - wait_y) / scene.ped_speed_mps
     done_time = walk_time + (end_y - wait_y) / scene.ped_speed_mps
@@ -114,17 +123,22 @@ def paper_timeline(config: RunConfig, geometry: RoadGeometry) -> PaperTimeline:
     unbraked_arrival = rest_time - half_brake_s
     tx_start_x = stop_x - v_tx * unbraked_arrival
     appear_time = unbraked_arrival - half_brake_s - scene.ped_notice_s
+    timing = ("scene.av_speed_mph", "scene.av_start_distance_m", "scene.transmitter_speed_factor",
+              "scene.transmitter_decel_mps2", "scene.transmitter_settle_s", "scene.ped_notice_s",
+              "scene.ped_speed_mps", "scene.strike_lateral_m")  # fmt: skip
     if appear_time < 0.0:
-        raise ConfigError(
-            "scene.av_start_distance_m",
-            scene.av_start_distance_m,
-            f"too short at {scene.av_speed_mph:g} mph: the transmitter cannot stop for the pedestrian",
+        raise blame(
+            config,
+            timing,
+            f"the pedestrian would have to appear at {appear_time:.2f} s, before the run starts, for"
+            " the transmitter to stop for it",
         )
     if tx_start_x - scene.transmitter_length_m <= av_start_x:
-        raise ConfigError(
-            "scene.transmitter_speed_factor",
-            scene.transmitter_speed_factor,
-            "puts the transmitter behind the AV at the start",
+        raise blame(
+            config,
+            timing,
+            f"the transmitter would start at x = {tx_start_x:.1f} m, not ahead of the AV"
+            f" (x = {av_start_x:.1f} m) in the next lane",
         )
     return PaperTimeline(
         av_speed_mps=v_av,

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.summary import summarise
-from scenarios.config import RunConfig
+from scenarios.config import RunConfig, check_speeds
 from scenarios.paper import AV_ID, PED_ID, TRANSMITTER_ID, paper_routes_xml, paper_timeline
 from scenarios.sumo_adapter import Backend, GuiOptions, SumoOptions, SumoSession, heading_of
 from scenarios.trajectories import TrajectoryRecorder
@@ -83,6 +83,7 @@ def run_paper_scene(
     trajectory if asked. Raises ConfigError for a scene that does not fit (or --gui without a
     display), SumoError if SUMO fails.
     """
+    check_speeds(config)
     net_path = build_network(config.road, cache_dir)
     geometry = read_geometry(net_path)
     timeline = paper_timeline(config, geometry)

@@ -23,7 +23,10 @@ streams and the same definition always gives the same seeds.
 from __future__ import annotations
 
 import itertools
+import math
+import re
 import tomllib
+from collections.abc import Iterator
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -35,6 +38,14 @@ from scenarios.config import TABLES, RunConfig, apply_overrides, read_toml
 from v2v_controller.validation import ConfigError
 
 _TOP_KEYS = {"name", "description", "replications", "base", "grid"}
+
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
+"""A sweep's name: letters, digits and ._- (not first), at most 64 characters. Names are shown,
+never turned into paths."""
+
+MAX_RUNS = 1_000_000
+"""A sweep of more runs than this is refused unless --max-runs (max_runs=) raises the cap: a typo
+such as replications = 1000000000 must not fill the disk or the memory before anything runs."""
 
 
 @dataclass(frozen=True)
@@ -49,11 +60,17 @@ class SweepSpec:
 
     @property
     def size(self) -> int:
-        """Number of runs."""
-        count = self.replications
-        for _, values in self.grid:
-            count *= len(values)
-        return count
+        """Number of runs, counted without listing them."""
+        return self.replications * math.prod(len(values) for _, values in self.grid)
+
+    def require_size(self, max_runs: int = MAX_RUNS) -> None:
+        """ConfigError if the sweep has more than `max_runs` runs."""
+        if self.size > max_runs:
+            raise ConfigError(
+                "sweep",
+                self.name,
+                f"has {self.size:,} runs, more than the cap of {max_runs:,}; raise it with --max-runs",
+            )
 
     def with_base(self, base: RunConfig) -> SweepSpec:
         """The same grid on another base configuration (command-line overrides)."""
@@ -69,31 +86,58 @@ class SweepSpec:
             grid.append((key, values))
         return SweepSpec(self.name, self.description, self.base, tuple(grid), self.replications)
 
-    def points(self) -> list[dict[str, Any]]:
-        """Every run's grid values and replication, in run order."""
+    def iter_points(self) -> Iterator[dict[str, Any]]:
+        """Every run's grid values and replication, in run order, one at a time."""
         keys = [key for key, _ in self.grid]
-        points = []
         for combo in itertools.product(*(values for _, values in self.grid)):
             for replication in range(self.replications):
-                points.append({**dict(zip(keys, combo, strict=True)), "replication": replication})
-        return points
+                yield {**dict(zip(keys, combo, strict=True)), "replication": replication}
 
-    def configs(self) -> list[RunConfig]:
-        """Every run's configuration, in run order. Raises ConfigError for a value a table rejects."""
-        configs = []
-        for point in self.points():
-            overrides: dict[str, dict[str, Any]] = {}
-            for key, value in point.items():
-                if key == "replication":
-                    continue
-                table, field = key.split(".", 1)
-                overrides.setdefault(table, {})[field] = value
-            config = apply_overrides(self.base, overrides, f"sweep {self.name}")
-            if point["replication"]:
-                seed = replication_seed(config.run.seed, point["replication"])
-                config = apply_overrides(config, {"run": {"seed": seed}}, f"sweep {self.name}")
-            configs.append(config)
-        return configs
+    def iter_configs(self) -> Iterator[tuple[dict[str, Any], RunConfig]]:
+        """Every run's (grid point, configuration), in run order, one at a time. Raises ConfigError
+        for a value a table rejects, and for two grid points that give the same configuration
+        (naming both points' values).
+        """
+        seen: dict[str, dict[str, Any]] = {}
+        for point in self.iter_points():
+            config = self.config_at(point)
+            run_id = config.run_id()
+            if run_id in seen:
+                first = ", ".join(f"{k}={v!r}" for k, v in seen[run_id].items())
+                again = ", ".join(f"{k}={v!r}" for k, v in point.items())
+                raise ConfigError(
+                    "sweep",
+                    self.name,
+                    f"grid points ({first}) and ({again}) give the same configuration (run {run_id})",
+                )
+            seen[run_id] = point
+            yield point, config
+
+    def config_at(self, point: dict[str, Any]) -> RunConfig:
+        """The configuration of one grid point (as iter_points gives them)."""
+        overrides: dict[str, dict[str, Any]] = {}
+        for key, value in point.items():
+            if key == "replication":
+                continue
+            table, field = key.split(".", 1)
+            overrides.setdefault(table, {})[field] = value
+        config = apply_overrides(self.base, overrides, f"sweep {self.name}")
+        if point["replication"]:
+            seed = replication_seed(config.run.seed, point["replication"])
+            config = apply_overrides(config, {"run": {"seed": seed}}, f"sweep {self.name}")
+        return config
+
+    def points(self) -> list[dict[str, Any]]:
+        """Every run's grid values and replication, in run order."""
+        self.require_size()
+        return list(self.iter_points())
+
+    def configs(self, max_runs: int = MAX_RUNS) -> list[RunConfig]:
+        """Every run's configuration, in run order (see iter_configs); ConfigError beyond
+        `max_runs` runs, before any is built.
+        """
+        self.require_size(max_runs)
+        return [config for _, config in self.iter_configs()]
 
 
 def replication_seed(seed: int, replication: int) -> int:
@@ -111,8 +155,11 @@ def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
             key, data[key], f"unknown key in {source}; expected " + ", ".join(sorted(_TOP_KEYS))
         )
     name = data.get("name", Path(source).stem)
-    if not isinstance(name, str) or not name:
-        raise ConfigError("name", name, "must be a non-empty string")
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+        shown = name[:80] + "..." if isinstance(name, str) and len(name) > 80 else name
+        raise ConfigError(
+            "name", shown, "must be 1-64 letters, digits, '.', '_' or '-', starting with a letter or digit"
+        )
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ConfigError("description", description, "must be a string")
@@ -134,14 +181,18 @@ def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
         for field, values in fields.items():
             if not isinstance(values, list) or not values:
                 raise ConfigError(f"grid.{table}.{field}", values, "must be a non-empty list of values")
-            # Compare the values as the configuration holds them (45 and 45.0 are the same speed).
-            digests = [apply_overrides(base, {table: {field: value}}, source).digest() for value in values]
-            if len(set(digests)) != len(digests):
+            # Compare the values as the configuration holds them (45 and 45.0 are the same speed);
+            # points that differ only in values a run does not read are found as runs are listed.
+            held = [
+                repr(getattr(getattr(apply_overrides(base, {table: {field: value}}, source), table), field))
+                for value in values
+            ]
+            if len(set(held)) != len(held):
                 raise ConfigError(f"grid.{table}.{field}", values, "lists the same value twice")
             grid.append((f"{table}.{field}", tuple(values)))
-    spec = SweepSpec(name, description, base, tuple(grid), replications)
-    spec.configs()  # validate every value now, naming the key, before anything runs
-    return spec
+    # Each value was checked above against the base, naming its key; combinations are checked as
+    # the runs are listed (a sweep may be too large to list here).
+    return SweepSpec(name, description, base, tuple(grid), replications)
 
 
 def load_sweep(path: Path) -> SweepSpec:

@@ -74,12 +74,13 @@ def test_parse_speeds() -> None:
         parse_speeds("a:b")
 
 
-def test_a_run_sumo_rejects_is_isolated(tmp_path) -> None:
-    # A road limit below the cars' departure speed: SUMO refuses to insert the transmitter.
+def test_a_run_that_fails_is_isolated(tmp_path) -> None:
+    # A road limit below the cars' departure speed: the runner refuses it (SUMO would too) and the
+    # run is recorded as failed; the next run goes on.
     bad = apply_overrides(RunConfig(), {"road": {"speed_limit_mps": 10.0}, "scene": {"av_speed_mph": 45}})
     good = [apply_overrides(RunConfig(), {"scene": {"av_speed_mph": 40}, "run": {"strategy": "v2v"}})]
     rows = run_many([bad, *good], tmp_path, jobs=1)
-    assert "Departure speed" in rows[0]["error"]
+    assert rows[0]["error"].startswith("ConfigError: road.speed_limit_mps: invalid value 10.0")
     assert rows[1]["error"] == "" and rows[1]["collision"] is False
 
 

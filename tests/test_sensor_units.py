@@ -134,12 +134,12 @@ def test_extra_units_load_from_toml_tables() -> None:
 @pytest.mark.parametrize(
     ("units", "field"),
     [
-        ([{"name": "a", "range_km": 3}], "sensor.extra_units.range_km"),
+        ([{"name": "a", "range_km": 3}], "sensor.extra_units[0].range_km"),
         ([{"name": "a", "mount_side": "top"}], "sensor.extra_units[a].mount_side"),
         ([{"name": "a", "fov_deg": 0}], "sensor.extra_units[a].fov_deg"),
-        ([{"range_m": 3}], "sensor.extra_units"),
+        ([{"range_m": 3}], "sensor.extra_units[0]"),
         ([{"name": "a"}, {"name": "a"}], "sensor.extra_units"),
-        (["front"], "sensor.extra_units"),
+        (["front"], "sensor.extra_units[0]"),
     ],
 )
 def test_bad_extra_units_name_the_key(units: list, field: str) -> None:

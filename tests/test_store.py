@@ -48,11 +48,12 @@ def test_a_second_run_skips_what_the_store_holds_and_force_reruns(tmp_path) -> N
 
 
 def test_a_failed_run_is_recorded_with_its_traceback_and_the_others_go_on(tmp_path) -> None:
-    # A road limit below the cars' departure speed: SUMO refuses to insert the transmitter.
+    # A road limit below the cars' speed: the runner refuses it before SUMO starts (SUMO would
+    # refuse the departure); the run fails inside its worker like any other failure.
     bad = apply_overrides(RunConfig(), {"road": {"speed_limit_mps": 10.0}, "scene": {"av_speed_mph": 45}})
     progress = SweepProgress(quiet=True)
     rows = run_many([bad, _config(40)], tmp_path, jobs=2, progress=progress, retries=1)
-    assert "Departure speed" in rows[0]["error"] and rows[1]["error"] == ""
+    assert "above road.speed_limit_mps" in rows[0]["error"] and rows[1]["error"] == ""
     assert progress.failed == 1 and progress.done == 2
     record = json.loads((tmp_path / STORE_DIR / f"{run_key(bad.digest())}.json").read_text())
     assert record["status"] == "failed" and "Traceback" in record["traceback"]
