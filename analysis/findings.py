@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 import math
 import re
 from collections.abc import Callable, Sequence
@@ -39,9 +38,18 @@ import pandas as pd
 
 from analysis import plots
 from analysis.aggregate import aggregate, clustered_rate_ci, identical, mean_ci, one_run_per_point, wilson_ci
-from analysis.io import MANIFEST_FILE, SUMMARY_FILE, read_summary, series_path, write_text_atomic
+from analysis.io import (
+    MANIFEST_FILE,
+    SUMMARY_FILE,
+    inside,
+    read_manifest,
+    read_summary,
+    series_path,
+    write_text_atomic,
+)
 from analysis.report import PAPER_FIGURES, build_report, pick_speed
 from analysis.table2 import TABLE2_INTRO, table2_frame
+from v2v_controller.validation import InputFileError
 
 COLUMN_OF: dict[str, str] = {
     "scene.av_speed_mph": "speed_mph",
@@ -144,7 +152,7 @@ def to_html(blocks: Sequence[Block], title: str) -> str:
     body: list[str] = []
     for block in blocks:
         if isinstance(block, Heading):
-            body.append(f"<h{block.level}>{html.escape(block.text)}</h{block.level}>")
+            body.append(f"<h{block.level}>{_inline(block.text)}</h{block.level}>")
         elif isinstance(block, Para):
             body.append(f"<p>{_inline(block.text)}</p>")
         elif isinstance(block, Bullets):
@@ -159,8 +167,8 @@ def to_html(blocks: Sequence[Block], title: str) -> str:
         else:
             data = base64.b64encode(block.path.read_bytes()).decode()
             body.append(
-                f'<figure><img alt="{html.escape(block.caption)}" src="data:image/png;base64,{data}">'
-                f"<figcaption>{html.escape(block.caption)}</figcaption></figure>"
+                f'<figure><img alt="{_plain(block.caption)}" src="data:image/png;base64,{data}">'
+                f"<figcaption>{_plain(block.caption)}</figcaption></figure>"
             )
     style = (
         "body{font-family:sans-serif;max-width:1000px;margin:2em auto;line-height:1.45;padding:0 1em}"
@@ -174,8 +182,27 @@ def to_html(blocks: Sequence[Block], title: str) -> str:
     )
 
 
+def md_unescape(text: str) -> str:
+    """Text without md_escape's backslashes (for a figure's title, a progress line)."""
+    return re.sub(r"\\([\\`*_\[\]()<>#!|&~{}])", r"\1", text)
+
+
+def _plain(text: str) -> str:
+    """Text without its backslash escapes, escaped for HTML (also inside an attribute)."""
+    return html.escape(md_unescape(text), quote=True)
+
+
 def _inline(text: str) -> str:
-    """Escape, then render `code` spans and **bold** (the only inline Markdown the report uses)."""
+    """Escape, then render `code` spans and **bold** (the only inline Markdown the report uses).
+    Backslash escapes (md_escape) become their characters, escaped for HTML, and never markup.
+    """
+    held: list[str] = []
+
+    def hold(match: re.Match[str]) -> str:
+        held.append(html.escape(match.group(1)))
+        return f"\ue000{len(held) - 1}\ue001"
+
+    text = re.sub(r"\\([\\`*_\[\]()<>#!|&~{}])", hold, text)
     escaped = html.escape(text)
     parts = escaped.split("`")
     for k in range(1, len(parts), 2):
@@ -184,10 +211,52 @@ def _inline(text: str) -> str:
     bold = escaped.split("**")
     for k in range(1, len(bold), 2):
         bold[k] = f"<b>{bold[k]}</b>"
-    return "".join(bold)
+    return re.sub("\ue000(\\d+)\ue001", lambda m: held[int(m.group(1))], "".join(bold))
 
 
 # Reading sweeps -------------------------------------------------------------------------------------
+
+
+_MANIFEST_TYPES: dict[str, type | tuple[type, ...]] = {
+    "sweep": str,
+    "description": str,
+    "grid": dict,
+    "replications": int,
+    "base_config": dict,
+    "runs": dict,
+}
+
+
+def _check_manifest(path: Path, manifest: dict[str, Any]) -> None:
+    """InputFileError unless the manifest's fields the report reads have their types."""
+    for name, kind in _MANIFEST_TYPES.items():
+        if name in manifest and (not isinstance(manifest[name], kind) or isinstance(manifest[name], bool)):
+            raise InputFileError(path, f"its {name!r} is not a {getattr(kind, '__name__', kind)}")
+    grid = manifest.get("grid", {})
+    if not all(isinstance(v, list) for v in grid.values()):
+        raise InputFileError(path, "its 'grid' does not map keys to lists")
+    if manifest.get("replications", 1) < 1:
+        raise InputFileError(path, "its 'replications' is below 1")
+    braking = manifest.get("base_config", {}).get("braking", {})
+    decel = braking.get("max_decel_mps2", FULL_DECEL_MPS2) if isinstance(braking, dict) else FULL_DECEL_MPS2
+    if (
+        isinstance(decel, bool)
+        or not isinstance(decel, int | float)
+        or not math.isfinite(decel)
+        or decel <= 0
+    ):
+        raise InputFileError(path, "its base_config.braking.max_decel_mps2 is not a positive number")
+
+
+_MARKDOWN_SPECIAL = re.compile(r"([\\`*_\[\]()<>#!|&~{}])")
+
+
+def md_escape(text: str) -> str:
+    """Text read from a file (a sweep's name or description) made inert for Markdown and HTML:
+    one line (newlines would start headings), every character Markdown or HTML could act on
+    backslash-escaped (to_html turns the escapes back into the plain characters, escaped for HTML).
+    """
+    return _MARKDOWN_SPECIAL.sub(r"\\\1", " ".join(text.split()))
 
 
 def safe_slug(text: str) -> str:
@@ -223,8 +292,8 @@ class SweepData:
         return "density" if "scenario" in self.summary.columns else "paper"
 
     def figure(self, figures: Path, kind: str) -> Path:
-        """Where the sweep's figure `kind` goes: figures/<slug>_<kind>.png."""
-        return figures / f"{self.slug}_{safe_slug(kind)}.png"
+        """Where the sweep's figure `kind` goes: figures/<slug>_<kind>.png (checked to stay there)."""
+        return inside(figures, figures / f"{self.slug}_{safe_slug(kind)}.png")
 
 
 def find_sweeps(root: Path) -> list[SweepData]:
@@ -234,9 +303,8 @@ def find_sweeps(root: Path) -> list[SweepData]:
     sweeps = []
     slugs: set[str] = set()
     for folder in folders:
-        manifest: dict[str, Any] = {}
-        if (folder / MANIFEST_FILE).is_file():
-            manifest = json.loads((folder / MANIFEST_FILE).read_text())
+        manifest = read_manifest(folder)
+        _check_manifest(folder / MANIFEST_FILE, manifest)
         grid_keys = manifest.get("grid", {})
         grid = {COLUMN_OF[k]: list(v) for k, v in grid_keys.items() if k in COLUMN_OF}
         unknown = tuple(k for k in grid_keys if k not in COLUMN_OF)
@@ -250,9 +318,9 @@ def find_sweeps(root: Path) -> list[SweepData]:
         )
         sweeps.append(
             SweepData(
-                name=str(manifest.get("sweep", folder.name)),
+                name=md_escape(str(manifest.get("sweep", folder.name))),
                 folder=folder,
-                description=str(manifest.get("description", "")),
+                description=md_escape(str(manifest.get("description", ""))),
                 grid=grid,
                 unknown_keys=unknown,
                 replications=int(manifest.get("replications", 1)),
@@ -701,7 +769,9 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
     if table.empty:
         section.blocks.append(Para("No finished runs."))
         return section
-    panels = plots.strategy_panels(table, sweep.figure(figures, "panels"), title=f"{sweep.name}: by strategy")
+    panels = plots.strategy_panels(
+        table, sweep.figure(figures, "panels"), title=f"{md_unescape(sweep.name)}: by strategy"
+    )
     overall = aggregate(ok.assign(all="all"), ["all", "strategy"])
     bars = plots.grouped_bars(
         table, "speed_mph", "rear_end_conflict_rate", sweep.figure(figures, "rear_end"),
@@ -1046,7 +1116,7 @@ def write_findings(root: Path, progress: Callable[[str], None] | None = None) ->
     sections = []
     for sweep in sweeps:
         if progress is not None:
-            progress(f"report: {sweep.name} ({len(sweep.summary)} runs)")
+            progress(f"report: {md_unescape(sweep.name)} ({len(sweep.summary)} runs)")
         sections.append(section_for(sweep, figures))
     runs = sum(len(s.summary) for s in sweeps)
     finished = sum(len(_ok(s.summary)) for s in sweeps)
