@@ -199,7 +199,7 @@ def _parser() -> argparse.ArgumentParser:
         type=_number("--run-timeout-s"),
         default=None,
         help="a run still going after this long is recorded as failed and its worker replaced"
-        " (default 3600; the longest shipped run takes under a minute)",
+        " (default 3600; the longest shipped run takes about a minute)",
     )
     sweep.add_argument(
         "--scheduler",

@@ -44,7 +44,7 @@ from v2v_controller.validation import ConfigError
 
 RUN_TIMEOUT_S = 3600.0
 """The default --run-timeout-s: a run still going after an hour is recorded as failed (the longest
-shipped run, a density run at 10 mph, takes well under a minute on one core)."""
+shipped runs, density runs, take about a minute on one core of a shared 2-core machine)."""
 
 
 STOPPED_GRACE_S = 10.0
