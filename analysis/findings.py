@@ -1129,7 +1129,7 @@ def write_findings(root: Path, progress: Callable[[str], None] | None = None) ->
             " intervals [low, high] (on the trials divided by the runs' design effect where a run holds many) and"
             " their counts; means over seeds carry 95 % Student-t intervals, counts quasi-Poisson ones; a single"
             " run, or replications with identical results, is one outcome and has no interval. Every finding is"
-            ' per strategy. Definitions: README, "Density metrics".'
+            ' per strategy. Definitions: docs/traffic-experiments.md, "Density metrics".'
         ),
         Heading("Findings"),
         Bullets(headlines or (("No findings: no finished runs.",) if finished == 0 else ("No findings.",))),

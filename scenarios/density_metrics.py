@@ -2,7 +2,7 @@
 its footprint contacts, SUMO's contacts and the followers' states): no SUMO calls here, so it is
 tested on constructed cases.
 
-Definitions (the README's "Density metrics" repeats them):
+Definitions (docs/traffic-experiments.md, "Density metrics", repeats them):
 - An encounter is an AV-pedestrian pair whose true sphere TTC (the paper's model, true positions and
   velocities) falls to `ttc_max_s` (the braking threshold, 10 s) or below while the AV moves and
   the pedestrian is on the carriageway: the pairs where braking could matter. (The spheres measure

@@ -29,3 +29,13 @@ def test_the_readmes_example_sweep_reports_the_70_mph_failure(tmp_path) -> None:
         " deterministic outcome)." in text
     )
     assert "`no_v2v`, paper scene, V2V latency (s) 0.1-1:" in text
+
+
+def test_the_readmes_python_example_runs_as_written(tmp_path) -> None:
+    found = re.search(r"## Python API\n\n```python\n(.*?)```", README.read_text(), re.S)
+    assert found is not None, "the README's Python example"
+    done = subprocess.run(
+        [sys.executable, "-c", found.group(1)], capture_output=True, text=True, timeout=300, cwd=tmp_path
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("True 6.3")
