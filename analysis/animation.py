@@ -35,12 +35,13 @@ from matplotlib.transforms import ScaledTranslation
 from PIL import Image
 
 from analysis.io import MANIFEST_FILE, atomic_write, read_series, read_summary, series_path
-from scenarios.config import MPH_TO_MPS, RunConfig, apply_overrides
+from scenarios.config import RunConfig, apply_overrides
 from sumo_net import build_network, read_geometry
 from sumo_net.geometry import RoadGeometry
 from v2v_controller.controller import INFO_NONE, INFO_SENSOR, INFO_V2V
 from v2v_controller.strategy import STRATEGIES
 from v2v_controller.ttc import NO_TTC_S
+from v2v_controller.units import MPH_TO_MPS
 from v2v_controller.validation import ConfigError
 
 # Default replay window: from this long before the pedestrian first appears (s).

@@ -49,6 +49,7 @@ from analysis.io import (
 )
 from analysis.report import PAPER_FIGURES, build_report, pick_speed
 from analysis.table2 import TABLE2_INTRO, table2_frame
+from v2v_controller.units import MPH_TO_MPS
 from v2v_controller.validation import InputFileError
 
 COLUMN_OF: dict[str, str] = {
@@ -78,7 +79,6 @@ NAMES: dict[str, str] = {
 
 STRATEGY_ORDER = ("no_v2v", "v2v", "v2v_full_brake")
 
-MPH_TO_MPS = 0.44704
 NEAR_FULL_DECEL_MPS2 = 8.5
 """A braking AV whose peak deceleration exceeds this is counted as braking nearly fully."""
 FULL_DECEL_MPS2 = 9.0

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from scenarios.config import RunConfig, apply_overrides
+from scenarios.config import MPH_TO_MPS, RunConfig, apply_overrides
 from scenarios.crowd import CrowdSpec, run_crowd
 from scenarios.paper import AV_ID, paper_routes_xml, paper_timeline
 from scenarios.runner import run_paper_scene
@@ -257,7 +257,7 @@ def density_bench_config(vehicles: int, pedestrians: int, steps: int) -> RunConf
     steps, and one walk time more: pedestrians start only while they can finish, so without that
     tail the crossings would empty during the measured steps.
     """
-    speed_mps = DENSITY_BENCH_SPEED_MPH * 0.44704
+    speed_mps = DENSITY_BENCH_SPEED_MPH * MPH_TO_MPS
     per_m = 4 * DENSITY_BENCH_FLOW / 3600.0 / speed_mps
     length_m = round(vehicles / per_m + 200.0, 1)
     xs = [round(length_m * (k + 0.5) / pedestrians, 1) for k in range(pedestrians)]

@@ -22,7 +22,8 @@ from pathlib import Path
 from typing import Any
 
 from scenarios.density import DensityConfig
-from sumo_net.spec import FT_TO_M, RoadSpec
+from sumo_net.spec import RoadSpec
+from v2v_controller import units
 from v2v_controller.braking import BrakingConfig
 from v2v_controller.channel import ChannelConfig
 from v2v_controller.controller import TTCConfig
@@ -38,7 +39,7 @@ from v2v_controller.validation import (
     require_positive,
 )
 
-MPH_TO_MPS = 0.44704
+MPH_TO_MPS = units.MPH_TO_MPS  # re-exported: scenarios.config.MPH_TO_MPS
 
 SEED_MAX = 2**63 - 1
 """Seeds are integers in [0, 2^63 - 1]: they fit the summary's 64-bit integer column and numpy's
@@ -88,9 +89,9 @@ class SceneConfig:
     transmitter_width_m: float = 1.95
     transmitter_speed_factor: float = 1.0
     transmitter_decel_mps2: float = 4.5
-    ped_speed_mps: float = 4.0 * FT_TO_M
-    ped_length_m: float = 0.215
-    ped_width_m: float = 0.478
+    ped_speed_mps: float = 4.0 * units.FT_TO_M
+    ped_length_m: float = units.PED_LENGTH_M
+    ped_width_m: float = units.PED_WIDTH_M
     ped_wait_inset_m: float = 0.05
     strike_lateral_m: float = 0.0
     transmitter_settle_s: float = 1.0

@@ -27,10 +27,10 @@ from v2v_controller.cosim import ControllerSetup, CoSimulation
 from v2v_controller.sensor import SensorConfig
 from v2v_controller.sensor import reach_m as sensor_reach_m
 from v2v_controller.strategy import get_strategy
+from v2v_controller.units import PED_LENGTH_M, PED_WIDTH_M
 from v2v_controller.validation import require_int, require_positive
 
 CAR_LENGTH_M, CAR_WIDTH_M = 5.0, 1.8  # SUMO's default passenger car
-PED_LENGTH_M, PED_WIDTH_M = 0.215, 0.478  # SUMO's person defaults
 PED_SPEED_MPS = 1.2192  # 4 ft/s, as in the paper
 
 

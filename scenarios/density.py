@@ -21,6 +21,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from sumo_net.geometry import CrossingInfo, RoadGeometry, edge_at
+from v2v_controller.units import PED_LENGTH_M, PED_WIDTH_M
 from v2v_controller.validation import (
     ConfigError,
     require_bool,
@@ -73,7 +74,6 @@ def insertion_headway_s(leader: VehicleType, follower: VehicleType, speed_mps: f
     return DRIVER_TAU_S + (MIN_GAP_M + leader.length_m + extra_brake_m) / speed_mps + _INSERTION_MARGIN_S
 
 
-PED_LENGTH_M, PED_WIDTH_M = 0.215, 0.478  # SUMO's person defaults
 SIDEWALK_INSET_M = 1.0
 """A pedestrian waits this far behind the kerb line (on the sidewalk, where a car parked at the
 kerb can hide it) and walks to as far behind the opposite kerb."""

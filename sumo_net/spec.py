@@ -12,14 +12,13 @@ import itertools
 import json
 from dataclasses import asdict, dataclass
 
+from v2v_controller.units import FT_TO_M, MPH_TO_MPS
 from v2v_controller.validation import (
     ConfigError,
     require_bool,
     require_int,
     require_positive,
 )
-
-FT_TO_M = 0.3048
 
 
 @dataclass(frozen=True)
@@ -41,7 +40,7 @@ class RoadSpec:
     lane_width_m: float = 12 * FT_TO_M
     sidewalk_width_m: float = 2.0
     crossing_width_m: float = 4.0
-    speed_limit_mps: float = 75 * 0.44704
+    speed_limit_mps: float = 75 * MPH_TO_MPS
     crossing_priority: bool = False
     extra_crossings_x_m: tuple[float, ...] = ()
 

@@ -24,10 +24,11 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from v2v_controller.units import FT_TO_M
+
 NO_TTC_S = 10000.0
 """The paper's "infinite" TTC: no pedestrian known, or no collision course."""
 
-FT_TO_M = 0.3048
 AV_RADIUS_M = 7.3 * FT_TO_M
 """Paper: the Mazda RX8's sphere radius, half its body length (7.3 ft = 2.225 m)."""
 PEDESTRIAN_RADIUS_M = 5.0 * FT_TO_M
