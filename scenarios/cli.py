@@ -29,12 +29,49 @@ class Terminated(BaseException):
     """SIGTERM arrived (timeout, a batch scheduler, kill): unwind like Ctrl-C, ending the workers."""
 
 
+class _Formatter(argparse.HelpFormatter):
+    """Help that shows an option's default where it has a real one (not None, not a flag's False)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if action.default not in (None, False, argparse.SUPPRESS) and "default" not in text:
+            text += " (default: %(default)s)"
+        return text
+
+
+class _RawEpilogFormatter(_Formatter):
+    """Keeps the epilog's lines (the list of shipped sweeps)."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        return "".join(indent + line for line in text.splitlines(keepends=True))
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (exit 2) instead of a usage block."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", _Formatter)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         print(f"{self.prog}: error: {message}", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)
+
+
+def _shipped_sweeps_text() -> str:
+    """The shipped sweeps and their descriptions, for `sweep --help`."""
+    from scenarios.sweep_spec import builtin_sweeps
+
+    return "shipped sweeps:\n" + "\n".join(f"  {n:22s} {t}" for n, t in builtin_sweeps().items())
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("v2v-sim")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree
+        return "unknown"
 
 
 def _number(field: str) -> Any:
@@ -138,9 +175,16 @@ def parse_speeds(text: str, max_count: int = 1_000_000) -> list[float]:
     return speeds
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="v2v-sim", description=__doc__.splitlines()[0] if __doc__ else None)
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="v2v-sim",
+        description=__doc__.splitlines()[0] if __doc__ else None,
+        epilog="example: v2v-sim sweep paper --out results/paper; `v2v-sim COMMAND --help` for each"
+        " command; also runs as `python -m scenarios`",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--debug", action="store_true", help="print the traceback of an unexpected failure")
+    commands = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
 
     def common(sub: argparse.ArgumentParser, out_required: bool = True) -> None:
         sub.add_argument("--config", type=Path, help="TOML file with [run], [scene], [v2v], ... tables")
@@ -151,8 +195,8 @@ def _parser() -> argparse.ArgumentParser:
             type=_int_at_least("--seed", 0, SEED_MAX),
             help="seed of the run's random generator: an integer in [0, 2^63 - 1]",
         )
-        sub.add_argument("--out", type=_folder("--out"), required=out_required, help="output folder")
-        sub.add_argument("--quiet", action="store_true", help="no progress lines")
+        sub.add_argument("-o", "--out", type=_folder("--out"), required=out_required, help="output folder")
+        sub.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
         sub.add_argument(
             "--backend",
             choices=("libsumo", "traci"),
@@ -179,14 +223,21 @@ def _parser() -> argparse.ArgumentParser:
     common(run)
 
     sweep = commands.add_parser(
-        "sweep", help="run a sweep: a shipped one by name (paper) or a definition file"
+        "sweep",
+        help="run a sweep: a shipped one by name (paper) or a definition file",
+        # The shipped sweeps are read only when sweep's help is asked for.
+        epilog="example: v2v-sim sweep paper --out results/paper --jobs 2"
+        + ("\n\n" + _shipped_sweeps_text() if {"-h", "--help"} & set(argv) else ""),
+        formatter_class=_RawEpilogFormatter,
     )
     sweep.add_argument("name", help="a shipped sweep (paper) or a sweep definition FILE.toml")
     sweep.add_argument(
         "--speeds",
         help="replace the grid's speeds (mph): start:stop:step (inclusive) or a list, e.g. 10:70:5",
     )
-    sweep.add_argument("--jobs", type=_int_at_least("--jobs", 1), help="worker processes (default: cores)")
+    sweep.add_argument(
+        "-j", "--jobs", type=_int_at_least("--jobs", 1), help="worker processes (default: cores)"
+    )
     sweep.add_argument("--dry-run", action="store_true", help="list the runs and their count; run nothing")
     sweep.add_argument(
         "--max-runs",
@@ -230,14 +281,14 @@ def _parser() -> argparse.ArgumentParser:
     report.add_argument(
         "dir", type=Path, help="an output folder of run or sweep, or a folder holding several sweep folders"
     )
-    report.add_argument("--quiet", action="store_true", help="no progress lines")
+    report.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
 
     bench = commands.add_parser(
         "bench", help="measure steps/s against bare SUMO and TraCI, the scaling series and the sweep"
     )
     bench.add_argument("--json", type=Path, help="also write the measurements to this JSON file")
     bench.add_argument("--quick", action="store_true", help="a few-second smoke check (numbers mean little)")
-    bench.add_argument("--quiet", action="store_true", help="no progress lines")
+    bench.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
 
     animate = commands.add_parser(
         "animate",
@@ -250,14 +301,16 @@ def _parser() -> argparse.ArgumentParser:
         help="a density run's encounter, AV_ID:PEDESTRIAN_ID (its event table's encounter rows); needs the"
         " run's trajectories",
     )
-    animate.add_argument("--out", type=Path, help="output file, .gif or .mp4 (default: DIR/<run_id>.gif)")
+    animate.add_argument(
+        "-o", "--out", type=Path, help="output file, .gif or .mp4 (default: DIR/<run_id>.gif)"
+    )
     animate.add_argument("--start-s", type=_number("--start-s"), help="first instant shown (s)")
     animate.add_argument("--end-s", type=_number("--end-s"), help="last instant shown (s)")
     animate.add_argument("--fps", type=_int_at_least("--fps", 1), default=25, help="frames per second")
     animate.add_argument(
         "--frame-step", type=_int_at_least("--frame-step", 1), default=2, help="simulation steps per frame"
     )
-    animate.add_argument("--quiet", action="store_true", help="no progress lines")
+    animate.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     return parser
 
 
@@ -588,11 +641,15 @@ def _animate(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `v2v-sim` console script; returns the exit code."""
-    parser = _parser()
+    tokens = list(sys.argv[1:] if argv is None else argv)
+    parser = _parser(tokens)
     try:
-        args = parser.parse_args(_join_signed_values(parser, list(sys.argv[1:] if argv is None else argv)))
+        args = parser.parse_args(_join_signed_values(parser, tokens))
     except SystemExit as exit_:
         return int(exit_.code) if isinstance(exit_.code, int) else EXIT_USAGE
+    if args.command is None:  # bare `v2v-sim`: what it can do
+        parser.print_help()
+        return EXIT_OK
     handlers = {"run": _run, "sweep": _sweep, "report": _report, "bench": _bench, "animate": _animate}
     previous = signal.getsignal(signal.SIGTERM)
     signal.signal(signal.SIGTERM, _on_sigterm)
@@ -607,7 +664,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Terminated:
         print("v2v-sim: terminated; finished runs are kept, the others run on resume", file=sys.stderr)
         return EXIT_SIGTERM
-    except Exception as error:  # a last guard: one line, never a traceback
+    except Exception as error:  # a last guard: one line, never a traceback (unless --debug)
+        if args.debug:
+            import traceback
+
+            traceback.print_exc()
         print(f"v2v-sim: failed: {type(error).__name__}: {error}", file=sys.stderr)
         return EXIT_FAILED
     finally:

@@ -151,3 +151,35 @@ def test_density_flow_sumo_cannot_insert_is_a_usage_error(tmp_path) -> None:
     )  # fmt: skip
     assert done.returncode == 2
     assert done.stderr.strip().count("\n") == 0 and "density.flow_veh_per_h_per_lane" in done.stderr
+
+
+def test_cli_conventions(tmp_path, capsys) -> None:
+    from importlib.metadata import version
+
+    assert main(["--version"]) == 0 and version("v2v-sim") in capsys.readouterr().out
+    assert main([]) == 0 and "COMMAND" in capsys.readouterr().out  # bare: usage and the commands
+    assert main(["sweep", "--help"]) == 0
+    shown = capsys.readouterr().out
+    assert "shipped sweeps:" in shown and "density_strategies" in shown and "example:" in shown
+    # Short flags: -j, -q, -o.
+    assert main(["sweep", "paper", "--speeds", "45", "-j", "1", "-q", "-o", str(tmp_path / "o")]) == 0
+    assert (tmp_path / "o" / "summary.csv").is_file()
+    done = subprocess.run(
+        [sys.executable, "-m", "scenarios", "sweep", "paper", "--speeds", "45", "--dry-run"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0 and "2 runs" in done.stdout
+
+
+def test_debug_shows_the_traceback_a_failure_otherwise_hides(monkeypatch, capsys) -> None:
+    import scenarios.cli as cli
+
+    def boom(args):
+        raise RuntimeError("planted")
+
+    monkeypatch.setattr(cli, "_report", boom)
+    assert cli.main(["report", "x"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "RuntimeError: planted" in err
+    assert cli.main(["--debug", "report", "x"]) == 1
+    assert "Traceback" in capsys.readouterr().err
