@@ -30,7 +30,6 @@ from analysis.store import (
     STATUS_OK,
     files_match,
     package_version,
-    parse_record,
     read_record,
     record_path,
     record_row,
@@ -65,13 +64,10 @@ def trusted(out_dir: Path, key: str, config: RunConfig, trajectories: bool = Fal
     (scenarios.registry.RECHECKS). A record that fails a check is ignored with a one-line warning
     and the run runs again; a failed run or a missing record simply runs again.
     """
-    path = record_path(out_dir, key)
-    if not path.exists():
-        return False
-    record, problem = parse_record(path)
+    record = read_record(out_dir, key)  # None if missing; if unreadable, with a warning
     if record is None:
-        warn(f"{path}: {problem}; the run runs again")
         return False
+    path = record_path(out_dir, key)
     if record["status"] != STATUS_OK and record["row"].get("error"):
         return False  # a failed run: run it again, nothing to warn about
     problem = _record_problem(out_dir, record, key, config)
