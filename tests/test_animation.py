@@ -17,6 +17,8 @@ from scenarios.config import RunConfig, apply_overrides
 from scenarios.sweep import execute_run
 from v2v_controller.validation import ConfigError
 
+pytestmark = pytest.mark.sumo  # runs real SUMO
+
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory: pytest.TempPathFactory, _private_cache: Path) -> tuple[Path, dict[str, str]]:

@@ -10,6 +10,8 @@ from scenarios.runner import run_paper_scene
 from scenarios.sumo_adapter import GuiOptions, SumoSession
 from v2v_controller.validation import ConfigError
 
+pytestmark = pytest.mark.sumo  # runs real SUMO
+
 
 def test_libsumo_and_traci_give_identical_series_and_summary() -> None:
     # Random latency and loss, so that the seeded streams are exercised too.

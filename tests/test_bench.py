@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from scenarios.cli import main
 from scenarios.crowd import CrowdSpec, run_crowd
+
+pytestmark = pytest.mark.sumo  # runs real SUMO
 
 
 def test_bench_quick_writes_every_documented_field(tmp_path, capsys) -> None:

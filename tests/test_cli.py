@@ -14,6 +14,8 @@ from scenarios.config import RunConfig, apply_overrides
 from scenarios.sweep import run_many
 from v2v_controller.validation import ConfigError
 
+pytestmark = pytest.mark.sumo  # runs real SUMO
+
 
 @pytest.mark.parametrize(
     ("argv", "field"),

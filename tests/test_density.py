@@ -35,6 +35,8 @@ from v2v_controller.strategy import get_strategy
 from v2v_controller.validation import ConfigError
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 
+pytestmark = pytest.mark.sumo  # runs real SUMO
+
 ROAD = RoadSpec(length_m=1200.0, crossing_x_m=600.0)
 
 

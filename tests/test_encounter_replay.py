@@ -11,6 +11,8 @@ from PIL import Image
 from analysis.encounter_replay import encounter_ids
 from scenarios.cli import main
 
+pytestmark = pytest.mark.sumo  # runs real SUMO
+
 DENSITY_TOML = """
 [run]
 scenario = "density"

@@ -7,6 +7,8 @@ import pytest
 
 from scenarios.cli import main
 
+pytestmark = pytest.mark.sumo  # runs real SUMO
+
 GRID = """name = "executors"
 [base.run]
 strategy = "v2v"

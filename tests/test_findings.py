@@ -18,6 +18,8 @@ from analysis.aggregate import aggregate, clustered_rate_ci, mean_ci, t_975, wil
 from analysis.findings import find_sweeps, tolerance, write_findings
 from analysis.io import write_summary
 
+pytestmark = pytest.mark.sumo  # runs real SUMO
+
 
 def test_t_quantiles_and_mean_interval() -> None:
     assert t_975(1) == 12.706 and t_975(9) == 2.262 and t_975(30) == 2.042

@@ -28,6 +28,8 @@ from scenarios.sumo_adapter import GuiOptions
 from v2v_controller.geometry import outline_points, pedestrian_box
 from v2v_controller.sensor import sensor_origin
 
+pytestmark = pytest.mark.sumo  # runs real SUMO
+
 RUN_ARGS = ["run", "--speed-mph", "45", "--strategy", "v2v", "--quiet"]
 
 

@@ -29,6 +29,8 @@ from sumo_net.build import build_network, cache_key, verify_geometry
 from sumo_net.spec import RoadSpec
 from v2v_controller.validation import ConfigError
 
+pytestmark = pytest.mark.sumo  # runs real SUMO
+
 CLI = [sys.executable, "-m", "scenarios.cli"]
 
 

@@ -10,6 +10,8 @@ import sumolib
 from sumo_net import RoadSpec, build_network, read_geometry
 from v2v_controller.validation import ConfigError
 
+pytestmark = pytest.mark.sumo  # runs real SUMO
+
 
 @pytest.fixture(scope="module")
 def net_path(tmp_path_factory: pytest.TempPathFactory):

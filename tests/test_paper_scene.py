@@ -12,6 +12,8 @@ from scenarios.config import RunConfig, apply_overrides
 from scenarios.runner import RunResult, run_paper_scene
 from v2v_controller.ttc import NO_TTC_S
 
+pytestmark = pytest.mark.sumo  # runs real SUMO
+
 
 def _config(speed_mph: float, strategy: str, **tables: dict) -> RunConfig:
     data = {"scene": {"av_speed_mph": speed_mph}, "run": {"strategy": strategy}}

@@ -12,10 +12,13 @@ import time
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from analysis.store import STORE_DIR, read_records, run_key
 from scenarios.config import RunConfig, apply_overrides
 from scenarios.sweep import SweepProgress, run_many
+
+pytestmark = pytest.mark.sumo  # runs real SUMO
 
 GRID = """name = "store-test"
 [base.run]

@@ -10,6 +10,8 @@ from scenarios.config import RunConfig, apply_overrides
 from scenarios.sweep_spec import builtin_sweeps, parse_sweep, replication_seed, resolve_sweep
 from v2v_controller.validation import ConfigError
 
+pytestmark = pytest.mark.sumo  # runs real SUMO
+
 
 def test_shipped_paper_sweep_is_the_papers_grid_with_single_run_ids() -> None:
     spec = resolve_sweep("paper")
