@@ -283,6 +283,19 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     )
     report.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
 
+    show = commands.add_parser(
+        "config",
+        help="print the resolved configuration as TOML (that --config reads back unchanged)",
+        epilog="example: v2v-sim config show --config examples/realistic_brake.toml --speed-mph 60",
+    )
+    show.add_argument("action", choices=("show",), help="show: print it")
+    show.add_argument("--config", type=Path, help="TOML file with [run], [scene], [v2v], ... tables")
+    show.add_argument("--speed-mph", type=_number("--speed-mph"), help="AV speed (mph)")
+    show.add_argument("--strategy", help="one of: " + ", ".join(STRATEGIES))
+    show.add_argument("--latency-s", type=_number("--latency-s"), help="V2V latency (s)")
+    show.add_argument("--loss", type=_number("--loss"), help="V2V message loss probability [0, 1]")
+    show.add_argument("--seed", type=_int_at_least("--seed", 0, SEED_MAX), help="seed of the run")
+
     bench = commands.add_parser(
         "bench", help="measure steps/s against bare SUMO and TraCI, the scaling series and the sweep"
     )
@@ -586,6 +599,13 @@ def _report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _config_show(args: argparse.Namespace) -> int:
+    config = _config_from(args)
+    print(f"# v2v-sim {_version()}: run id {config.run_id()}")
+    print(config.to_toml(), end="")
+    return EXIT_OK
+
+
 def _bench(args: argparse.Namespace) -> int:
     from analysis.io import write_text_atomic
     from scenarios.bench import BenchPlan, format_table, run_bench, to_json
@@ -650,7 +670,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:  # bare `v2v-sim`: what it can do
         parser.print_help()
         return EXIT_OK
-    handlers = {"run": _run, "sweep": _sweep, "report": _report, "bench": _bench, "animate": _animate}
+    handlers = {
+        "run": _run, "sweep": _sweep, "report": _report, "bench": _bench, "animate": _animate,
+        "config": _config_show,
+    }  # fmt: skip
     previous = signal.getsignal(signal.SIGTERM)
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:

@@ -173,6 +173,22 @@ class RunConfig:
         canonical = json.dumps(content, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()[:12]
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RunConfig:
+        """A configuration from nested tables ({"scene": {"av_speed_mph": 60}, ...}) over the
+        defaults; ConfigError naming the key for anything invalid."""
+        return apply_overrides(cls(), data, "dict")
+
+    @classmethod
+    def from_toml(cls, path: Path) -> RunConfig:
+        """A configuration from a TOML file (as `--config` reads it)."""
+        return load_config(path)
+
+    def to_toml(self) -> str:
+        """Every value as TOML that `from_toml` (and `--config`) reads back to an equal
+        configuration (the same run id). A None (an optional value left unset) is left out."""
+        return to_toml(self)
+
     def run_id(self) -> str:
         """A readable, unique name: (scenario,) speed, strategy and the configuration's digest."""
         prefix = "" if self.run.scenario == "paper" else f"{self.run.scenario}_"
@@ -303,6 +319,43 @@ def apply_overrides(base: RunConfig, data: dict[str, Any], source: str = "config
             changes[key] = _typed(value, hints.get(key), f"{table}.{key}")
         updates[table] = dataclasses.replace(current, **changes)
     return dataclasses.replace(base, **updates)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return {"inf": "inf", "-inf": "-inf", "nan": "nan"}.get(repr(value), repr(value))
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string: JSON's escapes are TOML's
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"no TOML form for {value!r}")
+
+
+def to_toml(config: RunConfig) -> str:
+    """The configuration as TOML tables in field order; tables of tables (sensor.extra_units) as
+    arrays of tables after their table's own keys."""
+    lines: list[str] = []
+    for table, values in config.to_dict().items():
+        lines.append(f"[{table}]")
+        nested: list[tuple[str, list[dict[str, Any]]]] = []
+        for key, value in values.items():
+            if value is None:
+                continue
+            if isinstance(value, list | tuple) and value and all(isinstance(v, dict) for v in value):
+                nested.append((key, list(value)))
+                continue
+            lines.append(f"{key} = {_toml_value(value)}")
+        for key, entries in nested:
+            for entry in entries:
+                lines.append("")
+                lines.append(f"[[{table}.{key}]]")
+                lines += [f"{k} = {_toml_value(v)}" for k, v in entry.items() if v is not None]
+        lines.append("")
+    return "\n".join(lines)
 
 
 def blame(config: RunConfig, fields: tuple[str, ...], reason: str) -> ConfigError:

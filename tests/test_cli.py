@@ -185,3 +185,16 @@ def test_debug_shows_the_traceback_a_failure_otherwise_hides(monkeypatch, capsys
     assert "Traceback" not in err and "RuntimeError: planted" in err
     assert cli.main(["--debug", "report", "x"]) == 1
     assert "Traceback" in capsys.readouterr().err
+
+
+def test_config_show_prints_toml_that_config_reads_back(tmp_path, capsys) -> None:
+    assert main(["config", "show", "--speed-mph", "60", "--strategy", "no_v2v", "--seed", "7"]) == 0
+    shown = capsys.readouterr().out
+    path = tmp_path / "c.toml"
+    path.write_text(shown)
+    assert main(["config", "show", "--config", str(path)]) == 0
+    assert capsys.readouterr().out == shown
+    config = apply_overrides(
+        RunConfig(), {"scene": {"av_speed_mph": 60}, "run": {"strategy": "no_v2v", "seed": 7}}
+    )
+    assert config.run_id() in shown.splitlines()[0]

@@ -281,3 +281,30 @@ def test_toml_rejected_with_field(tmp_path: Path, name: str, text: str, field: s
     with pytest.raises(ConfigError) as info:
         load_config(path)
     assert info.value.field == field
+
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        {},
+        {"scene": {"av_speed_mph": 60}, "run": {"strategy": "no_v2v", "seed": 2**63 - 1}},
+        {"run": {"scenario": "density"}, "sensor": {"mount_height_m": 1.3, "extra_units": []}},
+        {"sensor": {"extra_units": [{"name": "corner", "mount_side": "right", "yaw_deg": -45}]}},
+        {"road": {"extra_crossings_x_m": [200.0]}, "v2v": {"latency_distribution": "gamma"}},
+        {"sensor": {"position_sigma_m": 1e-05, "velocity_sigma_mps": 0.1 + 0.2}},
+    ],
+)
+def test_to_toml_reads_back_to_the_same_configuration(tmp_path, data) -> None:
+    config = RunConfig.from_dict(data)
+    path = tmp_path / "c.toml"
+    path.write_text(config.to_toml())
+    again = RunConfig.from_toml(path)
+    assert again == config and again.run_id() == config.run_id()
+    assert again.to_toml() == config.to_toml()
+
+
+def test_the_shipped_examples_read_back_through_to_toml(tmp_path) -> None:
+    for example in sorted((Path(__file__).parents[1] / "examples").glob("*.toml")):
+        config = load_config(example)
+        (tmp_path / example.name).write_text(config.to_toml())
+        assert RunConfig.from_toml(tmp_path / example.name) == config
