@@ -308,3 +308,9 @@ def test_the_shipped_examples_read_back_through_to_toml(tmp_path) -> None:
         config = load_config(example)
         (tmp_path / example.name).write_text(config.to_toml())
         assert RunConfig.from_toml(tmp_path / example.name) == config
+
+
+def test_docs_configuration_md_is_current() -> None:
+    from scenarios.config_doc import DOC_PATH, render
+
+    assert DOC_PATH.read_text() == render(), "run: python -m scenarios.config_doc"
