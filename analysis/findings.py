@@ -182,9 +182,15 @@ def to_html(blocks: Sequence[Block], title: str) -> str:
     )
 
 
+_MARKDOWN_CHARS = r"[\\`*_\[\]()<>#!|&~{}]"
+"""The characters md_escape backslash-escapes: every one Markdown or HTML could act on."""
+_MARKDOWN_SPECIAL = re.compile(f"({_MARKDOWN_CHARS})")
+_MARKDOWN_ESCAPED = re.compile(f"\\\\({_MARKDOWN_CHARS})")
+
+
 def md_unescape(text: str) -> str:
     """Text without md_escape's backslashes (for a figure's title, a progress line)."""
-    return re.sub(r"\\([\\`*_\[\]()<>#!|&~{}])", r"\1", text)
+    return _MARKDOWN_ESCAPED.sub(r"\1", text)
 
 
 def _plain(text: str) -> str:
@@ -202,7 +208,7 @@ def _inline(text: str) -> str:
         held.append(html.escape(match.group(1)))
         return f"\ue000{len(held) - 1}\ue001"
 
-    text = re.sub(r"\\([\\`*_\[\]()<>#!|&~{}])", hold, text)
+    text = _MARKDOWN_ESCAPED.sub(hold, text)
     escaped = html.escape(text)
     parts = escaped.split("`")
     for k in range(1, len(parts), 2):
@@ -246,9 +252,6 @@ def _check_manifest(path: Path, manifest: dict[str, Any]) -> None:
         or decel <= 0
     ):
         raise InputFileError(path, "its base_config.braking.max_decel_mps2 is not a positive number")
-
-
-_MARKDOWN_SPECIAL = re.compile(r"([\\`*_\[\]()<>#!|&~{}])")
 
 
 def md_escape(text: str) -> str:

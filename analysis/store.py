@@ -150,18 +150,6 @@ def files_match(out_dir: Path, record: dict[str, Any], run_id: str, trajectories
     return path.is_file() and record.get("trajectories_sha256") == _sha256(path)
 
 
-def finished_ok(out_dir: Path, key: str, run_id: str, trajectories: bool = False) -> bool:
-    """Whether the run finished without error and its files are the ones its record was written
-    with. (A sweep trusts a record only after scenarios.sweep.trusted's further checks.)
-    """
-    record = read_record(out_dir, key)
-    return (
-        record is not None
-        and record["status"] == STATUS_OK
-        and files_match(out_dir, record, run_id, trajectories)
-    )
-
-
 def record_row(record: dict[str, Any]) -> dict[str, Any]:
     """The summary row a record holds (NaN where JSON has null)."""
     return {name: (math.nan if value is None else value) for name, value in record["row"].items()}

@@ -17,12 +17,10 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from v2v_controller.strategy import STRATEGIES
-from v2v_controller.validation import ConfigError
+from v2v_controller.validation import SEED_MAX, ConfigError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_SIGINT, EXIT_SIGTERM = 128 + signal.SIGINT, 128 + signal.SIGTERM  # 130, 143: the shells' codes
-
-SEED_MAX = 2**63 - 1  # scenarios.config.SEED_MAX (kept here so parsing needs no heavy import)
 
 
 class Terminated(BaseException):
@@ -186,7 +184,8 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="print the traceback of an unexpected failure")
     commands = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
 
-    def common(sub: argparse.ArgumentParser, out_required: bool = True) -> None:
+    def configuration(sub: argparse.ArgumentParser) -> None:
+        """The options _config_from reads (besides a command's own --speed-mph and --strategy)."""
         sub.add_argument("--config", type=Path, help="TOML file with [run], [scene], [v2v], ... tables")
         sub.add_argument("--latency-s", type=_number("--latency-s"), help="V2V latency (s)")
         sub.add_argument("--loss", type=_number("--loss"), help="V2V message loss probability [0, 1]")
@@ -195,6 +194,9 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
             type=_int_at_least("--seed", 0, SEED_MAX),
             help="seed of the run's random generator: an integer in [0, 2^63 - 1]",
         )
+
+    def common(sub: argparse.ArgumentParser, out_required: bool = True) -> None:
+        configuration(sub)
         sub.add_argument("-o", "--out", type=_folder("--out"), required=out_required, help="output folder")
         sub.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
         sub.add_argument(
@@ -289,12 +291,9 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
         epilog="example: v2v-sim config show --config examples/realistic_brake.toml --speed-mph 60",
     )
     show.add_argument("action", choices=("show",), help="show: print it")
-    show.add_argument("--config", type=Path, help="TOML file with [run], [scene], [v2v], ... tables")
     show.add_argument("--speed-mph", type=_number("--speed-mph"), help="AV speed (mph)")
     show.add_argument("--strategy", help="one of: " + ", ".join(STRATEGIES))
-    show.add_argument("--latency-s", type=_number("--latency-s"), help="V2V latency (s)")
-    show.add_argument("--loss", type=_number("--loss"), help="V2V message loss probability [0, 1]")
-    show.add_argument("--seed", type=_int_at_least("--seed", 0, SEED_MAX), help="seed of the run")
+    configuration(show)
 
     bench = commands.add_parser(
         "bench", help="measure steps/s against bare SUMO and TraCI, the scaling series and the sweep"
@@ -327,11 +326,15 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     return parser
 
 
-def _config_from(args: argparse.Namespace, base: Any = None) -> Any:
-    from scenarios.config import RunConfig, apply_overrides, load_config
+def _config_from(args: argparse.Namespace, base: Any = None, tables: dict[str, Any] | None = None) -> Any:
+    """The configuration: `base` (defaults if None), then --config's `tables` (read here if not
+    given), then the options."""
+    from scenarios.config import RunConfig, apply_overrides, read_toml
 
     base = base if base is not None else RunConfig()
-    config = load_config(args.config, base) if args.config is not None else base
+    if args.config is not None and tables is None:
+        tables = read_toml(args.config, "--config")
+    config = apply_overrides(base, tables, str(args.config)) if tables is not None else base
     overrides: dict[str, dict[str, Any]] = {}
     if args.latency_s is not None:
         overrides.setdefault("v2v", {})["latency_s"] = args.latency_s
@@ -458,10 +461,9 @@ def _check_scene(config: Any) -> None:
 _OPTION_KEYS = {"latency_s": "v2v.latency_s", "loss": "v2v.loss_probability", "seed": "run.seed"}
 
 
-def _refuse_overridden(args: argparse.Namespace, spec: Any) -> None:
-    """An option (or --config key) that the sweep's grid sets would be silently ignored: refuse."""
-    from scenarios.config import read_toml
-
+def _refuse_overridden(args: argparse.Namespace, spec: Any, tables: dict[str, Any] | None) -> None:
+    """An option (or a key of --config's `tables`) that the sweep's grid sets would be silently
+    ignored: refuse."""
     grid_keys = {key for key, _ in spec.grid}
     for option, key in _OPTION_KEYS.items():
         if getattr(args, option) is not None and key in grid_keys:
@@ -469,8 +471,8 @@ def _refuse_overridden(args: argparse.Namespace, spec: Any) -> None:
             raise ConfigError(
                 flag, getattr(args, option), f"the sweep's grid sets {key}; drop the option or edit the grid"
             )
-    if args.config is not None:
-        for table, values in read_toml(args.config, "--config").items():
+    if tables is not None:
+        for table, values in tables.items():
             for name in values if isinstance(values, dict) else ():
                 if f"{table}.{name}" in grid_keys:
                     raise ConfigError(
@@ -507,14 +509,16 @@ def _sweep(args: argparse.Namespace) -> int:
     from analysis.io import check_out_dir, write_manifest
     from analysis.report import build_report
     from analysis.store import consolidate
+    from scenarios.config import read_toml
     from scenarios.sweep import RUN_TIMEOUT_S, SweepProgress, default_jobs, run_many
     from scenarios.sweep_spec import MAX_RUNS, resolve_sweep
 
     spec = resolve_sweep(args.name)
-    _refuse_overridden(args, spec)
+    tables = read_toml(args.config, "--config") if args.config is not None else None
+    _refuse_overridden(args, spec, tables)
     max_runs = args.max_runs if args.max_runs is not None else MAX_RUNS
     # The definition's base, then --config, then the command line's options.
-    spec = spec.with_base(_config_from(args, spec.base))
+    spec = spec.with_base(_config_from(args, spec.base, tables))
     if args.speeds is not None:
         spec = spec.with_values("scene.av_speed_mph", tuple(parse_speeds(args.speeds, max_runs)))
     spec.require_size(max_runs)

@@ -31,6 +31,7 @@ from v2v_controller.sensor import SensorConfig
 from v2v_controller.strategy import STRATEGIES
 from v2v_controller.ttc import AV_RADIUS_M
 from v2v_controller.validation import (
+    SEED_MAX,
     ConfigError,
     require_choice,
     require_finite,
@@ -40,10 +41,6 @@ from v2v_controller.validation import (
 )
 
 MPH_TO_MPS = units.MPH_TO_MPS  # re-exported: scenarios.config.MPH_TO_MPS
-
-SEED_MAX = 2**63 - 1
-"""Seeds are integers in [0, 2^63 - 1]: they fit the summary's 64-bit integer column and numpy's
-SeedSequence takes them whole (a float seed would silently lose digits above 2^53)."""
 
 MAX_TOML_BYTES = 1_000_000
 """A configuration or sweep file larger than this is refused (the shipped ones are under 2 kB)."""
@@ -335,6 +332,16 @@ def _toml_value(value: Any) -> str:
     raise TypeError(f"no TOML form for {value!r}")
 
 
+def is_tables(value: Any) -> bool:
+    """Whether a value of to_dict() is a list of tables (an array of tables in TOML)."""
+    return isinstance(value, list | tuple) and bool(value) and all(isinstance(v, dict) for v in value)
+
+
+def table_entry_toml(table: str, key: str, entry: dict[str, Any]) -> list[str]:
+    """One entry of an array of tables as TOML lines: its header, then its set keys."""
+    return [f"[[{table}.{key}]]"] + [f"{k} = {_toml_value(v)}" for k, v in entry.items() if v is not None]
+
+
 def to_toml(config: RunConfig) -> str:
     """The configuration as TOML tables in field order; tables of tables (sensor.extra_units) as
     arrays of tables after their table's own keys."""
@@ -345,15 +352,13 @@ def to_toml(config: RunConfig) -> str:
         for key, value in values.items():
             if value is None:
                 continue
-            if isinstance(value, list | tuple) and value and all(isinstance(v, dict) for v in value):
+            if is_tables(value):
                 nested.append((key, list(value)))
                 continue
             lines.append(f"{key} = {_toml_value(value)}")
         for key, entries in nested:
             for entry in entries:
-                lines.append("")
-                lines.append(f"[[{table}.{key}]]")
-                lines += [f"{k} = {_toml_value(v)}" for k, v in entry.items() if v is not None]
+                lines += ["", *table_entry_toml(table, key, entry)]
         lines.append("")
     return "\n".join(lines)
 

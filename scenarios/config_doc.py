@@ -11,7 +11,7 @@ import inspect
 import sys
 from pathlib import Path
 
-from scenarios.config import TABLES, RunConfig, _toml_value
+from scenarios.config import TABLES, RunConfig, _toml_value, is_tables, table_entry_toml
 
 DOC_PATH = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
 
@@ -39,21 +39,16 @@ def render() -> str:
             if not item.init:
                 continue
             value = defaults[table][item.name]
-            shown = "unset" if value is None else _toml_value(value) if not _is_tables(value) else "see below"
+            shown = "unset" if value is None else _toml_value(value) if not is_tables(value) else "see below"
             out.append(f"| `{item.name}` | `{_type_name(hints.get(item.name, ''))}` | `{shown}` |")
         out += ["", inspect.cleandoc(cls.__doc__ or ""), ""]
         for key, value in defaults[table].items():
-            if _is_tables(value):
+            if is_tables(value):
                 out += [f"Default `{key}`:", "", "```toml"]
                 for entry in value:
-                    out.append(f"[[{table}.{key}]]")
-                    out += [f"{k} = {_toml_value(v)}" for k, v in entry.items() if v is not None]
+                    out += table_entry_toml(table, key, entry)
                 out += ["```", ""]
     return "\n".join(out).rstrip() + "\n"
-
-
-def _is_tables(value: object) -> bool:
-    return isinstance(value, list | tuple) and bool(value) and all(isinstance(v, dict) for v in value)
 
 
 if __name__ == "__main__":

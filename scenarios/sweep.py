@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import json
 import logging
 import math
 import multiprocessing
@@ -79,8 +80,6 @@ def trusted(out_dir: Path, key: str, config: RunConfig, trajectories: bool = Fal
 
 
 def _record_problem(out_dir: Path, record: dict[str, Any], key: str, config: RunConfig) -> str:
-    import json
-
     from scenarios.registry import RECHECKS
 
     row = record["row"]

@@ -127,11 +127,6 @@ class SweepSpec:
             config = apply_overrides(config, {"run": {"seed": seed}}, f"sweep {self.name}")
         return config
 
-    def points(self) -> list[dict[str, Any]]:
-        """Every run's grid values and replication, in run order."""
-        self.require_size()
-        return list(self.iter_points())
-
     def configs(self, max_runs: int = MAX_RUNS) -> list[RunConfig]:
         """Every run's configuration, in run order (see iter_configs); ConfigError beyond
         `max_runs` runs, before any is built.

@@ -43,6 +43,11 @@ def _usage_error(argv: list[str], capsys: pytest.CaptureFixture[str], field: str
     return err
 
 
+def _run_with_config(config: Path, out: Path) -> list[str]:
+    """`run` at 45 mph with `--config config`."""
+    return ["run", "--speed-mph", "45", "--strategy", "v2v", "--config", str(config), "--out", str(out)]
+
+
 def _toml(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
     path = tmp_path / name
     path.write_text(text)
@@ -59,21 +64,7 @@ def _toml(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
 def test_a_config_that_is_not_text_is_a_usage_error(tmp_path, capsys, content, reason) -> None:
     path = tmp_path / "c.toml"
     path.write_bytes(content)
-    err = _usage_error(
-        [
-            "run",
-            "--speed-mph",
-            "45",
-            "--strategy",
-            "v2v",
-            "--config",
-            str(path),
-            "--out",
-            str(tmp_path / "o"),
-        ],
-        capsys,
-        "--config",
-    )
+    err = _usage_error(_run_with_config(path, tmp_path / "o"), capsys, "--config")
     assert reason in err
 
 
@@ -82,18 +73,7 @@ def test_a_fifo_as_config_is_refused_at_once(tmp_path) -> None:
     os.mkfifo(fifo)
     started = time.monotonic()
     result = subprocess.run(
-        [
-            *CLI,
-            "run",
-            "--speed-mph",
-            "45",
-            "--strategy",
-            "v2v",
-            "--config",
-            str(fifo),
-            "--out",
-            str(tmp_path / "o"),
-        ],
+        [*CLI, *_run_with_config(fifo, tmp_path / "o")],
         capture_output=True,
         text=True,
         timeout=60,

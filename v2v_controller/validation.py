@@ -10,6 +10,10 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
+SEED_MAX = 2**63 - 1
+"""Seeds are integers in [0, 2^63 - 1]: they fit the summary's 64-bit integer column and numpy's
+SeedSequence takes them whole (a float seed would silently lose digits above 2^53)."""
+
 
 class ConfigError(ValueError):
     """An invalid configuration value: `field` is the dotted key, `value` what was given."""
