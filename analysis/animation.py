@@ -88,7 +88,7 @@ SUFFIXES = (".gif", ".mp4")
 LINK_BULGE_M = 4.0
 _ARC = np.linspace(0.0, 1.0, 25)
 
-# The columns of the per-step series (scenarios.runner.SERIES_COLUMNS) a replay reads.
+# The columns of the per-step series (scenarios.paper.run.SERIES_COLUMNS) a replay reads.
 SERIES_NEEDED = (
     "t_s", "av_x_m", "av_y_m", "av_speed_mps", "ttc_s", "pressure_bar", "applied_pressure_bar",
     "info_source", "info_ped_x_m", "info_ped_y_m", "av_visible_share", "av_sensor_detects",

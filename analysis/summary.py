@@ -42,7 +42,7 @@ DENSITY_COLUMNS: tuple[str, ...] = (
     "messages_delivered", "messages_lost", "messages_out_of_range", "messages_too_old", "steps",
     "end_time_s", "error",
 )  # fmt: skip
-"""The summary row of a `density` run (scenarios.density_metrics defines each measure)."""
+"""The summary row of a `density` run (scenarios.density.metrics defines each measure)."""
 
 
 def run_identity(config: Any) -> dict[str, Any]:

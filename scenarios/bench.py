@@ -22,8 +22,8 @@ from typing import Any
 
 from scenarios.config import MPH_TO_MPS, RunConfig, apply_overrides
 from scenarios.crowd import CrowdSpec, run_crowd
-from scenarios.paper import AV_ID, paper_routes_xml, paper_timeline
-from scenarios.runner import run_paper_scene
+from scenarios.paper.run import run_paper_scene
+from scenarios.paper.timeline import AV_ID, paper_routes_xml, paper_timeline
 from scenarios.sumo_adapter import SumoOptions, SumoSession
 from sumo_net import build_network, read_geometry
 
@@ -286,7 +286,7 @@ def bench_density(
     pedestrian moves, and the full co-simulation, interleaved; ms per step after the warm-up as
     medians over steps, then over repetitions (as bench_scaling).
     """
-    from scenarios.density_run import run_density
+    from scenarios.density.run import run_density
 
     rows = []
     for vehicles, pedestrians in sizes:

@@ -445,14 +445,14 @@ def _refuse_other_run(out_dir: Path, run_id: str, force: bool) -> None:
 
 def _check_scene(config: Any) -> None:
     from scenarios.config import check_speeds
-    from scenarios.paper import paper_timeline
+    from scenarios.paper.timeline import paper_timeline
     from sumo_net import build_network, read_geometry
 
     check_speeds(config)
     if config.run.scenario == "paper":
         paper_timeline(config, read_geometry(build_network(config.road)))
     else:
-        from scenarios.density import require_insertable
+        from scenarios.density.plan import require_insertable
 
         require_insertable(config.density, config.scene.av_speed_mps)
 

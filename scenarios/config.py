@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from scenarios.density import DensityConfig
+from scenarios.density.plan import DensityConfig
 from sumo_net.spec import RoadSpec
 from v2v_controller import units
 from v2v_controller.braking import BrakingConfig
@@ -47,7 +47,7 @@ MAX_TOML_BYTES = 1_000_000
 
 SCENARIOS: tuple[str, ...] = ("paper", "density")
 """Scenario families: the paper's case study (one AV, one transmitter, one pedestrian) and random
-multilane traffic (scenarios.density). Their runners are registered in scenarios.registry."""
+multilane traffic (scenarios.density.plan). Their runners are registered in scenarios.registry."""
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ def recheck_paper_row(config: RunConfig, series: pd.DataFrame, row: dict[str, An
     """The columns of a paper run's row that its series (and configuration) do not give again. The
     channel's counts are not in the series: they are taken from the row."""
     from analysis.summary import summarise
-    from scenarios.paper import paper_timeline
+    from scenarios.paper.timeline import paper_timeline
     from sumo_net import build_network, read_geometry
 
     timeline = paper_timeline(config, read_geometry(build_network(config.road)))

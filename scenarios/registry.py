@@ -6,9 +6,9 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from scenarios.config import SCENARIOS
-from scenarios.density_run import run_density
+from scenarios.density.run import run_density
+from scenarios.paper.run import RunResult, run_paper_scene
 from scenarios.recheck import recheck_density_row, recheck_paper_row
-from scenarios.runner import RunResult, run_paper_scene
 from v2v_controller.validation import ConfigError
 
 

@@ -15,7 +15,7 @@ One row per body per step (`runs/<run_id>.trajectories.parquet`):
   body length along its heading, 0.478 m across).
 
 The rows are the bodies of the snapshot the controller saw at that step (a density run records with
-every vehicle read, see scenarios.density_run), so a footprint overlap in this table is exactly a
+every vehicle read, see scenarios.density.run), so a footprint overlap in this table is exactly a
 contact of the run's record.
 """
 

@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 from scenarios.config import RunConfig, apply_overrides
-from scenarios.runner import run_paper_scene
+from scenarios.paper.run import run_paper_scene
 from scenarios.sumo_adapter import GuiOptions, SumoSession
 from v2v_controller.validation import ConfigError
 

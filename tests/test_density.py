@@ -13,7 +13,7 @@ from footprints import first_contacts
 
 from analysis.summary import DENSITY_COLUMNS
 from scenarios.config import RunConfig, apply_overrides
-from scenarios.density import (
+from scenarios.density.plan import (
     VEHICLE_TYPES,
     DensityConfig,
     crossing_path,
@@ -23,7 +23,7 @@ from scenarios.density import (
     pedestrian_at,
     plan_density,
 )
-from scenarios.density_run import run_density
+from scenarios.density.run import run_density
 from scenarios.sumo_adapter import SumoOptions, SumoSession
 from scenarios.trajectories import TRAJECTORY_COLUMNS
 from sumo_net import RoadSpec, build_network, read_geometry

@@ -22,7 +22,7 @@ from analysis.io import TEMP_MARK, atomic_write, read_summary
 from analysis.store import STORE_DIR, read_records, run_key
 from scenarios.cli import main
 from scenarios.config import RunConfig, SceneConfig, apply_overrides, load_config
-from scenarios.runner import run_paper_scene
+from scenarios.paper.run import run_paper_scene
 from scenarios.sweep import SweepProgress, run_many
 from scenarios.sweep_spec import parse_sweep
 from sumo_net.build import build_network, cache_key, verify_geometry
@@ -93,7 +93,7 @@ def test_vehicle_mix_of_the_wrong_types_names_the_share(tmp_path, mix) -> None:
 
 
 def test_vehicle_mix_from_python_is_checked_before_conversion() -> None:
-    from scenarios.density import DensityConfig
+    from scenarios.density.plan import DensityConfig
 
     with pytest.raises(ConfigError) as info:
         DensityConfig(vehicle_mix=("a", 1, 0, 0))  # type: ignore[arg-type]

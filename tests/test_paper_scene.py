@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from scenarios.config import RunConfig, apply_overrides
-from scenarios.runner import RunResult, run_paper_scene
+from scenarios.paper.run import RunResult, run_paper_scene
 from v2v_controller.ttc import NO_TTC_S
 
 pytestmark = pytest.mark.sumo  # runs real SUMO

@@ -132,7 +132,7 @@ def test_a_worker_that_dies_is_replaced_and_its_runs_rerun(tmp_path) -> None:
 CRASHER = """
 import os
 if os.environ.get("V2V_TEST_CRASH_SPEED"):
-    import scenarios.runner as runner
+    import scenarios.paper.run as runner
     _run = runner.run_paper_scene
     def run_paper_scene(config, *args, **kwargs):
         with open(os.environ["V2V_TEST_CALLS"], "a") as calls:

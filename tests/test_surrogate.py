@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from scenarios.density_metrics import DensityMetrics
+from scenarios.density.metrics import DensityMetrics
 from v2v_controller.collision import Contact
 from v2v_controller.surrogate import FollowerWatch, drac_mps2, following_ttc_s
 

@@ -18,7 +18,7 @@ import pandas as pd
 
 from analysis.summary import summarise
 from scenarios.config import RunConfig, check_speeds
-from scenarios.paper import AV_ID, PED_ID, TRANSMITTER_ID, paper_routes_xml, paper_timeline
+from scenarios.paper.timeline import AV_ID, PED_ID, TRANSMITTER_ID, paper_routes_xml, paper_timeline
 from scenarios.sumo_adapter import Backend, GuiOptions, SumoOptions, SumoSession, heading_of
 from scenarios.trajectories import TrajectoryRecorder
 from sumo_net import build_network, read_geometry

@@ -4,7 +4,7 @@ it AVs, pedestrians crossing midblock at random times, optional cars parked alon
 Everything random is drawn here, up front, from the run's one seeded Generator (`plan_density`):
 which vehicle comes when, in which lane, of which type and role; which pedestrian crosses where,
 when, which way and how tall. SUMO then drives the human vehicles and the AVs between brake
-decisions, and the run (`scenarios.density_run`) adds the controller on top.
+decisions, and the run (`scenarios.density.run`) adds the controller on top.
 
 Traffic is stationary from the first step: each lane's vehicles form a renewal process of time
 headways (a shifted exponential, the classic model of free-flowing traffic), extended backwards in

@@ -1,5 +1,5 @@
-"""One run of the `density` scenario: random traffic from `scenarios.density`, the controller on
-every AV, the measures of `scenarios.density_metrics`.
+"""One run of the `density` scenario: random traffic from `scenarios.density.plan`, the controller on
+every AV, the measures of `scenarios.density.metrics`.
 
 Each 0.02 s step: the pedestrians are placed for the step's end; SUMO advances (human vehicles and
 AVs between brake decisions drive by its car-following model; humans stop for a pedestrian on the
@@ -24,7 +24,8 @@ import pandas as pd
 
 from analysis.summary import run_identity
 from scenarios.config import RunConfig, check_speeds
-from scenarios.density import (
+from scenarios.density.metrics import DensityMetrics
+from scenarios.density.plan import (
     PED_LENGTH_M,
     PED_WIDTH_M,
     VEHICLE_TYPES,
@@ -34,8 +35,7 @@ from scenarios.density import (
     pedestrian_at,
     plan_density,
 )
-from scenarios.density_metrics import DensityMetrics
-from scenarios.runner import RunResult, controller_side
+from scenarios.paper.run import RunResult, controller_side
 from scenarios.sumo_adapter import FOLLOWING_SPEED_MODE, Backend, SumoOptions, SumoSession
 from scenarios.trajectories import TrajectoryRecorder
 from sumo_net import build_network, read_geometry
