@@ -22,9 +22,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
+
+if TYPE_CHECKING:  # pragma: no cover - types only
+    from analysis.metrics import Metric
 
 Z_95 = 1.959963984540054
 """The standard normal's 97.5 % quantile."""
@@ -175,65 +179,28 @@ def clustered_rate_ci(events: Sequence[float], trials: Sequence[float]) -> tuple
     return p, low, high, deff
 
 
-RATES: dict[str, tuple[str, str]] = {
-    "collision_rate": ("collisions", "encounters"),
-    "conflict_rate": ("conflicts", "encounters"),
-    "rear_end_conflict_rate": ("rear_end_conflicts", "followed_episodes"),
-    "v2v_first_rate": ("v2v_first_encounters", "encounters"),
-}
-"""Pooled rates: name -> (events column, trials column)."""
-
-MEANS: tuple[str, ...] = (
-    "peak_decel_max_mps2", "peak_decel_mean_mps2", "peak_jerk_max_mps3", "hard_braking_mean_s",
-    "follower_min_gap_m", "follower_min_ttc_s", "follower_max_drac_mps2", "lead_time_mean_s",
-    "impact_speed_mean_mps", "impact_speed_max_mps", "min_ttc_s", "v2v_age_mean_s",
-    "depart_delay_mean_s",
-)  # fmt: skip
-"""Per-run measures averaged over seeds (Student-t intervals)."""
-
-SIGNED: frozenset[str] = frozenset({"lead_time_mean_s"})
-"""The means that can be negative; every other one is of a quantity that cannot (a deceleration, a
-gap, a TTC, a time), and its t interval is cut off at 0."""
-
-COUNTS: tuple[str, ...] = (
-    "encounters", "collisions", "standstill_contacts", "follower_contacts", "rear_end_collisions",
-    "human_ped_contacts", "human_ped_collisions", "sumo_disagreements", "messages_sent",
-    "messages_delivered", "messages_lost", "messages_too_old",
-)  # fmt: skip
-"""Per-run counts averaged over seeds (quasi-Poisson intervals, never negative)."""
+_KIND_ORDER = {"rate": 0, "mean": 1, "count": 2}
 
 
-def aggregate(summary: pd.DataFrame, by: Sequence[str]) -> pd.DataFrame:
-    """One row per group of `by` (e.g. speed, strategy, latency): the runs (ok and failed), every
-    pooled rate as `<rate>`, `<rate>_low`, `<rate>_high` with its events and trials, and every mean
-    and count as `<measure>_mean`, `_low`, `_high`. Failed runs (a non-empty error) are left out of
-    the numbers.
+def aggregate(summary: pd.DataFrame, by: Sequence[str], metrics: Sequence[Metric]) -> pd.DataFrame:
+    """One row per group of `by` (e.g. speed, strategy, latency): the runs (ok and failed), then
+    each declared measure's numbers (analysis.metrics: every pooled rate as `<rate>`, `_low`,
+    `_high` with its events and trials, then every mean and count as `<measure>_mean`, `_low`,
+    `_high`). Failed runs (a non-empty error) are left out of the numbers.
     """
     ok = summary[summary["error"].fillna("").astype(str) == ""]
-    groups = summary.groupby(list(by), sort=True, dropna=False)
+    shown = sorted(
+        (m for m in metrics if m.aggregation in _KIND_ORDER), key=lambda m: _KIND_ORDER[m.aggregation]
+    )
     rows = []
-    for key, group in groups:
+    for key, group in summary.groupby(list(by), sort=True, dropna=False):
         key = key if isinstance(key, tuple) else (key,)
         runs = ok.loc[ok.index.intersection(group.index)]
-        row: dict[str, float | int | str] = dict(zip(by, key, strict=True))
+        row: dict[str, Any] = dict(zip(by, key, strict=True))
         row["runs"] = len(group)
         row["failed"] = len(group) - len(runs)
-        for name, (events_col, trials_col) in RATES.items():
-            if events_col not in runs or trials_col not in runs:
-                continue
-            events = runs[events_col].fillna(0).to_numpy(dtype=float)
-            trials = runs[trials_col].fillna(0).to_numpy(dtype=float)
-            rate, low, high, deff = clustered_rate_ci(events, trials)
-            row.update({name: rate, f"{name}_low": low, f"{name}_high": high, f"{name}_deff": deff})
-            row[f"{name}_events"], row[f"{name}_trials"] = int(events.sum()), int(trials.sum())
-        for names, interval in ((MEANS, mean_ci), (COUNTS, count_ci)):
-            for name in names:
-                if name not in runs:
-                    continue
-                mean, low, high, n = interval(runs[name].to_numpy(dtype=float))
-                if name not in SIGNED and math.isfinite(low):
-                    low = max(0.0, low)
-                row.update({f"{name}_mean": mean, f"{name}_low": low, f"{name}_high": high, f"{name}_n": n})
+        for metric in shown:
+            row.update(metric.aggregate(runs))
         rows.append(row)
     return pd.DataFrame(rows)
 

@@ -35,7 +35,6 @@ from matplotlib.transforms import ScaledTranslation
 from PIL import Image
 
 from analysis.io import MANIFEST_FILE, atomic_write, read_series, read_summary, series_path
-from scenarios.config import RunConfig, apply_overrides
 from sumo_net import build_network, read_geometry
 from sumo_net.geometry import RoadGeometry
 from v2v_controller.controller import INFO_NONE, INFO_SENSOR, INFO_V2V
@@ -107,13 +106,19 @@ class Replay:
     """What a replay is drawn from: the run's id, configuration, series, summary row and road."""
 
     run_id: str
-    config: RunConfig
+    config: Any  # the run's scenarios.config.RunConfig (analysis knows no scenario code)
     series: pd.DataFrame
     summary: dict[str, Any] | None
     geometry: RoadGeometry
 
 
-def load_replay(out_dir: Path, run_id: str, cache_dir: Path | None = None) -> Replay:
+ReadConfig = Callable[[dict[str, Any], str], Any]
+"""Turns a run's configuration tables (as its manifest holds them) into its validated configuration;
+`source` names where they came from. Given by the caller (scenarios.replay): analysis reads no
+scenario code."""
+
+
+def load_replay(out_dir: Path, run_id: str, read_config: ReadConfig, cache_dir: Path | None = None) -> Replay:
     """Read one run of an output folder. ConfigError if the folder, the run or its files are missing.
 
     `summary.csv` is optional (without it the title uses the series' own SUMO contact flag).
@@ -136,7 +141,7 @@ def load_replay(out_dir: Path, run_id: str, cache_dir: Path | None = None) -> Re
         known = sorted(runs)
         shown = ", ".join(known[:6]) + (f", ... ({len(known)} runs)" if len(known) > 6 else "")
         raise ConfigError("run_id", run_id, f"not in {manifest_path}; known: {shown or 'none'}")
-    config = apply_overrides(RunConfig(), runs[run_id], f"{MANIFEST_FILE} runs.{run_id}")
+    config = read_config(runs[run_id], f"{MANIFEST_FILE} runs.{run_id}")
     path = series_path(out_dir, run_id)
     if not path.is_file():
         failed = summary.get("error") if summary else None
@@ -675,6 +680,7 @@ def animate_run(
     run_id: str,
     out_file: Path,
     *,
+    read_config: ReadConfig,
     fps: int = 25,
     start_s: float | None = None,
     end_s: float | None = None,
@@ -709,7 +715,7 @@ def animate_run(
             raise ConfigError(field, value, "must be a finite number")
     if view_back_m + view_ahead_m <= 0:
         raise ConfigError("view_ahead_m", view_ahead_m, "the view must have a positive width")
-    replay = load_replay(out_dir, run_id, cache_dir)
+    replay = load_replay(out_dir, run_id, read_config, cache_dir)
     rows = frame_rows(replay.series, start_s, end_s, frame_step)
     if rows.size == 0:
         raise ConfigError("--start-s", start_s, "the window holds no step of the series")

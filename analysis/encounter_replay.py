@@ -34,9 +34,9 @@ from analysis.animation import (
     ROAD_COLOUR,
     SIDEWALK_COLOUR,
     TX_COLOUR,
+    ReadConfig,
 )
 from analysis.io import MANIFEST_FILE, atomic_write, read_series, series_path, trajectories_path
-from scenarios.config import RunConfig, apply_overrides
 from sumo_net import build_network, read_geometry
 from sumo_net.geometry import RoadGeometry
 from v2v_controller.validation import ConfigError
@@ -84,7 +84,11 @@ def run_scenario(out_dir: Path, run_id: str) -> str | None:
 
 
 def load_encounter(
-    out_dir: Path, run_id: str, encounter_id: str | None, cache_dir: Path | None = None
+    out_dir: Path,
+    run_id: str,
+    encounter_id: str | None,
+    read_config: ReadConfig,
+    cache_dir: Path | None = None,
 ) -> Encounter:
     """Read one encounter of a density run; ConfigError (one line naming the reason) if the run is
     not a density run, has no trajectories, or has no such encounter.
@@ -96,16 +100,16 @@ def load_encounter(
         raise ConfigError("dir", str(out_dir), f"unreadable {MANIFEST_FILE}: {error}") from None
     if run_id not in runs:
         raise ConfigError("run_id", run_id, f"not in {manifest_path}")
-    config = apply_overrides(RunConfig(), runs[run_id], f"{MANIFEST_FILE} runs.{run_id}")
-    if config.run.scenario != "density":
-        raise ConfigError(
-            "--encounter",
-            encounter_id,
-            f"{run_id} is a {config.run.scenario} run; encounters are a density run's",
-        )
+    config = read_config(runs[run_id], f"{MANIFEST_FILE} runs.{run_id}")
     if not series_path(out_dir, run_id).is_file():
         raise ConfigError("run_id", run_id, f"has no event table {series_path(out_dir, run_id)}")
     events = read_series(out_dir, run_id)
+    if "kind" not in events.columns:
+        raise ConfigError(
+            "--encounter",
+            encounter_id,
+            f"{run_id} is a {config.run.scenario} run: its series holds no encounters",
+        )
     known = encounter_ids(events)
     if encounter_id is None or encounter_id not in known:
         shown = ", ".join(known[:5]) + (f", ... ({len(known)} encounters)" if len(known) > 5 else "")
@@ -209,6 +213,7 @@ def animate_encounter(
     encounter_id: str | None,
     out_file: Path,
     *,
+    read_config: ReadConfig,
     fps: int = 25,
     start_s: float | None = None,
     end_s: float | None = None,
@@ -224,7 +229,7 @@ def animate_encounter(
     out_file = Path(out_file)
     if out_file.suffix.lower() != ".gif":
         raise ConfigError("--out", str(out_file), "an encounter replay is written as .gif")
-    encounter = load_encounter(out_dir, run_id, encounter_id, cache_dir)
+    encounter = load_encounter(out_dir, run_id, encounter_id, read_config, cache_dir)
     default_start, default_end = default_window_s(encounter)
     start = default_start if start_s is None else float(start_s)
     end = default_end if end_s is None else float(end_s)

@@ -14,11 +14,14 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from analysis.io import atomic_write
+from v2v_controller.strategy import STRATEGIES, Strategy, ordered
 from v2v_controller.ttc import NO_TTC_S
 
-COLOURS = {"v2v": "tab:blue", "no_v2v": "tab:orange", "v2v_full_brake": "tab:green"}
-STYLES = {"v2v": "-", "no_v2v": "--", "v2v_full_brake": ":"}
-LABELS = {"v2v": "with V2V", "no_v2v": "without V2V", "v2v_full_brake": "with V2V, full braking"}
+
+def looks(name: str) -> Strategy:
+    """A strategy's registry entry (its label, colour and line style); for a name that is no
+    registered strategy, a neutral look labelled with the name."""
+    return STRATEGIES.get(name) or Strategy(name, False, "", label=name)
 
 
 def _save(figure: Figure, path: Path) -> Path:
@@ -48,7 +51,11 @@ def figure7(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float, path:
         if series is None:
             continue
         top.plot(
-            series["t_s"], series["ttc_s"], STYLES[strategy], color=COLOURS[strategy], label=LABELS[strategy]
+            series["t_s"],
+            series["ttc_s"],
+            looks(strategy).line_style,
+            color=looks(strategy).colour,
+            label=looks(strategy).shown_as,
         )
     top.set_xlabel("time (s)")
     top.set_ylabel("TTC (s)")
@@ -63,7 +70,12 @@ def figure7(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float, path:
         else:
             finite = zoom["ttc_s"].where(zoom["ttc_s"] < NO_TTC_S)
             axis.plot(
-                zoom["t_s"], finite, STYLES[strategy], color=COLOURS[strategy], marker=".", markersize=3
+                zoom["t_s"],
+                finite,
+                looks(strategy).line_style,
+                color=looks(strategy).colour,
+                marker=".",
+                markersize=3,
             )
             first = zoom.iloc[0]
             axis.annotate(
@@ -76,7 +88,7 @@ def figure7(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float, path:
                 axis.legend(loc="best", fontsize=8)
         axis.set_xlabel("time (s)")
         axis.set_ylabel("TTC (s)")
-        axis.set_title(f"{LABELS[strategy]}: after first detection")
+        axis.set_title(f"{looks(strategy).shown_as}: after first detection")
     return _save(figure, path)
 
 
@@ -92,16 +104,22 @@ def speed_pressure(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float
         axes[0].plot(
             series["t_s"],
             series["av_speed_mps"],
-            STYLES[strategy],
-            color=COLOURS[strategy],
-            label=LABELS[strategy],
+            looks(strategy).line_style,
+            color=looks(strategy).colour,
+            label=looks(strategy).shown_as,
         )
-        axes[1].plot(series["t_s"], series["pressure_bar"], STYLES[strategy], color=COLOURS[strategy])
-        axes[2].plot(series["t_s"], -series["av_accel_mps2"], STYLES[strategy], color=COLOURS[strategy])
+        axes[1].plot(
+            series["t_s"], series["pressure_bar"], looks(strategy).line_style, color=looks(strategy).colour
+        )
+        axes[2].plot(
+            series["t_s"], -series["av_accel_mps2"], looks(strategy).line_style, color=looks(strategy).colour
+        )
         contact = series[series["contact"]]
         for axis in axes:
             if not contact.empty:
-                axis.axvline(contact["t_s"].iloc[0], color=COLOURS[strategy], linewidth=0.8, linestyle=":")
+                axis.axvline(
+                    contact["t_s"].iloc[0], color=looks(strategy).colour, linewidth=0.8, linestyle=":"
+                )
     if np.isfinite(start):
         end = max(float(s["t_s"].iloc[-1]) for s in series_by_strategy.values())
         axes[0].set_xlim(max(0.0, start), end)
@@ -123,7 +141,12 @@ def sweep_overview(summary: pd.DataFrame, path: Path) -> Path:
         rows = summary[summary["strategy"] == strategy].sort_values("speed_mph")
         if rows.empty:
             continue
-        style = dict(color=COLOURS[strategy], linestyle=STYLES[strategy], marker="o", label=LABELS[strategy])
+        style = dict(
+            color=looks(strategy).colour,
+            linestyle=looks(strategy).line_style,
+            marker="o",
+            label=looks(strategy).shown_as,
+        )
         axes[0].plot(rows["speed_mph"], rows["first_ttc_s"], **style)
         axes[1].plot(rows["speed_mph"], rows["strike_time_s"] - rows["detected_time_s"], **style)
         axes[2].plot(rows["speed_mph"], rows["max_pressure_bar"], **style)
@@ -186,8 +209,8 @@ def rate_lines(
 
 def _palette(values: list[Any]) -> dict[Any, Any]:
     """A colour per value: strategies keep their colours, numbers run along viridis."""
-    if all(v in COLOURS for v in values):
-        return {v: COLOURS[v] for v in values}
+    if all(v in STRATEGIES for v in values):
+        return {v: looks(v).colour for v in values}
     cmap = colormaps["viridis"]
     count = max(1, len(values) - 1)
     return {v: cmap(0.9 * k / count) for k, v in enumerate(values)}
@@ -236,14 +259,14 @@ def strategy_panels(table: pd.DataFrame, path: Path, *, title: str) -> Path:
     for k, (column, label) in enumerate(panels):
         axes = figure.add_subplot(grid[k // 2, k % 2])
         base = column.removesuffix("_mean")
-        for strategy in [s for s in ("no_v2v", "v2v", "v2v_full_brake") if s in set(table["strategy"])]:
+        for strategy in ordered(set(table["strategy"])):
             part = table[table["strategy"] == strategy].sort_values("speed_mph")
-            axes.plot(part["speed_mph"], part[column], STYLES[strategy], marker="o", ms=3.5,
-                      color=COLOURS[strategy], label=LABELS[strategy])  # fmt: skip
+            axes.plot(part["speed_mph"], part[column], looks(strategy).line_style, marker="o", ms=3.5,
+                      color=looks(strategy).colour, label=looks(strategy).shown_as)  # fmt: skip
             low, high = f"{base}_low", f"{base}_high"
             if low in part:
                 axes.fill_between(
-                    part["speed_mph"], part[low], part[high], color=COLOURS[strategy], alpha=0.12
+                    part["speed_mph"], part[low], part[high], color=looks(strategy).colour, alpha=0.12
                 )
         axes.set_xlabel("speed (mph)")
         axes.set_ylabel(label)
@@ -261,7 +284,7 @@ def grouped_bars(
     figure = Figure(figsize=(8.5, 4.8))
     axes = figure.add_subplot()
     groups = sorted(table[group].unique())
-    strategies = [s for s in ("no_v2v", "v2v", "v2v_full_brake") if s in set(table["strategy"])]
+    strategies = ordered(set(table["strategy"]))
     width = 0.8 / max(1, len(strategies))
     base = column.removesuffix("_mean")
     for k, strategy in enumerate(strategies):
@@ -272,7 +295,15 @@ def grouped_bars(
         if f"{base}_low" in part:
             errors = np.vstack([values - part[f"{base}_low"], part[f"{base}_high"] - values])
             errors = np.where(np.isfinite(errors), np.maximum(errors, 0.0), 0.0)
-        axes.bar(xs, values, width, yerr=errors, capsize=3, color=COLOURS[strategy], label=LABELS[strategy])
+        axes.bar(
+            xs,
+            values,
+            width,
+            yerr=errors,
+            capsize=3,
+            color=looks(strategy).colour,
+            label=looks(strategy).shown_as,
+        )
     axes.set_xticks(range(len(groups)), [f"{g:g}" for g in groups])
     axes.set_xlabel(x_label)
     axes.set_ylabel(y_label)

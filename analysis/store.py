@@ -29,7 +29,6 @@ import pandas as pd
 
 from analysis import io
 from analysis.io import atomic_write, series_path, trajectories_path, write_summary, write_text_atomic
-from analysis.summary import row_columns
 
 STORE_DIR = io.STORE_DIR
 SUMMARY_PARQUET = "summary.parquet"
@@ -80,7 +79,7 @@ def write_record(
     document = {
         "key": key,
         "status": status,
-        "row": {name: _clean(row.get(name)) for name in row_columns(row)},
+        "row": {name: _clean(value) for name, value in row.items()},
         "traceback": traceback_text,
         "config": config,
         "package_version": package_version(),
@@ -114,7 +113,7 @@ def parse_record(path: Path) -> tuple[dict[str, Any] | None, str]:
             return None, f"its {name!r} is missing or not a {kind.__name__}"
     if document["status"] not in (STATUS_OK, STATUS_FAILED):
         return None, f"unknown status {document['status']!r}"
-    missing = [name for name in row_columns(document["row"]) if name not in document["row"]]
+    missing = [name for name in (*io.SUMMARY_KEYS, "error") if name not in document["row"]]
     if missing:
         return None, f"its row lacks {', '.join(missing[:3])}" + (" ..." if len(missing) > 3 else "")
     return document, ""

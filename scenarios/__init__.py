@@ -1,1 +1,6 @@
-"""Scenarios on SUMO: the paper's case study, the SUMO adapter, the runner, sweeps and the CLI."""
+"""Scenario families on SUMO, their sweeps and reports. The Python API (scenarios.api):
+`scenarios.run(config) -> RunResult`, `scenarios.sweep(spec, out_dir, ...) -> SweepResult`."""
+
+from scenarios.api import SweepResult, check, run, sweep
+
+__all__ = ["SweepResult", "check", "run", "sweep"]

@@ -22,10 +22,12 @@ from typing import Any
 
 from scenarios.config import MPH_TO_MPS, RunConfig, apply_overrides
 from scenarios.crowd import CrowdSpec, run_crowd
+from scenarios.loop import StepTimer
 from scenarios.paper.run import run_paper_scene
 from scenarios.paper.timeline import AV_ID, paper_routes_xml, paper_timeline
 from scenarios.sumo_adapter import SumoOptions, SumoSession
 from sumo_net import build_network, read_geometry
+from v2v_controller.world import WorldSnapshot
 
 # Targets of the performance issue (checked and printed, never asserted).
 TARGET_COSIM_OVER_BARE = 0.25
@@ -279,6 +281,16 @@ def density_bench_config(vehicles: int, pedestrians: int, steps: int) -> RunConf
     )
 
 
+def _collect(into: list[tuple[float, float, int, int]]) -> StepTimer:
+    """A StepTimer that keeps (SUMO's step s, the whole step s, vehicles read, pedestrians read)."""
+
+    def timer(sumo_s: float, total_s: float, snapshot: WorldSnapshot | None) -> None:
+        read = (len(snapshot.vehicles), len(snapshot.pedestrians)) if snapshot is not None else (0, 0)
+        into.append((sumo_s, total_s, *read))
+
+    return timer
+
+
 def bench_density(
     sizes: tuple[tuple[int, int], ...], steps: int, repetitions: int, progress: Callable[[str], None]
 ) -> list[dict[str, Any]]:
@@ -286,7 +298,7 @@ def bench_density(
     pedestrian moves, and the full co-simulation, interleaved; ms per step after the warm-up as
     medians over steps, then over repetitions (as bench_scaling).
     """
-    from scenarios.density.run import run_density
+    from scenarios.density.run import run_density, run_sumo_alone
 
     rows = []
     for vehicles, pedestrians in sizes:
@@ -299,8 +311,8 @@ def bench_density(
             progress(f"density {vehicles} vehicles, {pedestrians} crossings {rep + 1}/{repetitions}")
             bare: list[tuple[float, float, int, int]] = []
             full: list[tuple[float, float, int, int]] = []
-            run_density(config, controller=False, step_times=bare)
-            result = run_density(config, step_times=full)
+            run_sumo_alone(config, timer=_collect(bare))
+            result = run_density(config, timer=_collect(full))
             bare, full = bare[warm : warm + steps], full[warm : warm + steps]
             sumo_ms.append(1e3 * statistics.median(b[0] for b in bare))
             loop_ms.append(1e3 * statistics.median(f[1] for f in full))

@@ -351,11 +351,13 @@ def _config_from(args: argparse.Namespace, base: Any = None, tables: dict[str, A
 
 def _run(args: argparse.Namespace) -> int:
     from analysis.io import check_out_dir, write_manifest, write_summary
-    from scenarios.sweep import execute_run
+    from scenarios.api import check
+    from scenarios.families import family_of
+    from scenarios.sweep_engine import execute_run
 
     config = _config_from(args)
     # Validate the scene and the folder before starting SUMO, so a bad combination is a usage error.
-    _check_scene(config)
+    check(config)
     check_out_dir(args.out)
     _refuse_other_run(args.out, config.run_id(), args.force)
     if args.gui_delay_ms < 0:
@@ -364,7 +366,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(
             "--backend", "libsumo", "sumo-gui runs only through TraCI: drop --backend or use traci"
         )
-    if args.gui and config.run.scenario != "paper":
+    if args.gui and not family_of(config.run.scenario).gui:
         raise ConfigError("--gui", config.run.scenario, "sumo-gui draws the paper scene only (run.scenario)")
     run_options: dict[str, Any] = {
         "backend": args.backend or "libsumo",
@@ -381,20 +383,8 @@ def _run(args: argparse.Namespace) -> int:
     if row.get("error"):
         print(f"v2v-sim: run {row['run_id']} failed: {row['error']}", file=sys.stderr)
         return EXIT_FAILED
-    if not args.quiet and config.run.scenario == "density":
-        print(
-            f"{row['run_id']}: {row['pedestrians']} pedestrians, {row['avs_seen']} AVs,"
-            f" {row['encounters']} encounters, {row['collisions']} collisions,"
-            f" {row['braking_avs']} braking AVs, {row['rear_end_conflicts']} rear-end conflicts"
-            f" ({time.perf_counter() - started:.1f} s)"
-        )
-        print(f"wrote {args.out}")
-    elif not args.quiet:
-        print(
-            f"{row['run_id']}: detected {row['detected_time_s']:.2f} s ({row['detected_source']}), "
-            f"first TTC {row['first_ttc_s']:.3f} s, collision {'YES' if row['collision'] else 'NO'}, "
-            f"peak pressure {row['max_pressure_bar']:.1f} bar ({time.perf_counter() - started:.1f} s)"
-        )
+    if not args.quiet:
+        print(f"{family_of(config.run.scenario).run_line(row)} ({time.perf_counter() - started:.1f} s)")
         print(f"wrote {args.out}")
     return EXIT_OK
 
@@ -441,20 +431,6 @@ def _refuse_other_run(out_dir: Path, run_id: str, force: bool) -> None:
         )
     for path in files:
         path.unlink()
-
-
-def _check_scene(config: Any) -> None:
-    from scenarios.config import check_speeds
-    from scenarios.paper.timeline import paper_timeline
-    from sumo_net import build_network, read_geometry
-
-    check_speeds(config)
-    if config.run.scenario == "paper":
-        paper_timeline(config, read_geometry(build_network(config.road)))
-    else:
-        from scenarios.density.plan import require_insertable
-
-        require_insertable(config.density, config.scene.av_speed_mps)
 
 
 # Command-line options and the configuration key each sets (a sweep's grid may set the same key).
@@ -506,11 +482,9 @@ def _dry_run(spec: Any) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from analysis.io import check_out_dir, write_manifest
-    from analysis.report import build_report
-    from analysis.store import consolidate
+    from scenarios.api import sweep
     from scenarios.config import read_toml
-    from scenarios.sweep import RUN_TIMEOUT_S, SweepProgress, default_jobs, run_many
+    from scenarios.sweep_engine import SweepProgress
     from scenarios.sweep_spec import MAX_RUNS, resolve_sweep
 
     spec = resolve_sweep(args.name)
@@ -526,79 +500,50 @@ def _sweep(args: argparse.Namespace) -> int:
         return _dry_run(spec)
     if args.out is None:
         raise ConfigError("--out", None, "an output folder is required (or --dry-run)")
-    timeout_s = args.run_timeout_s if args.run_timeout_s is not None else RUN_TIMEOUT_S
-    if timeout_s <= 0:
-        raise ConfigError("--run-timeout-s", timeout_s, "must be > 0")
-    check_out_dir(args.out)
-    configs = spec.configs(max_runs)
-    for config in configs:
-        _check_scene(config)
-    base = spec.base
-    jobs = args.jobs or default_jobs()
+    if args.run_timeout_s is not None and args.run_timeout_s <= 0:
+        raise ConfigError("--run-timeout-s", args.run_timeout_s, "must be > 0")
     started = time.perf_counter()
-    if not args.quiet:
-        where = f"Dask ({args.scheduler}, {jobs} workers)" if args.scheduler == "local" else args.scheduler
-        where = where or f"{jobs} processes"
-        print(f"sweep {spec.name}: {len(configs)} runs on {where} -> {args.out}", file=sys.stderr)
     progress = SweepProgress(quiet=args.quiet)
-    rows = run_many(
-        configs,
+    result = sweep(
+        spec,
         args.out,
-        jobs,
-        progress=progress,
-        backend=args.backend or "libsumo",
+        jobs=args.jobs,
+        scheduler=args.scheduler,
         force=args.force,
         retries=args.retries,
-        scheduler=args.scheduler,
         trajectories=args.trajectories,
-        run_timeout_s=timeout_s,
+        backend=args.backend or "libsumo",
+        run_timeout_s=args.run_timeout_s,
+        max_runs=max_runs,
+        progress=progress,
+        announce=None if args.quiet else lambda line: print(line, file=sys.stderr),
     )
-    consolidate(args.out, rows)
-    write_manifest(
-        args.out,
-        {
-            "command": "sweep",
-            "sweep": spec.name,
-            "description": spec.description,
-            "grid": {key: list(values) for key, values in spec.grid},
-            "replications": spec.replications,
-            "seed": base.run.seed,
-            "base_config": base.to_dict(),
-            "runs": {config.run_id(): config.to_dict() for config in configs},
-        },
-    )
-    written = build_report(args.out)
-    if any(not row.get("error") for row in rows):
-        from analysis.findings import write_findings
-
-        written += write_findings(args.out)
-    failed = [row for row in rows if row.get("error")]
+    failed = result.failures
+    runs = len(result.summary)
     if not args.quiet:
         print(
-            f"{len(rows)} runs: {progress.done} run now, {progress.skipped} already in the store,"
+            f"{runs} runs: {result.ran} run now, {result.reused} already in the store,"
             f" {len(failed)} failed, in {time.perf_counter() - started:.1f} s"
         )
-        for path in written:
+        for path in result.paths:
             print(f"wrote {path}")
     for row in failed:
         print(f"v2v-sim: run {row['run_id']} failed: {row['error']}", file=sys.stderr)
     if failed:
         print(
-            f"v2v-sim: {len(failed)} of {len(rows)} runs failed (tracebacks in {args.out}/store)",
+            f"v2v-sim: {len(failed)} of {runs} runs failed (tracebacks in {args.out}/store)",
             file=sys.stderr,
         )
     return EXIT_FAILED if failed else EXIT_OK
 
 
 def _report(args: argparse.Namespace) -> int:
-    from analysis.findings import find_sweeps, write_findings
-    from analysis.report import build_report
+    from analysis.report import find_sweeps
+    from scenarios.api import report
 
     if not args.dir.is_dir() or not find_sweeps(args.dir):
         raise ConfigError("dir", str(args.dir), "holds no summary.csv, neither itself nor in a subfolder")
-    written = build_report(args.dir) if (args.dir / "summary.csv").is_file() else []
-    written += write_findings(args.dir, None if args.quiet else lambda line: print(line, file=sys.stderr))
-    for path in written:
+    for path in report(args.dir, None if args.quiet else lambda line: print(line, file=sys.stderr)):
         print(f"wrote {path}")
     return EXIT_OK
 
@@ -632,9 +577,8 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _animate(args: argparse.Namespace) -> int:
-    from analysis.animation import animate_run
-    from analysis.encounter_replay import animate_encounter, run_scenario
     from analysis.io import SAFE_TOKEN
+    from scenarios.replay import animate_encounter, animate_run, is_encounter_run
 
     if not SAFE_TOKEN.fullmatch(args.run_id):
         raise ConfigError("run_id", args.run_id, "a run id is letters, digits, '.', '_' and '-'")
@@ -648,7 +592,7 @@ def _animate(args: argparse.Namespace) -> int:
     options: dict[str, Any] = dict(
         fps=args.fps, start_s=args.start_s, end_s=args.end_s, frame_step=args.frame_step, progress=progress
     )
-    if args.encounter is not None or run_scenario(args.dir, args.run_id) == "density":
+    if args.encounter is not None or is_encounter_run(args.dir, args.run_id):
         name = (
             f"{args.run_id}_{args.encounter.replace(':', '_')}.gif"
             if args.encounter

@@ -45,10 +45,6 @@ MPH_TO_MPS = units.MPH_TO_MPS  # re-exported: scenarios.config.MPH_TO_MPS
 MAX_TOML_BYTES = 1_000_000
 """A configuration or sweep file larger than this is refused (the shipped ones are under 2 kB)."""
 
-SCENARIOS: tuple[str, ...] = ("paper", "density")
-"""Scenario families: the paper's case study (one AV, one transmitter, one pedestrian) and random
-multilane traffic (scenarios.density.plan). Their runners are registered in scenarios.registry."""
-
 
 @dataclass(frozen=True)
 class SceneConfig:
@@ -124,7 +120,9 @@ class RunSettings:
     scenario: str = "paper"
 
     def __post_init__(self) -> None:
-        require_choice("run.scenario", self.scenario, SCENARIOS)
+        from scenarios.families import family_of  # the registry's modules import this one
+
+        family_of(self.scenario)
         require_choice("run.strategy", self.strategy, STRATEGIES)
         require_int("run.seed", self.seed, 0, SEED_MAX)
         require_positive("run.step_length_s", self.step_length_s)
@@ -159,11 +157,9 @@ class RunConfig:
         are left out while they hold the value that reproduces the earlier behaviour, so earlier run
         ids stay valid (see _ADDED_KEYS).
         """
-        content = self.to_dict()
-        if self.run.scenario == "paper":
-            # The paper scene reads no [density] table; its run ids predate the scenario families.
-            del content["density"]
-            del content["run"]["scenario"]
+        from scenarios.families import family_of
+
+        content = family_of(self.run.scenario).digest_content(self.to_dict())
         for (table, key), inert in _ADDED_KEYS.items():
             if table in content and content[table].get(key) == inert:
                 del content[table][key]
@@ -188,12 +184,15 @@ class RunConfig:
 
     def run_id(self) -> str:
         """A readable, unique name: (scenario,) speed, strategy and the configuration's digest."""
-        prefix = "" if self.run.scenario == "paper" else f"{self.run.scenario}_"
+        from scenarios.families import family_of
+
+        prefix = family_of(self.run.scenario).run_id_prefix
         return f"{prefix}{self.scene.av_speed_mph:g}mph_{self.run.strategy}_{self.digest()[:8]}"
 
 
 # Keys added after the first published results, with the value that behaves as before they existed.
 _ADDED_KEYS: dict[tuple[str, str], Any] = {
+    ("v2v", "model"): "abstract",
     ("road", "extra_crossings_x_m"): (),
     ("sensor", "mount_height_m"): None,
     ("sensor", "position_sigma_m"): 0.0,
@@ -218,6 +217,18 @@ TABLES: dict[str, type] = {
     "ttc": TTCConfig,
     "density": DensityConfig,
 }
+
+
+def same_configuration(recorded: dict[str, Any], config: RunConfig) -> bool:
+    """Whether a stored configuration (a record's, as JSON gave it back) is `config`: equal, except
+    that a key added since it was written may be absent from it while `config` holds the key's
+    inert value (the value that behaves as before the key existed; see _ADDED_KEYS)."""
+    current = json.loads(json.dumps(config.to_dict()))
+    for (table, key), inert in _ADDED_KEYS.items():
+        held = current.get(table, {})
+        if key in held and key not in recorded.get(table, {}) and held[key] == json.loads(json.dumps(inert)):
+            del held[key]
+    return bool(recorded == current)
 
 
 @functools.cache
@@ -382,12 +393,11 @@ def blame(config: RunConfig, fields: tuple[str, ...], reason: str) -> ConfigErro
     return ConfigError(head, value(config, head), reason + also)
 
 
-def check_speeds(config: RunConfig) -> None:
-    """ConfigError unless every car's speed is within the road's limit (SUMO refuses a departure
-    above it). Called by every runner before SUMO starts, and by the CLI before a sweep starts.
+def check_speeds(config: RunConfig, factor: float = 1.0) -> None:
+    """ConfigError unless every car's speed (the fastest drives at `factor` x the AV's) is within
+    the road's limit (SUMO refuses a departure above it). Part of every family's check.
     """
     scene, limit = config.scene, config.road.speed_limit_mps
-    factor = max(1.0, scene.transmitter_speed_factor) if config.run.scenario == "paper" else 1.0
     fastest = scene.av_speed_mps * factor
     if fastest > limit + 1e-9:
         who = "the AV" if factor == 1.0 else "the transmitter (transmitter_speed_factor x the AV's speed)"

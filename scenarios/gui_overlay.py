@@ -258,9 +258,9 @@ class GuiOverlay:
                 line = self.message_line_id(message.sender_id, av_id)
                 self._line_ends[line] = (message.sender_id, av_id)
                 self._expiry_s[line] = until
-                poi = self.report_poi_id(message.sender_id, av_id, message.object_id)
+                poi = self.report_poi_id(message.sender_id, av_id, message.payload.object_id)
                 self._expiry_s[poi] = until
-                self._poi(api, poi, (message.x_m, message.y_m))
+                self._poi(api, poi, (message.payload.x_m, message.payload.y_m))
         for item, expiry in list(self._expiry_s.items()):
             if now > expiry + 1e-9:
                 del self._expiry_s[item]

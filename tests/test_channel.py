@@ -9,7 +9,6 @@ import pytest
 
 from v2v_controller.channel import (
     ChannelConfig,
-    PerceivedObjectMessage,
     V2VChannel,
     draw_latency_s,
     usable_state,
@@ -54,10 +53,16 @@ def test_fixed_latency_delivers_exactly_at_arrival() -> None:
     message = got[0]
     assert message.arrival_time_s == pytest.approx(1.1)
     assert message.send_time_s == 1.0
-    assert (message.sender_id, message.receiver_id, message.object_id) == ("tx", "av", "p0")
-    assert (message.x_m, message.y_m, message.vx_mps, message.vy_mps) == (600.0, -6.0, 0.0, 1.2)
-    assert message.measurement_time_s == 1.0
-    assert message.object_class == "pedestrian"
+    assert (message.sender_id, message.receiver_id, message.payload.object_id) == ("tx", "av", "p0")
+    assert message.payload.observer_id == "tx"  # the sender's own detection, not a copy of its fields
+    assert (message.payload.x_m, message.payload.y_m, message.payload.vx_mps, message.payload.vy_mps) == (
+        600.0,
+        -6.0,
+        0.0,
+        1.2,
+    )
+    assert message.payload.measurement_time_s == 1.0
+    assert message.payload.object_class == "pedestrian"
     assert ch.deliver("av", 2.0) == []  # taken once
     assert ch.stats.delivered == 1
 
@@ -95,7 +100,7 @@ def test_every_detection_to_every_receiver() -> None:
     ch.broadcast(TX, [detection("p0"), detection("p1")], [TX, *others], 0.0)
     assert ch.stats.sent == 4
     for r in others:
-        assert [m.object_id for m in ch.deliver(r.vehicle_id, 0.0)] == ["p0", "p1"]
+        assert [m.payload.object_id for m in ch.deliver(r.vehicle_id, 0.0)] == ["p0", "p1"]
 
 
 def test_uniform_latency_stays_within_jitter() -> None:
@@ -182,7 +187,7 @@ def test_range_is_euclidean() -> None:
 def _arrivals(seed: int, **kwargs) -> dict[str, float]:
     ch = channel(seed=seed, **kwargs)
     send_many(ch, 200)
-    return {m.object_id: m.arrival_time_s for m in ch.deliver("av", 1e6)}
+    return {m.payload.object_id: m.arrival_time_s for m in ch.deliver("av", 1e6)}
 
 
 RANDOM = {
@@ -219,7 +224,7 @@ def test_range_does_not_change_other_latencies() -> None:
     def run(receivers):
         ch = channel(seed=4, range_m=100.0, **RANDOM)
         send_many(ch, 100, receivers=receivers)
-        return {m.object_id: m.arrival_time_s for m in ch.deliver("av", 1e6)}
+        return {m.payload.object_id: m.arrival_time_s for m in ch.deliver("av", 1e6)}
 
     assert run([vehicle("far", 500.0), AV]) == run([vehicle("far", 50.0), AV])
 
@@ -253,17 +258,15 @@ def test_ties_arrive_in_order_of_sending() -> None:
     ch = channel(latency_s=0.1)
     ch.broadcast(TX, [detection("first"), detection("second")], [AV], 0.0)
     ch.broadcast(TX, [detection("third")], [AV], 0.0)
-    assert [m.object_id for m in ch.deliver("av", 1.0)] == ["first", "second", "third"]
+    assert [m.payload.object_id for m in ch.deliver("av", 1.0)] == ["first", "second", "third"]
 
 
 # --------------------------------------------------------------------------------------------------
 # usable_state
 
 
-def _message(measured_s: float = 1.0) -> PerceivedObjectMessage:
-    return PerceivedObjectMessage(
-        "tx", "av", "p0", "pedestrian", 600.0, -6.0, 2.0, -1.0, measured_s, measured_s, measured_s + 0.1
-    )
+def _message(measured_s: float = 1.0) -> Detection:
+    return Detection("tx", "p0", "pedestrian", 600.0, -6.0, 2.0, -1.0, measured_s, 1.0)
 
 
 def test_usable_state_too_old_is_none() -> None:
@@ -441,7 +444,7 @@ def test_messages_arriving_too_old_are_counted() -> None:
     for k in range(0, 1000):
         delivered += ch.deliver("av", k * 0.02)
     assert len(delivered) == 200
-    expected = sum(m.arrival_time_s - m.measurement_time_s > 0.5 + 1e-9 for m in delivered)
+    expected = sum(m.arrival_time_s - m.payload.measurement_time_s > 0.5 + 1e-9 for m in delivered)
     assert 0 < expected < 200
     assert ch.stats.too_old == expected
     assert ch.stats.delivered == 200

@@ -11,7 +11,7 @@ import pytest
 
 from scenarios.cli import main, parse_speeds
 from scenarios.config import RunConfig, apply_overrides
-from scenarios.sweep import run_many
+from scenarios.sweep_engine import run_many
 from v2v_controller.validation import ConfigError
 
 pytestmark = pytest.mark.sumo  # runs real SUMO

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 from footprints import first_contacts
 
-from analysis.summary import DENSITY_COLUMNS
 from scenarios.config import RunConfig, apply_overrides
 from scenarios.density.plan import (
     VEHICLE_TYPES,
@@ -38,6 +37,28 @@ from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 pytestmark = pytest.mark.sumo  # runs real SUMO
 
 ROAD = RoadSpec(length_m=1200.0, crossing_x_m=600.0)
+
+# The density row as published (its order is part of every stored record): the declared
+# measures (scenarios.density.measures) must give exactly these columns.
+DENSITY_COLUMNS: tuple[str, ...] = (
+    "run_id", "scenario", "speed_mph", "strategy", "latency_s", "latency_distribution",
+    "loss_probability", "seed", "flow_veh_per_h_per_lane", "equipped_share", "av_share",
+    "ped_rate_per_h", "parked_per_side", "height_aware", "vehicles_planned", "avs_planned",
+    "equipped_planned", "avs_seen", "max_vehicles", "pedestrians", "encounters", "conflicts",
+    "collisions", "collision_rate", "conflict_rate", "standstill_contacts", "impact_speed_mean_mps",
+    "impact_speed_max_mps", "min_ttc_s", "min_gap_m", "lead_time_mean_s", "v2v_first_share",
+    "v2v_first_encounters",
+    "braking_avs", "peak_decel_max_mps2", "peak_decel_mean_mps2", "peak_jerk_max_mps3",
+    "hard_braking_mean_s",
+    "brake_episodes", "followed_episodes", "follower_min_gap_m", "follower_min_ttc_s",
+    "follower_max_drac_mps2", "follower_contacts", "rear_end_conflicts", "rear_end_conflict_rate",
+    "rear_end_collisions",
+    "av_rear_end_collisions", "human_ped_contacts", "human_ped_collisions", "sumo_av_ped_contacts",
+    "sumo_disagreements", "v2v_age_mean_s", "vehicles_departed",
+    "depart_delay_mean_s", "depart_delay_max_s", "messages_sent",
+    "messages_delivered", "messages_lost", "messages_out_of_range", "messages_too_old", "steps",
+    "end_time_s", "error",
+)  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -309,7 +330,7 @@ def test_sensor_realism_runs_seeded_in_traffic() -> None:
 
 def test_a_failed_density_run_keeps_its_identity_columns() -> None:
     # A failed run must still group with its grid point in the report (penetration, flow, ...).
-    from scenarios.sweep import failed_row
+    from scenarios.sweep_engine import failed_row
 
     config = _config(equipped_share=0.25, flow_veh_per_h_per_lane=900.0)
     row = failed_row(config, RuntimeError("boom"))

@@ -15,8 +15,11 @@ import pandas as pd
 import pytest
 
 from analysis.aggregate import aggregate, clustered_rate_ci, mean_ci, t_975, wilson_ci
-from analysis.findings import find_sweeps, tolerance, write_findings
 from analysis.io import write_summary
+from analysis.report import find_sweeps
+from scenarios.density.measures import declared
+from scenarios.paper.report import tolerance
+from scenarios.report import report as write_findings
 
 pytestmark = pytest.mark.sumo  # runs real SUMO
 
@@ -64,7 +67,7 @@ def test_aggregate_pools_events_over_runs_and_skips_failures() -> None:
             "error": ["", "", "", "SumoError: boom"],
         }
     )
-    row = aggregate(summary, ["speed_mph", "strategy"]).iloc[0]
+    row = aggregate(summary, ["speed_mph", "strategy"], declared()).iloc[0]
     assert row["runs"] == 4 and row["failed"] == 1
     assert row["collision_rate"] == pytest.approx(3 / 10)
     assert (row["collision_rate_events"], row["collision_rate_trials"]) == (3, 10)

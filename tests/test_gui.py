@@ -149,9 +149,9 @@ class _CheckingObserver:
         if messages and self.message_checks < 3:
             message = messages[0]
             assert self.overlay.message_line_id(message.sender_id, AV_ID) in api.polygon.getIDList()
-            poi = self.overlay.report_poi_id(message.sender_id, AV_ID, message.object_id)
+            poi = self.overlay.report_poi_id(message.sender_id, AV_ID, message.payload.object_id)
             assert poi in api.poi.getIDList()
-            assert np.allclose(api.poi.getPosition(poi), (message.x_m, message.y_m), atol=0.01)
+            assert np.allclose(api.poi.getPosition(poi), (message.payload.x_m, message.payload.y_m), atol=0.01)
             self.message_checks += 1
 
 

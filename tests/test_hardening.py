@@ -23,7 +23,7 @@ from analysis.store import STORE_DIR, read_records, run_key
 from scenarios.cli import main
 from scenarios.config import RunConfig, SceneConfig, apply_overrides, load_config
 from scenarios.paper.run import run_paper_scene
-from scenarios.sweep import SweepProgress, run_many
+from scenarios.sweep_engine import SweepProgress, run_many
 from scenarios.sweep_spec import parse_sweep
 from sumo_net.build import build_network, cache_key, verify_geometry
 from sumo_net.spec import RoadSpec

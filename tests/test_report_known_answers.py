@@ -12,8 +12,11 @@ import pandas as pd
 import pytest
 
 from analysis.aggregate import count_ci, identical, mean_ci, poisson_ci
-from analysis.findings import find_sweeps, safe_slug, write_findings
 from analysis.io import write_summary
+from analysis.report import find_sweeps, safe_slug
+from scenarios.density.measures import declared
+from scenarios.families import FAMILIES
+from scenarios.report import report as write_findings
 
 
 def _headlines(root: Path) -> list[str]:
@@ -177,7 +180,8 @@ def test_a_report_without_finished_runs_says_so(tmp_path) -> None:
 def _density_row(
     speed: float, strategy: str, seed: int, collisions: int, encounters: int, **values: object
 ) -> dict:
-    row = {
+    row: dict = dict.fromkeys(FAMILIES["density"].columns, math.nan)  # a real row has every column
+    row |= {
         "run_id": f"density_{speed:g}_{strategy}_{seed}", "scenario": "density", "speed_mph": speed,
         "strategy": strategy, "seed": seed, "collisions": collisions, "encounters": encounters,
         "conflicts": 1, "standstill_contacts": 0, "rear_end_conflicts": 0, "followed_episodes": 2,
@@ -280,7 +284,7 @@ def test_shares_are_pooled_rates_and_non_negative_means_stay_non_negative() -> N
             "error": ["", ""],
         }
     )
-    row = aggregate(summary, ["speed_mph", "strategy"]).iloc[0]
+    row = aggregate(summary, ["speed_mph", "strategy"], declared()).iloc[0]
     assert row["v2v_first_rate"] == pytest.approx(0.15) and row["v2v_first_rate_low"] >= 0.0
     assert (row["v2v_first_rate_events"], row["v2v_first_rate_trials"]) == (3, 20)
     assert mean_ci([0.2, 9.0])[1] < 0.0 and row["follower_min_gap_m_low"] == 0.0

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -29,8 +30,47 @@ from v2v_controller.validation import (
 )
 from v2v_controller.world import TIME_EPS_S, VehicleState
 
-LatencyDistribution = Literal["fixed", "uniform", "gamma"]
-LATENCY_DISTRIBUTIONS: tuple[LatencyDistribution, ...] = ("fixed", "uniform", "gamma")
+
+class LatencyModel(NamedTuple):
+    """A latency distribution: one draw, `count` draws at once (the same values, from the same
+    stream, as `count` single draws: numpy's generators fill arrays with the scalar sequence), and
+    the shortest latency it can give (None if unbounded below the mean), for the max-age check."""
+
+    draw: Callable[[ChannelConfig, np.random.Generator], float]
+    draw_many: Callable[[ChannelConfig, np.random.Generator, int], FloatArray]
+    shortest_s: Callable[[ChannelConfig], float | None]
+
+
+def _gamma_one(config: ChannelConfig, rng: np.random.Generator) -> float:
+    if config.latency_s == 0.0:
+        return 0.0
+    return float(rng.gamma(config.gamma_shape, config.latency_s / config.gamma_shape))
+
+
+def _gamma_many(config: ChannelConfig, rng: np.random.Generator, count: int) -> FloatArray:
+    if config.latency_s == 0.0:
+        return np.zeros(count)
+    return rng.gamma(config.gamma_shape, config.latency_s / config.gamma_shape, count)
+
+
+LATENCY_MODELS: dict[str, LatencyModel] = {
+    # Every message latency_s.
+    "fixed": LatencyModel(
+        lambda c, rng: c.latency_s, lambda c, rng, n: np.full(n, c.latency_s), lambda c: c.latency_s
+    ),
+    # latency_s +- latency_jitter_s, uniformly.
+    "uniform": LatencyModel(
+        lambda c, rng: c.latency_s + (2.0 * float(rng.random()) - 1.0) * c.latency_jitter_s,
+        lambda c, rng, n: c.latency_s + (2.0 * rng.random(n) - 1.0) * c.latency_jitter_s,
+        lambda c: c.latency_s - c.latency_jitter_s,
+    ),
+    # Mean latency_s, shape gamma_shape (MOSAIC's fitted delay model).
+    "gamma": LatencyModel(_gamma_one, _gamma_many, lambda c: None),
+}
+"""v2v.latency_distribution -> its model; a new distribution is one entry."""
+
+LatencyDistribution = str
+LATENCY_DISTRIBUTIONS: tuple[str, ...] = tuple(LATENCY_MODELS)
 
 
 @dataclass(frozen=True)
@@ -51,6 +91,9 @@ class ChannelConfig:
       random latency the messages that arrive too old are counted (ChannelStats.too_old).
     - extrapolate = false: use the received state as is; true moves it forward by its age at its
       reported velocity (latency compensation).
+    - model = "abstract": the channel model (CHANNEL_MODELS): "abstract" is the paper's idealised
+      link (every message independently lost with loss_probability, else delayed by a latency
+      drawn from latency_distribution, within range_m).
     """
 
     latency_s: float = 0.1
@@ -62,6 +105,7 @@ class ChannelConfig:
     interval_s: float = 0.02
     max_age_s: float = 1.0
     extrapolate: bool = False
+    model: str = "abstract"
 
     def __post_init__(self) -> None:
         require_non_negative("v2v.latency_s", self.latency_s)
@@ -79,10 +123,9 @@ class ChannelConfig:
         require_positive("v2v.interval_s", self.interval_s)
         require_positive("v2v.max_age_s", self.max_age_s)
         require_bool("v2v.extrapolate", self.extrapolate)
-        shortest_s = self.latency_s - (
-            self.latency_jitter_s if self.latency_distribution == "uniform" else 0.0
-        )
-        if self.latency_distribution != "gamma" and shortest_s >= self.max_age_s:
+        require_choice("v2v.model", self.model, CHANNEL_MODELS)
+        shortest_s = LATENCY_MODELS[self.latency_distribution].shortest_s(self)
+        if shortest_s is not None and shortest_s >= self.max_age_s:
             raise ConfigError(
                 "v2v.latency_s",
                 self.latency_s,
@@ -92,44 +135,31 @@ class ChannelConfig:
             )
 
 
-class PerceivedObjectMessage(NamedTuple):
-    """A perceived-object entry as sent over V2V (after ETSI's collective perception message)."""
+class Message(NamedTuple):
+    """A V2V message: the envelope (who sent it to whom, when, its place in the channel's sending
+    order) around its payload. The payload of a collective-perception message is one perceived
+    object, the sender's Detection as it measured it (after ETSI's CPM perceived-object container);
+    another message type is another payload class and its producer.
+    """
 
     sender_id: str
     receiver_id: str
-    object_id: str
-    object_class: str
-    x_m: float
-    y_m: float
-    vx_mps: float
-    vy_mps: float
-    measurement_time_s: float
     send_time_s: float
     arrival_time_s: float
+    sequence: int
+    payload: Detection
 
 
 def draw_latency_s(config: ChannelConfig, rng: np.random.Generator) -> float:
     """One latency (s) from the configured distribution."""
-    if config.latency_distribution == "fixed":
-        return config.latency_s
-    if config.latency_distribution == "uniform":
-        return config.latency_s + (2.0 * float(rng.random()) - 1.0) * config.latency_jitter_s
-    if config.latency_s == 0.0:
-        return 0.0
-    return float(rng.gamma(config.gamma_shape, config.latency_s / config.gamma_shape))
+    return LATENCY_MODELS[config.latency_distribution].draw(config, rng)
 
 
 def draw_latencies_s(config: ChannelConfig, rng: np.random.Generator, count: int) -> FloatArray:
     """`count` latencies (s) at once: the same values, from the same stream, as `count` calls of
-    `draw_latency_s` (numpy's generators fill arrays with the scalar sequence).
+    `draw_latency_s`.
     """
-    if config.latency_distribution == "fixed":
-        return np.full(count, config.latency_s)
-    if config.latency_distribution == "uniform":
-        return config.latency_s + (2.0 * rng.random(count) - 1.0) * config.latency_jitter_s
-    if config.latency_s == 0.0:
-        return np.zeros(count)
-    return rng.gamma(config.gamma_shape, config.latency_s / config.gamma_shape, count)
+    return LATENCY_MODELS[config.latency_distribution].draw_many(config, rng, count)
 
 
 def _distance_m(receiver: VehicleState, x_m: float, y_m: float) -> float:
@@ -161,7 +191,7 @@ class V2VChannel:
     def __init__(self, config: ChannelConfig, rng: np.random.Generator) -> None:
         self.config = config
         self._loss_rng, self._latency_rng = rng.spawn(2)
-        self._in_flight: dict[str, list[tuple[float, int, PerceivedObjectMessage]]] = {}
+        self._in_flight: dict[str, list[tuple[float, int, Message]]] = {}
         self._sequence = 0
         self.stats = ChannelStats()
 
@@ -287,37 +317,69 @@ class V2VChannel:
         self, sender_id: str, receiver_id: str, detection: Detection, send_s: float, arrival_s: float
     ) -> None:
         """One message in flight, ordered by arrival, then by sending order."""
-        message = PerceivedObjectMessage(
-            sender_id, receiver_id, detection.object_id, detection.object_class, detection.x_m, detection.y_m,
-            detection.vx_mps, detection.vy_mps, detection.measurement_time_s, send_s, arrival_s,
-        )  # fmt: skip
+        message = Message(sender_id, receiver_id, send_s, arrival_s, self._sequence, detection)
         heapq.heappush(self._in_flight.setdefault(receiver_id, []), (arrival_s, self._sequence, message))
         self._sequence += 1
 
-    def deliver(self, receiver_id: str, time_s: float) -> list[PerceivedObjectMessage]:
+    def deliver(self, receiver_id: str, time_s: float) -> list[Message]:
         """Messages for `receiver_id` that have arrived by `time_s`, in order of arrival."""
         queue = self._in_flight.get(receiver_id)
-        delivered: list[PerceivedObjectMessage] = []
+        delivered: list[Message] = []
         while queue and queue[0][0] <= time_s + TIME_EPS_S:
             delivered.append(heapq.heappop(queue)[2])
         if delivered:
             self.stats.delivered += len(delivered)
             oldest_usable_s = time_s - self.config.max_age_s - TIME_EPS_S
-            self.stats.too_old += sum(m.measurement_time_s < oldest_usable_s for m in delivered)
+            self.stats.too_old += sum(m.payload.measurement_time_s < oldest_usable_s for m in delivered)
         return delivered
 
 
-def usable_state(
-    message: PerceivedObjectMessage, time_s: float, config: ChannelConfig
-) -> PerceivedObjectMessage | None:
-    """The message's object state as usable at `time_s`: None if older than max_age_s, moved forward
+class Channel(Protocol):
+    """What the co-simulation needs of a channel model: take each step's broadcasts, hand each
+    receiver what has arrived, count what happened (ChannelStats)."""
+
+    config: ChannelConfig
+    stats: ChannelStats
+
+    def broadcast_many(
+        self, sends: list[tuple[VehicleState, list[Detection]]], receivers: list[VehicleState], time_s: float
+    ) -> None: ...
+
+    def deliver(self, receiver_id: str, time_s: float) -> list[Message]: ...
+
+
+ChannelModel = Callable[[ChannelConfig, np.random.Generator], Channel]
+"""Builds a run's channel from its configuration and the run's generator (from which it spawns its
+own streams, before the sensors draw: see CoSimulation)."""
+
+CHANNEL_MODELS: dict[str, ChannelModel] = {
+    "abstract": V2VChannel,
+}
+"""v2v.model -> its channel model; a new model is one class and one entry (register_channel_model)."""
+
+
+def register_channel_model(name: str, model: ChannelModel) -> ChannelModel:
+    """Add a channel model (a plug-in's, or a test's); ValueError if the name is taken."""
+    if name in CHANNEL_MODELS:
+        raise ValueError(f"channel model {name!r} is already registered")
+    CHANNEL_MODELS[name] = model
+    return model
+
+
+def make_channel(config: ChannelConfig, rng: np.random.Generator) -> Channel:
+    """The run's channel, by its model's registry entry."""
+    return CHANNEL_MODELS[config.model](config, rng)
+
+
+def usable_state(payload: Detection, time_s: float, config: ChannelConfig) -> Detection | None:
+    """A received object's state as usable at `time_s`: None if older than max_age_s, moved forward
     by its age at its velocity when `extrapolate` is on, else unchanged.
     """
-    age_s = time_s - message.measurement_time_s
+    age_s = time_s - payload.measurement_time_s
     if age_s > config.max_age_s + TIME_EPS_S:
         return None
     if not config.extrapolate or age_s <= 0.0:
-        return message
-    return message._replace(
-        x_m=message.x_m + message.vx_mps * age_s, y_m=message.y_m + message.vy_mps * age_s
+        return payload
+    return payload._replace(
+        x_m=payload.x_m + payload.vx_mps * age_s, y_m=payload.y_m + payload.vy_mps * age_s
     )

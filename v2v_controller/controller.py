@@ -19,8 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from v2v_controller.braking import BrakeActuator, BrakingConfig, brake_pressure_bar, pressure_to_decel_mps2
-from v2v_controller.channel import ChannelConfig, PerceivedObjectMessage, usable_state
+from v2v_controller.braking import BrakeActuator, BrakingConfig, pressure_to_decel_mps2
+from v2v_controller.channel import ChannelConfig, Message, usable_state
 from v2v_controller.collision import MOVING_MPS
 from v2v_controller.sensor import Detection, SensorConfig
 from v2v_controller.strategy import Strategy
@@ -125,25 +125,27 @@ class AVController:
         self._actuator = BrakeActuator(braking)
         self._own_valid_s = sensor.longest_period_s + TIME_EPS_S
         self._own: dict[str, Detection] = {}
-        self._v2v: dict[str, PerceivedObjectMessage] = {}
+        self._v2v: dict[str, Detection] = {}
+        """The newest V2V payload (perceived object) per object."""
         self.collided_s: float | None = None
         """When a contact that began while the AV moved began (s); None before any."""
         self._touching = False
 
-    def _remember(self, own: list[Detection] | None, messages: list[PerceivedObjectMessage]) -> None:
+    def _remember(self, own: list[Detection] | None, messages: list[Message]) -> None:
         if own is not None:
             # A sensor update replaces the own picture: what it no longer sees is gone.
             self._own = {d.object_id: d for d in own}
         for message in messages:
-            held = self._v2v.get(message.object_id)
-            if held is None or message.measurement_time_s >= held.measurement_time_s:
-                self._v2v[message.object_id] = message
+            payload = message.payload
+            held = self._v2v.get(payload.object_id)
+            if held is None or payload.measurement_time_s >= held.measurement_time_s:
+                self._v2v[payload.object_id] = payload
 
     def _usable(self, time_s: float) -> dict[str, _Known]:
         known: dict[str, _Known] = {}
         if self.strategy.use_v2v:
-            for object_id, message in self._v2v.items():
-                state = usable_state(message, time_s, self.channel)
+            for object_id, payload in self._v2v.items():
+                state = usable_state(payload, time_s, self.channel)
                 if state is not None:
                     known[object_id] = _Known(
                         INFO_V2V, object_id, state.x_m, state.y_m, state.vx_mps, state.vy_mps,
@@ -219,7 +221,7 @@ class AVController:
         self,
         snapshot: WorldSnapshot,
         own: list[Detection] | None,
-        messages: list[PerceivedObjectMessage],
+        messages: list[Message],
         touching: bool = False,
     ) -> AVDecision | None:
         """The decision for this step, or None if the AV is not in the simulation. `touching`:
@@ -251,8 +253,10 @@ class AVController:
                 )  # fmt: skip
                 if best is None or ttc < best_ttc:
                     best, best_ttc = item, ttc
-        commanded = brake_pressure_bar(best_ttc, self.braking.ttc_max_s, self.braking.p_max_bar)
-        if (commanded is not None and self.strategy.braking_law == "full") or post_contact:
+        commanded = self.strategy.braking_law.pressure_bar(
+            best_ttc, self.braking.ttc_max_s, self.braking.p_max_bar
+        )
+        if post_contact:
             commanded = self.braking.p_max_bar
         decision = commanded is not None
         pressure = commanded if commanded is not None else 0.0

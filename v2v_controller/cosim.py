@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from v2v_controller.braking import BrakingConfig
-from v2v_controller.channel import ChannelConfig, PerceivedObjectMessage, V2VChannel
+from v2v_controller.channel import Channel, ChannelConfig, ChannelModel, Message, make_channel
 from v2v_controller.collision import Contact, ContactMonitor
 from v2v_controller.controller import AVController, AVDecision, TTCConfig
 from v2v_controller.sensing import SensorSet
@@ -39,7 +39,7 @@ class StepOutcome:
 
     decisions: dict[str, AVDecision]
     detections: dict[str, list[Detection]]
-    delivered: dict[str, list[PerceivedObjectMessage]]
+    delivered: dict[str, list[Message]]
     contacts: tuple[Contact, ...] = ()
     touching: frozenset[tuple[str, str]] = frozenset()
 
@@ -57,9 +57,12 @@ class CoSimulation:
         ttc: TTCConfig,
         step_length_s: float,
         rng: np.random.Generator,
+        channel_model: ChannelModel | None = None,
     ) -> None:
         self.setup = setup
-        self.channel = V2VChannel(channel, rng)
+        # The channel first: it spawns its streams from the run's generator before the sensors draw.
+        # `channel_model` injects one (a test's, an experiment's); by default v2v.model's entry.
+        self.channel: Channel = channel_model(channel, rng) if channel_model else make_channel(channel, rng)
         # One generator for the run: the channel draws from generators it spawns from it, the sensors
         # (misses and errors, if enabled; an ideal sensor draws nothing) from it directly, so sensor
         # realism leaves the channel's draws as they were.
@@ -119,7 +122,7 @@ class CoSimulation:
         if sends:
             self.channel.broadcast_many(sends, receivers, time_s)
         decisions: dict[str, AVDecision] = {}
-        delivered: dict[str, list[PerceivedObjectMessage]] = {}
+        delivered: dict[str, list[Message]] = {}
         for av_id, controller in self.controllers.items():
             messages = self.channel.deliver(av_id, time_s)
             delivered[av_id] = messages

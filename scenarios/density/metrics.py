@@ -164,7 +164,7 @@ class DensityMetrics:
                         record.own_detection_s = time_s
         for av_id, messages in outcome.delivered.items():
             for message in messages:
-                record = self._pair(av_id, message.object_id)
+                record = self._pair(av_id, message.payload.object_id)
                 if math.isnan(record.v2v_first_s):
                     record.v2v_first_s = time_s
         for decision in outcome.decisions.values():

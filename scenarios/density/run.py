@@ -14,15 +14,13 @@ Followers of braking AVs are read from SUMO for the secondary-risk measures.
 from __future__ import annotations
 
 import math
-import time
 from collections import deque
 from pathlib import Path
-from typing import Any
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
 
-from analysis.summary import run_identity
 from scenarios.config import RunConfig, check_speeds
 from scenarios.density.metrics import DensityMetrics
 from scenarios.density.plan import (
@@ -35,12 +33,14 @@ from scenarios.density.plan import (
     pedestrian_at,
     plan_density,
 )
-from scenarios.paper.run import RunResult, controller_side
+from scenarios.density.summary import summary_row
+from scenarios.family import RunResult, controller_side
+from scenarios.loop import ControlWhileBraking, StepTimer, run_loop
 from scenarios.sumo_adapter import FOLLOWING_SPEED_MODE, Backend, SumoOptions, SumoSession
 from scenarios.trajectories import TrajectoryRecorder
 from sumo_net import build_network, read_geometry
 from sumo_net.geometry import RoadGeometry
-from v2v_controller.cosim import ControllerSetup, CoSimulation
+from v2v_controller.cosim import ControllerSetup, CoSimulation, StepOutcome
 from v2v_controller.sensor import reach_m as sensor_reach_m
 from v2v_controller.world import PedestrianState, WorldSnapshot
 
@@ -66,49 +66,106 @@ def watch_radius_m(config: RunConfig) -> float:
     return sensor_reach_m(config.sensor, widest) + farthest + ped_radius + 1.0
 
 
-def run_density(
-    config: RunConfig,
-    cache_dir: Path | None = None,
-    *,
-    backend: Backend = "libsumo",
-    watch: bool = True,
-    controller: bool = True,
-    step_times: list[tuple[float, float, int, int]] | None = None,
-    trajectories: bool = False,
-) -> RunResult:
-    """Run one density scenario; the result's series is its event table (EVENT_COLUMNS), and with
-    `trajectories` every body's trajectory is recorded (scenarios.trajectories; every vehicle is
-    then read every step, which changes no result).
+class _DensitySteps:
+    """The density scene's hooks of the run loop (scenarios.loop): pedestrians placed for each
+    step, lanes held, the world read (with the parked cars, which only the controller's world
+    holds) and every measure recorded."""
 
-    `watch` False reads every vehicle every step (the same results, slower; for tests of the cull).
-    For benchmarks: `controller` False runs SUMO alone on the same traffic and pedestrian moves (no
-    reading, sensing or braking; the measures stay empty), and `step_times` collects, per step,
-    (SUMO's step s, the whole step s, vehicles read, pedestrians read). Neither changes a result.
-    Raises ConfigError for a scene that does not fit, SumoError if SUMO fails.
-    """
+    def __init__(
+        self,
+        config: RunConfig,
+        geometry: RoadGeometry,
+        plan: DensityPlan,
+        metrics: DensityMetrics,
+        recorder: TrajectoryRecorder | None,
+    ) -> None:
+        self.config = config
+        self.geometry = geometry
+        self.plan = plan
+        self.metrics = metrics
+        self.recorder = recorder
+        self.pending: deque[PlannedPedestrian] = deque(plan.pedestrians)
+        self.walking: dict[str, PlannedPedestrian] = {}
+        self._departed: list[tuple[str, float]] = []
+
+    def before_step(self, sim: SumoSession, next_time_s: float) -> None:
+        _place_pedestrians(sim, self.pending, self.walking, self.geometry, next_time_s)
+
+    def after_step(self, sim: SumoSession, time_s: float) -> None:
+        self._departed = sim.departures()
+        if not self.config.density.lane_changes:
+            for vehicle_id, _ in self._departed:
+                sim.hold_lane(vehicle_id)
+
+    def snapshot(self, sim: SumoSession, time_s: float) -> WorldSnapshot | None:
+        snapshot = sim.snapshot()
+        if self.plan.parked:
+            snapshot = WorldSnapshot(time_s, snapshot.vehicles + self.plan.parked, snapshot.pedestrians)
+        return snapshot
+
+    def record(self, sim: SumoSession, snapshot: WorldSnapshot, outcome: StepOutcome) -> None:
+        time_s, metrics = snapshot.time_s, self.metrics
+        truth = _true_motion(snapshot.pedestrians, self.walking)
+        metrics.observe(time_s, snapshot.vehicles, truth, outcome, sim.vehicle_count())
+        if self.recorder is not None:
+            self.recorder.record(time_s, snapshot.vehicles, truth)
+        metrics.brake_decision_steps(outcome.decisions)
+        metrics.departures(self._departed)
+        # Our footprint contacts are the collisions of record; a vehicle read only for sensing
+        # has no speed in the snapshot, so it is read from SUMO at its contact (rare).
+        metrics.footprint_contacts(
+            c if math.isfinite(c.speed_mps) else c._replace(speed_mps=sim.speed(c.vehicle_id))
+            for c in outcome.contacts
+        )
+        metrics.sumo_contacts(time_s, ((c.collider, c.victim) for c in sim.contacts()))
+        for av_id in metrics.watched_leaders(time_s):
+            av = snapshot.vehicle(av_id)
+            found = sim.follower(av_id, FOLLOWER_HORIZON_M) if av is not None else None
+            if av is not None and found is not None:
+                metrics.follower(av_id, found[0], found[1], found[2], av.speed_mps)
+
+    def done(self, time_s: float) -> bool:
+        return False  # the run lasts density.duration_s (the loop's until_s)
+
+
+class _Scene(NamedTuple):
+    net_path: Path
+    geometry: RoadGeometry
+    plan: DensityPlan
+    cosim: CoSimulation
+    options: SumoOptions
+
+
+def _scene(config: RunConfig, cache_dir: Path | None) -> _Scene:
+    """The run's network, plan, controller side and SUMO options, from its configuration and seed."""
     check_speeds(config)
     net_path = build_network(config.road, cache_dir)
     geometry = read_geometry(net_path)
-    step_s = config.run.step_length_s
     rng = np.random.default_rng(config.run.seed)
     speed_mps = config.scene.av_speed_mps
     plan = plan_density(config.density, geometry, speed_mps, config.scene.ped_speed_mps, rng)
-    avs = plan.av_ids
     cosim = controller_side(
         config,
         ControllerSetup(
-            av_ids=avs,
+            av_ids=plan.av_ids,
             sensor_ids=plan.equipped_ids,
             transmitter_ids=None,
-            cruise_speeds_mps=dict.fromkeys(avs, speed_mps),
+            cruise_speeds_mps=dict.fromkeys(plan.av_ids, speed_mps),
         ),
         rng,
     )
     density = config.density
-    metrics = DensityMetrics(
-        av_ids=frozenset(avs),
+    continuous = density.lane_change_duration_s if density.lane_changes else 0.0
+    options = SumoOptions(config.run.step_length_s, config.run.seed, lane_change_duration_s=continuous)
+    return _Scene(net_path, geometry, plan, cosim, options)
+
+
+def _metrics(config: RunConfig, scene: _Scene) -> DensityMetrics:
+    density, geometry, plan = config.density, scene.geometry, scene.plan
+    return DensityMetrics(
+        av_ids=frozenset(plan.av_ids),
         ped_ids=frozenset(p.ped_id for p in plan.pedestrians),
-        step_s=step_s,
+        step_s=config.run.step_length_s,
         ttc_max_s=config.braking.ttc_max_s,
         conflict_ttc_s=1.5,
         av_radius_m=config.ttc.av_radius_m,
@@ -121,109 +178,90 @@ def run_density(
         av_radius_rule=config.ttc.av_radius_rule,
         roles={vehicle.vehicle_id: vehicle.role for vehicle in plan.vehicles},
     )
+
+
+def run_density(
+    config: RunConfig,
+    cache_dir: Path | None = None,
+    *,
+    backend: Backend = "libsumo",
+    watch: bool = True,
+    trajectories: bool = False,
+    timer: StepTimer | None = None,
+) -> RunResult:
+    """Run one density scenario; the result's series is its event table (EVENT_COLUMNS), and with
+    `trajectories` every body's trajectory is recorded (scenarios.trajectories; every vehicle is
+    then read every step, which changes no result).
+
+    `watch` False reads every vehicle every step (the same results, slower; for tests of the cull).
+    `timer` sees every step's wall times (scenarios.loop.StepTimer; for benchmarks; it changes no
+    result). Raises ConfigError for a scene that does not fit, SumoError if SUMO fails.
+    """
+    scene = _scene(config, cache_dir)
+    plan, cosim = scene.plan, scene.cosim
+    metrics = _metrics(config, scene)
     recorder = None
     if trajectories:
         roles = {vehicle.vehicle_id: vehicle.role for vehicle in plan.vehicles}
         roles.update((parked.vehicle_id, "parked") for parked in plan.parked)
         recorder = TrajectoryRecorder(roles)
-    pending: deque[PlannedPedestrian] = deque(plan.pedestrians)
-    walking: dict[str, PlannedPedestrian] = {}
-    controlled: set[str] = set()
-    steps = 0
-    continuous = density.lane_change_duration_s if density.lane_changes else 0.0
-    options = SumoOptions(step_s, config.run.seed, lane_change_duration_s=continuous)
-    with SumoSession(net_path, density_routes_xml(plan, geometry), options, backend) as sim:
+    hooks = _DensitySteps(config, scene.geometry, plan, metrics, recorder)
+    density = config.density
+    handover = ControlWhileBraking(
+        cosim,
+        FOLLOWING_SPEED_MODE,
+        density.lane_changes,
+        density.resume_clear_m,
+        on_take=metrics.brake_started,
+        on_release=metrics.brake_released,
+    )
+    routes = density_routes_xml(plan, scene.geometry)
+    with SumoSession(scene.net_path, routes, scene.options, backend) as sim:
         sim.prune_arrivals()
-        if watch and controller and recorder is None:
-            sim.watch_near_pedestrians(watch_radius_m(config), avs)
-        loop_started = time.perf_counter()
-        time_s = sim.time_s
-        while time_s < density.duration_s - 1e-9:
-            next_s = time_s + step_s
-            _place_pedestrians(sim, pending, walking, geometry, next_s)
-            started = time.perf_counter()
-            time_s = sim.step()
-            stepped = time.perf_counter()
-            steps += 1
-            departed = sim.departures()
-            if not density.lane_changes:
-                for vehicle_id, _ in departed:
-                    sim.hold_lane(vehicle_id)
-            if not controller:
-                if step_times is not None:
-                    step_times.append((stepped - started, stepped - started, 0, 0))
-                continue
-            snapshot = sim.snapshot()
-            if plan.parked:
-                snapshot = WorldSnapshot(time_s, snapshot.vehicles + plan.parked, snapshot.pedestrians)
-            outcome = cosim.step(snapshot)
-            for av_id, decision in outcome.decisions.items():
-                if decision.brake_decision:
-                    if av_id not in controlled:
-                        sim.take_control(av_id, FOLLOWING_SPEED_MODE)
-                        controlled.add(av_id)
-                        metrics.brake_started(av_id, time_s)
-                    _command(sim, av_id, decision.cmd_speed_mps, density.lane_changes)
-                elif av_id in controlled:
-                    av_controller = cosim.controllers[av_id]
-                    if (
-                        decision.applied_pressure_bar == 0.0
-                        and av_controller.may_release
-                        and av_controller.path_clear(snapshot, density.resume_clear_m)
-                    ):
-                        sim.release_control(av_id, density.lane_changes)
-                        controlled.discard(av_id)
-                        metrics.brake_released(av_id, time_s)
-                    else:
-                        # No decision, but still commanded: a lagging brake, or holding (eq. 17).
-                        _command(sim, av_id, decision.cmd_speed_mps, density.lane_changes)
-            truth = _true_motion(snapshot.pedestrians, walking)
-            metrics.observe(time_s, snapshot.vehicles, truth, outcome, sim.vehicle_count())
-            if recorder is not None:
-                recorder.record(time_s, snapshot.vehicles, truth)
-            metrics.brake_decision_steps(outcome.decisions)
-            metrics.departures(departed)
-            # Our footprint contacts are the collisions of record; a vehicle read only for sensing
-            # has no speed in the snapshot, so it is read from SUMO at its contact (rare).
-            metrics.footprint_contacts(
-                c if math.isfinite(c.speed_mps) else c._replace(speed_mps=sim.speed(c.vehicle_id))
-                for c in outcome.contacts
-            )
-            metrics.sumo_contacts(time_s, ((c.collider, c.victim) for c in sim.contacts()))
-            for av_id in metrics.watched_leaders(time_s):
-                av = snapshot.vehicle(av_id)
-                found = sim.follower(av_id, FOLLOWER_HORIZON_M) if av is not None else None
-                if av is not None and found is not None:
-                    metrics.follower(av_id, found[0], found[1], found[2], av.speed_mps)
-            if step_times is not None:
-                step_times.append(
-                    (
-                        stepped - started,
-                        time.perf_counter() - started,
-                        len(snapshot.vehicles),
-                        len(snapshot.pedestrians),
-                    )
-                )
-        loop_wall_s = time.perf_counter() - loop_started
-    row = _summary_row(config, plan, metrics, cosim, steps, time_s)
+        if watch and recorder is None:
+            sim.watch_near_pedestrians(watch_radius_m(config), plan.av_ids)
+        ended = run_loop(
+            sim,
+            cosim,
+            hooks,
+            handover,
+            step_s=config.run.step_length_s,
+            until_s=density.duration_s,
+            timer=timer,
+        )
+    row = summary_row(config, plan, metrics, cosim.channel.stats, ended.steps, ended.time_s)
     events = pd.DataFrame(metrics.events(), columns=list(EVENT_COLUMNS))
     return RunResult(
         run_id=config.run_id(),
         config=config,
         series=events,
         summary=row,
-        loop_wall_s=loop_wall_s,
+        loop_wall_s=ended.wall_s,
         trajectories=recorder.frame() if recorder is not None else None,
     )
 
 
-def _command(sim: SumoSession, av_id: str, speed_mps: float, lane_changes: bool) -> None:
-    """The controller's speed for the next step; with lane changes on, a lane change SUMO still
-    finishes under the command moves the AV sideways at most 0.1 x that speed.
-    """
-    sim.set_speed(av_id, speed_mps)
-    if lane_changes:
-        sim.cap_lateral_speed(av_id, 0.1 * speed_mps)
+def run_sumo_alone(
+    config: RunConfig, cache_dir: Path | None = None, *, backend: Backend = "libsumo", timer: StepTimer
+) -> int:
+    """SUMO alone on the run's traffic and pedestrian moves (nothing read, sensed or decided): the
+    baseline a benchmark compares the co-simulation with. Returns the steps taken."""
+    scene = _scene(config, cache_dir)
+    hooks = _DensitySteps(config, scene.geometry, scene.plan, _metrics(config, scene), None)
+    idle = ControlWhileBraking(scene.cosim, FOLLOWING_SPEED_MODE, False, 0.0)  # never applied: no decisions
+    routes = density_routes_xml(scene.plan, scene.geometry)
+    with SumoSession(scene.net_path, routes, scene.options, backend) as sim:
+        sim.prune_arrivals()
+        ended = run_loop(
+            sim,
+            None,
+            hooks,
+            idle,
+            step_s=config.run.step_length_s,
+            until_s=config.density.duration_s,
+            timer=timer,
+        )
+    return ended.steps
 
 
 def _place_pedestrians(
@@ -268,29 +306,3 @@ def _true_motion(
         plan = walking.get(ped.ped_id)
         out.append(ped if plan is None else ped._replace(vx_mps=0.0, vy_mps=plan.direction * plan.speed_mps))
     return tuple(out)
-
-
-def _summary_row(
-    config: RunConfig,
-    plan: DensityPlan,
-    metrics: DensityMetrics,
-    cosim: CoSimulation,
-    steps: int,
-    end_s: float,
-) -> dict[str, Any]:
-    stats = cosim.channel.stats
-    return {
-        **run_identity(config),
-        "vehicles_planned": len(plan.vehicles),
-        "avs_planned": len(plan.av_ids),
-        "equipped_planned": len(plan.equipped_ids),
-        **metrics.row(),
-        "messages_sent": stats.sent,
-        "messages_delivered": stats.delivered,
-        "messages_lost": stats.lost,
-        "messages_out_of_range": stats.out_of_range,
-        "messages_too_old": stats.too_old,
-        "steps": steps,
-        "end_time_s": end_s,
-        "error": "",
-    }

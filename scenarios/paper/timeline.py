@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
-from scenarios.config import RunConfig, blame
+from scenarios.config import RunConfig, blame, check_speeds
 from sumo_net.geometry import RoadGeometry
 from v2v_controller.validation import ConfigError
 
@@ -78,8 +78,10 @@ class PaperTimeline:
 
 
 def paper_timeline(config: RunConfig, geometry: RoadGeometry) -> PaperTimeline:
-    """Apply the timing rule. Raises ConfigError if the scene does not fit on the road."""
+    """Apply the timing rule. Raises ConfigError if the scene does not fit on the road, or a car
+    (the transmitter drives at transmitter_speed_factor x the AV's speed) would exceed its limit."""
     scene = config.scene
+    check_speeds(config, max(1.0, scene.transmitter_speed_factor))
     car_lanes = geometry.eastbound_lanes[1:]
     if len(car_lanes) < 2:
         raise ConfigError("road.lanes_per_direction", config.road.lanes_per_direction, "the scene needs 2")

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import collections
 import contextlib
-import json
 import logging
 import math
 import multiprocessing
@@ -38,8 +37,7 @@ from analysis.store import (
     warn,
     write_record,
 )
-from analysis.summary import DENSITY_COLUMNS, SUMMARY_COLUMNS, run_identity
-from scenarios.config import RunConfig
+from scenarios.config import RunConfig, same_configuration
 from v2v_controller.validation import ConfigError
 
 RUN_TIMEOUT_S = 3600.0
@@ -62,7 +60,7 @@ def trusted(out_dir: Path, key: str, config: RunConfig, trajectories: bool = Fal
     """Whether the store's record of a run can stand for the run: it parses, its key and
     configuration are this run's, its row has the schema and this run's id, it finished without
     error, its files are the ones it was written with, and its row is what its series gives again
-    (scenarios.registry.RECHECKS). A record that fails a check is ignored with a one-line warning
+    (its family's recheck). A record that fails a check is ignored with a one-line warning
     and the run runs again; a failed run or a missing record simply runs again.
     """
     record = read_record(out_dir, key)  # None if missing; if unreadable, with a warning
@@ -80,34 +78,45 @@ def trusted(out_dir: Path, key: str, config: RunConfig, trajectories: bool = Fal
 
 
 def _record_problem(out_dir: Path, record: dict[str, Any], key: str, config: RunConfig) -> str:
-    from scenarios.registry import RECHECKS
+    from scenarios.families import family_of
 
+    family = family_of(config.run.scenario)
     row = record["row"]
     if record["key"] != key:
         return f"its key {record['key']!r} is not its file's"
-    if record["config"] != json.loads(json.dumps(config.to_dict())):
+    if not same_configuration(record["config"], config):
         return "its configuration is not the run's"
     if row.get("run_id") != config.run_id():
         return f"its row's run_id {row.get('run_id')!r} is not {config.run_id()!r}"
     if record["status"] != STATUS_OK or row.get("error"):
         return "its status and its error disagree"
+    missing = [name for name in family.columns if name not in row]
+    if missing:
+        return f"its row lacks {', '.join(missing[:3])}" + (" ..." if len(missing) > 3 else "")
     if not files_match(out_dir, record, config.run_id()):
         return "its series is missing or not the one it was written with"
     try:
-        wrong = RECHECKS[config.run.scenario](
-            config, read_series(out_dir, config.run_id()), record_row(record)
-        )
+        wrong = family.recheck(config, read_series(out_dir, config.run_id()), record_row(record))
     except Exception as error:  # an unreadable series is a damaged record like any other
         return f"its series cannot be rechecked ({type(error).__name__})"
     return f"its row disagrees with its series in {', '.join(wrong)}" if wrong else ""
 
 
+def _declared(family: Any, row: dict[str, Any]) -> dict[str, Any]:
+    """The row in its family's column order; a row without a declared column is the family's bug,
+    raised so that the run is recorded as failed, not written with a hole."""
+    missing = [name for name in family.columns if name not in row]
+    extra = [name for name in row if name not in family.columns]
+    if missing or extra:
+        raise RuntimeError(f"the {family.name} family's row lacks {missing} or has undeclared {extra}")
+    return {name: row[name] for name in family.columns}
+
+
 def failed_row(config: RunConfig, error: BaseException) -> dict[str, Any]:
     """A summary row for a run that failed: its identity, NaN results and the error."""
-    density = config.run.scenario == "density"
-    row: dict[str, Any] = dict.fromkeys(DENSITY_COLUMNS if density else SUMMARY_COLUMNS, math.nan)
-    row.update(run_identity(config), error=f"{type(error).__name__}: {error}".replace("\n", " "))
-    return row
+    from scenarios.families import family_of
+
+    return family_of(config.run.scenario).failed_row(config, error)
 
 
 def _record_failure(
@@ -133,7 +142,7 @@ def execute_run(
     With a `store_key`, the run's record (row, error, traceback) is written last, atomically, so a
     killed sweep leaves only whole results. `run_timeout_s`: the run (and the writing of its files)
     is stopped with RunTimeout after this long (SIGALRM, in a process's main thread), and recorded
-    as failed. `run_options` go to the scenario's runner (scenarios.registry).
+    as failed. `run_options` go to the family's run (scenarios.families).
     """
     traceback_text = ""
     series_file: Path | None = None
@@ -141,13 +150,14 @@ def execute_run(
     try:
         with _time_limit(run_timeout_s):
             # Imported here so that a worker process loads the runners (and SUMO) only when it runs.
-            from scenarios.registry import runner_for
+            from scenarios.families import family_of
 
-            result = runner_for(config.run.scenario)(config, cache_dir, **run_options)
+            family = family_of(config.run.scenario)
+            result = family.run(config, cache_dir, **run_options)
             series_file = write_series(out_dir, result.run_id, result.series)
             if result.trajectories is not None:
                 trajectories_file = write_trajectories(out_dir, result.run_id, result.trajectories)
-            row = result.summary
+            row = _declared(family, result.summary)
     except (Exception, RunTimeout) as error:  # fault isolation: one bad run must not take the sweep down
         row = failed_row(config, error)
         traceback_text = traceback.format_exc()
@@ -324,14 +334,19 @@ def run_many(
             configs, keys, out_dir, jobs, cache_dir, options, queue, attempts, settle, retries, run_timeout_s
         )
     progress.close()
+    from scenarios.families import family_of
+
     rows = []
     for config, key in zip(configs, keys, strict=True):
         record = read_record(out_dir, key)
-        rows.append(
-            record_row(record)
-            if record is not None
-            else failed_row(config, RuntimeError("no record was written for this run (internal error)"))
-        )
+        if record is None:
+            rows.append(
+                failed_row(config, RuntimeError("no record was written for this run (internal error)"))
+            )
+            continue
+        # A record's row is stored with sorted keys: back in its family's declared column order.
+        row = record_row(record)
+        rows.append({name: row.get(name, math.nan) for name in family_of(config.run.scenario).columns})
     return rows
 
 
@@ -347,8 +362,12 @@ def _time_limit(seconds: float | None) -> Any:
         yield
         return
 
+    message = f"the run exceeded --run-timeout-s = {seconds:g} s"
+    expired: list[bool] = []
+
     def expire(signum: int, frame: Any) -> None:
-        raise RunTimeout(f"the run exceeded --run-timeout-s = {seconds:g} s")
+        expired.append(True)
+        raise RunTimeout(message)
 
     previous = signal.signal(signal.SIGALRM, expire)
     signal.setitimer(signal.ITIMER_REAL, seconds)
@@ -357,6 +376,10 @@ def _time_limit(seconds: float | None) -> Any:
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
+    if expired:
+        # The handler ran but its exception was lost: C code that checks for signals may clear it
+        # (measured: the compiler, importing a module from source). The run still ran too long.
+        raise RunTimeout(message)
 
 
 def _end_workers(pool: ProcessPoolExecutor) -> None:

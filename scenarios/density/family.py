@@ -1,0 +1,81 @@
+"""Random multilane traffic with pedestrians as a scenario family (scenarios.family)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from scenarios.density import measures
+from scenarios.family import RunResult, ScenarioFamily, identity
+
+if TYPE_CHECKING:  # pragma: no cover - types only
+    import pandas as pd
+
+    from analysis.metrics import Metric
+    from analysis.report import Section, SweepData
+    from scenarios.config import RunConfig
+
+
+def density_identity(config: RunConfig) -> dict[str, Any]:
+    """The row's leading columns (measures.IDENTITY): the run's identity and its traffic keys."""
+    density = config.density
+    return identity(
+        config,
+        flow_veh_per_h_per_lane=density.flow_veh_per_h_per_lane,
+        equipped_share=density.equipped_share,
+        av_share=density.av_share,
+        ped_rate_per_h=density.ped_rate_per_h,
+        parked_per_side=density.parked_per_side,
+        height_aware=config.sensor.mount_height_m is not None,
+    )
+
+
+class DensityFamily(ScenarioFamily):
+    name = "density"
+    replay_by_encounter = True
+    description = "random multilane traffic, AVs and V2V-equipped vehicles, pedestrians at crossings"
+
+    @property
+    def columns(self) -> tuple[str, ...]:  # type: ignore[override]
+        return measures.all_columns()  # follows the declared measures (a plug-in may add one)
+
+    @property
+    def metrics(self) -> tuple[Metric, ...]:  # type: ignore[override]
+        return measures.declared()
+
+    def identity(self, config: RunConfig) -> dict[str, Any]:
+        return density_identity(config)
+
+    def check(self, config: RunConfig) -> None:
+        from scenarios.config import check_speeds
+        from scenarios.density.plan import require_insertable
+
+        check_speeds(config)
+        require_insertable(config.density, config.scene.av_speed_mps)
+
+    def run(self, config: RunConfig, cache_dir: Path | None = None, **options: Any) -> RunResult:
+        from scenarios.density.run import run_density
+
+        return run_density(config, cache_dir, **options)
+
+    def recheck(self, config: RunConfig, series: pd.DataFrame, row: dict[str, Any]) -> list[str]:
+        from scenarios.density.summary import recheck_row
+
+        return recheck_row(config, series, row)
+
+    def report_section(self, sweep: SweepData, figures: Path) -> Section:
+        from scenarios.density.report import section_for
+
+        return section_for(sweep, figures)
+
+    def run_line(self, row: dict[str, Any]) -> str:
+        return (
+            f"{row['run_id']}: {row['pedestrians']} pedestrians, {row['avs_seen']} AVs,"
+            f" {row['encounters']} encounters, {row['collisions']} collisions,"
+            f" {row['braking_avs']} braking AVs, {row['rear_end_conflicts']} rear-end conflicts"
+        )
+
+    def export(self, config: RunConfig, out_dir: Path, cache_dir: Path | None = None) -> list[Path]:
+        from scenarios.export import export_density
+
+        return export_density(config, out_dir, cache_dir)

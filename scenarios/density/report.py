@@ -1,0 +1,415 @@
+"""The density family's report sections: the strategies compared speed by speed, or the
+collisions against one swept traffic or V2V key, or a table per grid point."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import pandas as pd
+
+from analysis import plots
+from analysis.aggregate import aggregate, clustered_rate_ci, mean_ci
+from analysis.io import series_path
+from analysis.report import (
+    NAMES,
+    Block,
+    Bullets,
+    Image,
+    Para,
+    Section,
+    SweepData,
+    Table,
+    failed_note,
+    finished_runs,
+    formatted,
+    generic_section,
+    md_unescape,
+    mean_text,
+    metrics_table,
+    num,
+    pct,
+    quantity_text,
+    rate_text,
+    row_rate,
+    speeds_text,
+    strategies_in,
+    value_text,
+)
+from scenarios.density.measures import EXTRA, declared
+from v2v_controller.units import MPH_TO_MPS
+
+NEAR_FULL_DECEL_MPS2 = 8.5
+"""A braking AV whose peak deceleration exceeds this is counted as braking nearly fully."""
+FULL_DECEL_MPS2 = 9.0
+"""The deceleration at full pressure when the sweep's manifest does not say (braking.max_decel_mps2)."""
+
+
+class Comparison(NamedTuple):
+    """Strategy `a` against `b` on the pooled rate events / trials, speed by speed."""
+
+    a: str
+    b: str
+    events: str
+    trials: str
+    what: str
+
+
+COMPARISONS: tuple[Comparison, ...] = (
+    Comparison("v2v", "no_v2v", "collisions", "encounters", "Random traffic, AV-pedestrian collisions per encounter"),
+    Comparison(
+        "v2v", "v2v_full_brake", "rear_end_conflicts", "followed_episodes",
+        "Does proportional braking lower the risk behind? Rear-end conflicts per followed braking episode",
+    ),
+)  # fmt: skip
+"""The strategy section's headline comparisons, as data: a new one is one line."""
+
+
+def _pooled(runs: pd.DataFrame, events: str, trials: str) -> tuple[float, float, float, int, int]:
+    e = runs[events].fillna(0).to_numpy(dtype=float)
+    t = runs[trials].fillna(0).to_numpy(dtype=float)
+    rate, low, high, _ = clustered_rate_ci(e, t)
+    return rate, low, high, int(e.sum()), int(t.sum())
+
+
+def _compare(a: tuple[float, float, float, int, int], b: tuple[float, float, float, int, int]) -> str:
+    """'lower', 'higher' or 'not distinguishable' for rate a against b (95 % intervals disjoint)."""
+    if a[4] == 0 or b[4] == 0:
+        return "not comparable"
+    if a[2] < b[1]:
+        return "lower"
+    if a[1] > b[2]:
+        return "higher"
+    return "not distinguishable (the 95 % intervals overlap)"
+
+
+def compare_by_speed(ok: pd.DataFrame, a: str, b: str, events: str, trials: str, what: str) -> str:
+    """One headline: strategy `a` against `b` on one pooled rate, speed by speed (each speed's rate
+    pooled over its seeds), which speeds differ (disjoint 95 % intervals), and all speeds pooled.
+    """
+    parts, lower, higher = [], [], []
+    for speed in sorted(ok["speed_mph"].astype(float).unique()):
+        at = ok[ok["speed_mph"] == speed]
+        ra = _pooled(at[at["strategy"] == a], events, trials)
+        rb = _pooled(at[at["strategy"] == b], events, trials)
+        parts.append(f"{speed:g} mph {rate_text(*ra)} against {rate_text(*rb)}")
+        verdict = _compare(ra, rb)
+        if verdict == "lower":
+            lower.append(speed)
+        elif verdict == "higher":
+            higher.append(speed)
+    if lower or higher:
+        verdict = "; ".join(
+            text for text in (
+                f"lower with `{a}` at {speeds_text(lower)} mph" if lower else "",
+                f"higher with `{a}` at {speeds_text(higher)} mph" if higher else "",
+            ) if text
+        ) + "; at the other speeds the 95 % intervals overlap"  # fmt: skip
+    else:
+        verdict = "at no speed are the two 95 % intervals apart"
+    pooled_a = _pooled(ok[ok["strategy"] == a], events, trials)
+    pooled_b = _pooled(ok[ok["strategy"] == b], events, trials)
+    return (
+        f"{what}, `{a}` against `{b}`, speed by speed: "
+        + "; ".join(parts)
+        + f". {verdict[0].upper()}{verdict[1:]}"
+        f" (all speeds pooled: {rate_text(*pooled_a)} against {rate_text(*pooled_b)})."
+    )
+
+
+def strategy_section(sweep: SweepData, figures: Path) -> Section:
+    """The strategies on the same random scenes: pedestrian and rear-end risk, braking."""
+    ok = finished_runs(sweep.summary)
+    table = aggregate(ok, ["speed_mph", "strategy"], declared())
+    section = Section(sweep.title)
+    section.blocks += failed_note(sweep)
+    if table.empty:
+        section.blocks.append(Para("No finished runs."))
+        return section
+    panels = plots.strategy_panels(
+        table, sweep.figure(figures, "panels"), title=f"{md_unescape(sweep.name)}: by strategy"
+    )
+    overall = aggregate(ok.assign(all="all"), ["all", "strategy"], declared())
+    bars = plots.grouped_bars(
+        table, "speed_mph", "rear_end_conflict_rate", sweep.figure(figures, "rear_end"),
+        x_label="speed (mph)", y_label="rear-end conflicts per followed braking episode",
+        title="Rear-end conflict rate by strategy (95 % Wilson intervals)",
+    )  # fmt: skip
+    by = {s: ok[ok["strategy"] == s] for s in strategies_in(ok)}
+    events = _event_tables(sweep)
+    bullets = []
+    for s in by:
+        row = overall[overall["strategy"] == s].iloc[0]
+        runs = by[s]
+        impacts = runs["impact_speed_max_mps"].dropna()
+        anatomy = _collision_anatomy(sweep, events, s)
+        bullets.append(
+            f"`{s}`, all speeds pooled: pedestrian collisions per encounter {row_rate(row, 'collision_rate')}"
+            + (f" ({anatomy})" if anatomy else "")
+            + (f", impact speeds up to {impacts.max():.1f} m/s" if len(impacts) else "")
+            + f"; standstill contacts {int(runs['standstill_contacts'].sum())};"
+            f" conflicts (sphere TTC <= 1.5 s) per encounter {row_rate(row, 'conflict_rate')};"
+            f" rear-end conflicts per followed braking episode {row_rate(row, 'rear_end_conflict_rate')}, follower contacts"
+            f" {int(runs['follower_contacts'].sum())}, SUMO rear-end collisions"
+            f" {int(runs['rear_end_collisions'].sum())} (an AV hit: {int(runs['av_rear_end_collisions'].sum())});"
+            f" a braking AV's peak deceleration {mean_text(row, 'peak_decel_mean_mps2')} m/s^2 (mean over a run's"
+            f" braking AVs, then over runs), the largest peak in a run {mean_text(row, 'peak_decel_max_mps2')} m/s^2,"
+            f" the largest peak jerk in a run {mean_text(row, 'peak_jerk_max_mps3', 0)} m/s^3,"
+            f" {mean_text(row, 'hard_braking_mean_s')} s above 4 m/s^2;"
+            f" smallest follower gap {mean_text(row, 'follower_min_gap_m')} m; V2V per run: sent"
+            f" {mean_text(row, 'messages_sent', 0)}, delivered {mean_text(row, 'messages_delivered', 0)}, lost"
+            f" {mean_text(row, 'messages_lost', 0)}; age of the V2V information behind brake decisions"
+            f" {mean_text(row, 'v2v_age_mean_s')} s; pedestrians hit by human drivers"
+            f" {int(runs['human_ped_contacts'].sum())} ({int(runs['human_ped_collisions'].sum())} with the vehicle"
+            f" moving); vehicle-pedestrian contacts SUMO's own check disagrees on {int(runs['sumo_disagreements'].sum())}."
+        )
+    headlines = []
+    for comparison in COMPARISONS:
+        if comparison.a in by and comparison.b in by:
+            headlines.append(
+                compare_by_speed(
+                    ok, comparison.a, comparison.b, comparison.events, comparison.trials, comparison.what
+                )
+            )
+    if "v2v" in by and "v2v_full_brake" in by:
+        decel = []
+        for speed in sorted(ok["speed_mph"].astype(float).unique()):
+            means = [
+                mean_ci(by[s].loc[by[s]["speed_mph"] == speed, "peak_decel_mean_mps2"].to_numpy(dtype=float))[
+                    0
+                ]
+                for s in ("v2v", "v2v_full_brake")
+            ]
+            decel.append(f"{speed:g} mph {num(means[0])} against {num(means[1])}")
+        headlines.append(
+            "A braking AV's peak deceleration (m/s^2, mean over a run's braking AVs, then over runs), `v2v`"
+            " against `v2v_full_brake`, speed by speed: " + "; ".join(decel) + _hard_share(sweep, events, ("v2v", "v2v_full_brake")) + "."
+        )  # fmt: skip
+    section.headlines += headlines
+    rows = []
+    for _, row in table.iterrows():
+        rows.append(
+            {
+                "speed (mph)": value_text(row["speed_mph"]),
+                "strategy": row["strategy"],
+                "runs": int(row["runs"]),
+                "collisions / encounters": row_rate(row, "collision_rate"),
+                "conflicts (TTC <= 1.5 s)": pct(row["conflict_rate"]),
+                "rear-end conflicts / followed episodes": row_rate(row, "rear_end_conflict_rate"),
+                "braking AV peak decel (m/s^2)": mean_text(row, "peak_decel_mean_mps2"),
+                "largest peak jerk (m/s^3)": mean_text(row, "peak_jerk_max_mps3", 0),
+                "follower min TTC (s)": mean_text(row, "follower_min_ttc_s"),
+                "follower max DRAC (m/s^2)": mean_text(row, "follower_max_drac_mps2"),
+                "lead time (s)": mean_text(row, "lead_time_mean_s"),
+            }
+        )  # fmt: skip
+    section.blocks += [
+        Bullets(tuple(headlines + bullets)),
+        Image(panels, "By strategy against speed: pedestrian collisions per encounter and rear-end conflicts per followed braking episode (95 % Wilson bands, pooled over seeds); a braking AV's peak deceleration (mean over a run's braking AVs, then over seeds) and the smallest follower TTC (95 % t bands over seeds)."),
+        Image(bars, "Rear-end conflicts (follower TTC <= 1.5 s or DRAC > 3.35 m/s^2) per followed braking episode (one with a vehicle behind), by strategy and speed."),
+        Table(pd.DataFrame(rows)),
+    ]  # fmt: skip
+    return section
+
+
+def _event_tables(sweep: SweepData) -> dict[str, pd.DataFrame] | None:
+    """Every finished run's event table (runs/<run_id>.parquet), read once; None if one is missing."""
+    tables = {}
+    for run_id in finished_runs(sweep.summary)["run_id"]:
+        path = series_path(sweep.folder, run_id)
+        if not path.is_file():
+            return None
+        tables[run_id] = pd.read_parquet(path)
+    return tables
+
+
+def _hard_share(sweep: SweepData, events: dict[str, pd.DataFrame] | None, strategies: Sequence[str]) -> str:
+    """From the runs' event tables: the share of braking AVs whose peak deceleration exceeds
+    NEAR_FULL_DECEL_MPS2 (near full braking), per strategy; '' when the tables are not there.
+    """
+    if events is None:
+        return ""
+    ok = finished_runs(sweep.summary)
+    shares = []
+    for strategy in strategies:
+        peaks = []
+        for run_id in ok.loc[ok["strategy"] == strategy, "run_id"]:
+            table = events[run_id]
+            peaks += table.loc[table["kind"] == "av", "peak_decel_mps2"].tolist()
+        if not peaks:
+            return ""
+        near = sum(p > NEAR_FULL_DECEL_MPS2 for p in peaks)
+        shares.append(f"{100.0 * near / len(peaks):.0f} % ({near}/{len(peaks)})")
+    return (
+        f"; braking AVs peaking above {NEAR_FULL_DECEL_MPS2:g} m/s^2 (near full braking), all speeds pooled:"
+        f" {' against '.join(shares)}"
+    )
+
+
+def _collision_anatomy(sweep: SweepData, events: dict[str, pd.DataFrame] | None, strategy: str) -> str:
+    """From the event tables: how the strategy's collisions came about. The warning is the time from
+    the first information the strategy can use (its own detection; with V2V, also the first
+    message) to the collision; under v / full deceleration (the scene's speed) not even full
+    braking from that instant stops the AV in time.
+    """
+    if events is None:
+        return ""
+    ok = finished_runs(sweep.summary)
+    short, long_speeds, total = 0, [], 0
+    for _, run in ok[ok["strategy"] == strategy].iterrows():
+        table = events[run["run_id"]]
+        hits = table[(table["kind"] == "encounter") & table["collision_s"].notna()]
+        for _, hit in hits.iterrows():
+            total += 1
+            first = hit["own_detection_s"]
+            if strategy != "no_v2v" and (math.isnan(first) or hit["v2v_first_s"] < first):
+                first = hit["v2v_first_s"]
+            warning = hit["collision_s"] - first if math.isfinite(first) else 0.0
+            stop_s = float(run["speed_mph"]) * MPH_TO_MPS / sweep.full_decel_mps2
+            if warning < stop_s:
+                short += 1
+            else:
+                long_speeds.append(float(hit["impact_speed_mps"]))
+    if total == 0:
+        return ""
+    text = (
+        f"{short} of its {total} collisions came with less warning than full braking needs to stop"
+        f" (v / {sweep.full_decel_mps2:g} m/s^2)"
+    )
+    if long_speeds:
+        text += (
+            f"; the other {len(long_speeds)}, after a longer warning, at impact speeds of"
+            f" {min(long_speeds):.1f}-{max(long_speeds):.1f} m/s (median {float(np.median(long_speeds)):.1f})"
+        )
+    return text
+
+
+# Density x another parameter ------------------------------------------------------------------------
+
+
+def density_param_section(sweep: SweepData, param: str, figures: Path) -> Section:
+    """Collision rate (and its company) against `param`, one series per combination of the speeds
+    and strategies the sweep varies (or per strategy when both are fixed).
+    """
+    ok = finished_runs(sweep.summary)
+    label = NAMES.get(param, param)
+    keys = [k for k in ("speed_mph", "strategy", param) if k in ok.columns]
+    table = aggregate(ok, keys, declared())
+    section = Section(sweep.title)
+    section.blocks += failed_note(sweep)
+    if table.empty:
+        section.blocks.append(Para("No finished runs."))
+        return section
+
+    def name(row: pd.Series) -> str:
+        return f"{row['speed_mph']:g} mph, `{row['strategy']}`"
+
+    table = table.assign(series=table.apply(name, axis=1))
+    blocks: list[Block] = []
+    lines = plots.rate_lines(
+        table, param, "collision_rate", "series", sweep.figure(figures, "lines"),
+        x_label=label, y_label="AV-pedestrian collisions per encounter",
+        title=f"Random traffic: collisions per encounter against {label}",
+    )  # fmt: skip
+    blocks.append(
+        Image(
+            lines,
+            f"Collisions per AV-pedestrian encounter against {label}, per speed and strategy"
+            " (pooled over seeds, 95 % intervals with the runs' design effect).",
+        )
+    )
+    for strategy in strategies_in(table):
+        part = table[table["strategy"] == strategy]
+        if part["speed_mph"].nunique() > 1 and part[param].nunique() > 1:
+            heat = plots.rate_heatmap(
+                part, param, "speed_mph", "collision_rate", sweep.figure(figures, f"{strategy}_heatmap"),
+                x_label=label, y_label="speed (mph)",
+                title=f"Random traffic, {strategy}: collisions per encounter, speed x {label}",
+            )  # fmt: skip
+            blocks.append(Image(heat, f"`{strategy}`: collisions per encounter over speed x {label}."))
+    rows = []
+    for _, row in table.iterrows():
+        rows.append(
+            {
+                **{NAMES.get(k, k): value_text(row[k]) for k in keys},
+                "runs": int(row["runs"]),
+                "collisions / encounters": row_rate(row, "collision_rate"),
+                "conflicts": pct(row["conflict_rate"]),
+                "encounters per run": mean_text(row, "encounters", 1),
+                "V2V first": row_rate(row, "v2v_first_rate") if "v2v_first_rate" in row else "n/a",
+                "lead time (s)": mean_text(row, "lead_time_mean_s"),
+                "rear-end conflicts / followed episodes": pct(row.get("rear_end_conflict_rate", math.nan)),
+                "V2V delivered per run": mean_text(row, "messages_delivered", 0),
+            }
+        )  # fmt: skip
+    headlines = []
+    for series, part in table.groupby("series", sort=False):
+        ordered = part.sort_values(param)
+        first, last = ordered.iloc[0], ordered.iloc[-1]
+        headlines.append(
+            f"{sweep.name}, {series}: collisions per encounter {row_rate(first, 'collision_rate')} with"
+            f" {quantity_text(param, float(first[param]))}, {row_rate(last, 'collision_rate')} with"
+            f" {quantity_text(param, float(last[param]))}"
+            + (
+                f" ({'the 95 % intervals overlap' if _compare(_agg_rate(first), _agg_rate(last)).startswith('not') else 'the 95 % intervals are apart'})"
+                if len(ordered) > 1
+                else ""
+            )
+            + "."
+        )
+    section.headlines += headlines
+    section.blocks += [Bullets(tuple(headlines)), *blocks, Table(pd.DataFrame(rows))]
+    return section
+
+
+def _agg_rate(row: pd.Series, name: str = "collision_rate") -> tuple[float, float, float, int, int]:
+    return (
+        float(row[name]),
+        float(row[f"{name}_low"]),
+        float(row[f"{name}_high"]),
+        int(row[f"{name}_events"]),
+        int(row[f"{name}_trials"]),
+    )
+
+
+def _grid_table(sweep: SweepData, ok: pd.DataFrame, keys: list[str], section: Section) -> pd.DataFrame:
+    """Per grid point its runs and rates; per strategy a headline pooled over the grid."""
+    table = aggregate(ok, keys, declared())
+    frame = table[[*keys, "runs"]].assign(
+        collisions_per_encounter=[row_rate(r, "collision_rate") for _, r in table.iterrows()],
+        rear_end_conflicts_per_episode=[row_rate(r, "rear_end_conflict_rate") for _, r in table.iterrows()],
+    )
+    for strategy in strategies_in(ok):
+        pooled = _pooled(ok[ok["strategy"] == strategy], "collisions", "encounters")
+        section.headlines.append(
+            f"{sweep.name}, `{strategy}`, all grid points pooled: collisions per encounter {rate_text(*pooled)}"
+            " (see its table for each point)."
+        )
+    return frame
+
+
+def section_for(sweep: SweepData, figures: Path) -> Section:
+    """Pick the analysis that fits the density sweep's grid; measures added to the family (not
+    written about by hand here) follow as a table per grid point."""
+    section = _analysis(sweep, figures)
+    ok = finished_runs(sweep.summary)
+    if EXTRA and not ok.empty:
+        keys = [k for k in sweep.grid if k in ok.columns] or ["speed_mph", "strategy"]
+        frame = metrics_table(EXTRA)(sweep, ok, keys, section)
+        section.blocks += [
+            Para("Measures added to the density family, per grid point:"),
+            Table(formatted(frame)),
+        ]
+    return section
+
+
+def _analysis(sweep: SweepData, figures: Path) -> Section:
+    swept = [k for k in sweep.grid if k not in ("speed_mph", "strategy")]
+    if not swept and "strategy" in sweep.grid:
+        return strategy_section(sweep, figures)
+    if len(swept) == 1 and not sweep.unknown_keys:
+        return density_param_section(sweep, swept[0], figures)
+    return generic_section(sweep, _grid_table)

@@ -1,0 +1,85 @@
+"""The paper's case study as a scenario family (scenarios.family): one AV, one transmitter, one
+pedestrian, placed by the timing rule of scenarios.paper.timeline."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from scenarios.family import RunResult, ScenarioFamily, identity
+
+if TYPE_CHECKING:  # pragma: no cover - types only
+    import pandas as pd
+
+    from analysis.report import Section, SweepData
+    from scenarios.config import RunConfig
+
+COLUMNS: tuple[str, ...] = (
+    "run_id", "speed_mph", "strategy", "latency_s", "latency_distribution", "loss_probability", "seed",
+    "detected_time_s", "first_ttc_s", "detected_source", "first_info_time_s", "sensor_detected_time_s",
+    "v2v_first_arrival_s", "strike_time_s", "ped_walk_time_s", "collision", "collision_time_s",
+    "impact_speed_mps", "standstill_contact", "sumo_collision", "sumo_collision_time_s",
+    "sumo_disagrees", "min_ttc_s", "min_distance_m", "min_gap_m",
+    "max_decel_mps2", "max_pressure_bar", "max_applied_pressure_bar", "final_speed_mps", "stop_gap_m",
+    "messages_sent", "messages_delivered", "messages_lost", "messages_too_old", "steps", "end_time_s",
+    "error",
+)  # fmt: skip
+"""The summary row of a paper run (scenarios.paper.summary.summarise defines each column)."""
+
+
+class PaperFamily(ScenarioFamily):
+    name = "paper"
+    description = "the paper's case study: one AV, one transmitter, one pedestrian crossing midblock"
+    columns = COLUMNS
+    gui = True
+
+    @property
+    def run_id_prefix(self) -> str:
+        return ""  # the paper scene's run ids predate the scenario families
+
+    def digest_content(self, content: dict[str, Any]) -> dict[str, Any]:
+        # The paper scene reads no [density] table; its run ids predate the scenario families.
+        del content["density"]
+        del content["run"]["scenario"]
+        return content
+
+    def identity(self, config: RunConfig) -> dict[str, Any]:
+        return identity(config, with_scenario=False)
+
+    def check(self, config: RunConfig) -> None:
+        from scenarios.paper.timeline import paper_timeline
+        from sumo_net import build_network, read_geometry
+
+        paper_timeline(config, read_geometry(build_network(config.road)))  # checks speeds and placement
+
+    def run(self, config: RunConfig, cache_dir: Path | None = None, **options: Any) -> RunResult:
+        from scenarios.paper.run import run_paper_scene
+
+        return run_paper_scene(config, cache_dir, **options)
+
+    def recheck(self, config: RunConfig, series: pd.DataFrame, row: dict[str, Any]) -> list[str]:
+        from scenarios.paper.summary import recheck_row
+
+        return recheck_row(config, series, row)
+
+    def report_section(self, sweep: SweepData, figures: Path) -> Section:
+        from scenarios.paper.report import section_for
+
+        return section_for(sweep, figures)
+
+    def figures(self, out_dir: Path) -> list[Path]:
+        from scenarios.paper.report import build_paper_outputs
+
+        return build_paper_outputs(out_dir)
+
+    def run_line(self, row: dict[str, Any]) -> str:
+        return (
+            f"{row['run_id']}: detected {row['detected_time_s']:.2f} s ({row['detected_source']}), "
+            f"first TTC {row['first_ttc_s']:.3f} s, collision {'YES' if row['collision'] else 'NO'}, "
+            f"peak pressure {row['max_pressure_bar']:.1f} bar"
+        )
+
+    def export(self, config: RunConfig, out_dir: Path, cache_dir: Path | None = None) -> list[Path]:
+        from scenarios.export import export_paper
+
+        return export_paper(config, out_dir, cache_dir)

@@ -1,0 +1,382 @@
+"""The paper family's outputs and report sections: its Table 2 and figures written into a sweep's
+folder (build_paper_outputs), and the report's sections for a paper sweep (section_for): Table 2
+beside the paper's, or the collisions against one swept V2V parameter, or a table per grid point.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis import plots
+from analysis.aggregate import identical, one_run_per_point, wilson_ci
+from analysis.io import read_series, read_summary, series_path, write_text_atomic
+from analysis.plots import figure7, speed_pressure, sweep_overview
+from analysis.report import (
+    NAMES,
+    Block,
+    Bullets,
+    Heading,
+    Image,
+    Para,
+    Section,
+    SweepData,
+    Table,
+    failed_note,
+    finished_runs,
+    generic_section,
+    num,
+    pct,
+    pick_speed,
+    quantity_text,
+    reference_speed,
+    speeds_text,
+    strategies_in,
+    value_text,
+)
+from analysis.table2 import TABLE2_INTRO, table2_frame, table2_markdown
+
+PAPER_FIGURES = ("fig7.png", "speed_pressure.png", "sweep_overview.png")
+"""The paper's figures build_paper_outputs writes into an output folder, in the report's order."""
+
+
+def build_paper_outputs(out_dir: Path) -> list[Path]:
+    """Write table2.md, fig7.png, speed_pressure.png and sweep_overview.png; return their paths.
+
+    Figure 7 and the speed/pressure plot use 45 mph (the paper's), or the nearest speed run. The
+    paper's tables need one outcome per speed and strategy (one run, or replications with
+    identical results): for any other grid nothing is written.
+    """
+    summary = read_summary(out_dir)
+    if "scenario" in summary.columns:
+        return []  # rows of another family (a grid over run.scenario): no Table 2
+    ok = summary[summary["error"].fillna("") == ""]
+    runs = one_run_per_point(ok, ["speed_mph", "strategy"]) if not ok.empty else ok
+    if runs is None or (summary.duplicated(["speed_mph", "strategy"]).any() and ok.empty):
+        return []  # a grid beyond speed x strategy (or samples, not one outcome per point)
+    failed = summary[summary["error"].fillna("") != ""].drop_duplicates(["speed_mph", "strategy"])
+    written = [out_dir / "table2.md"]
+    write_text_atomic(written[0], table2_markdown(pd.concat([runs, failed]) if len(failed) else runs))
+    if runs.empty:
+        return written
+    speed = pick_speed(runs["speed_mph"].dropna().unique())
+    series = {}
+    for _, row in runs[runs["speed_mph"] == speed].iterrows():
+        if series_path(out_dir, row["run_id"]).is_file():
+            series[row["strategy"]] = read_series(out_dir, row["run_id"])
+    if series:
+        written.append(figure7(series, speed, out_dir / PAPER_FIGURES[0]))
+        written.append(speed_pressure(series, speed, out_dir / PAPER_FIGURES[1]))
+    written.append(sweep_overview(runs, out_dir / PAPER_FIGURES[2]))
+    return written
+
+
+def table2_headlines(runs: pd.DataFrame) -> list[str]:
+    """Per strategy, from one run per speed: where it collides (with impact speeds) and where not,
+    and its peak brake pressures; then how much earlier V2V informs the AV, speed by speed.
+    """
+    lines = []
+    by = {s: runs[runs["strategy"] == s].sort_values("speed_mph") for s in strategies_in(runs)}
+    for strategy, rows in by.items():
+        speeds = rows["speed_mph"].astype(float).tolist()
+        hit = rows[rows["collision"].astype(bool)]
+        clear = [s for s in speeds if s not in set(hit["speed_mph"].astype(float))]
+        pressure = rows["max_pressure_bar"].astype(float)
+        text = f"`{strategy}`, paper scene: "
+        if hit.empty:
+            text += f"no collision at any of the {len(speeds)} tested speeds ({speeds_text(speeds)} mph)"
+        else:
+            impacts = ", ".join(f"{v:.1f}" for v in hit["impact_speed_mps"].astype(float))
+            text += f"a collision at {speeds_text(hit['speed_mph'].astype(float).tolist())} mph (impact speeds {impacts} m/s)"
+            text += f", none at {speeds_text(clear)} mph" if clear else ", at every tested speed"
+        text += f"; peak brake pressure {pressure.min():.0f}-{pressure.max():.0f} bar."
+        lines.append(text)
+    if "v2v" in by and "no_v2v" in by:
+        both = by["v2v"].merge(by["no_v2v"], on="speed_mph", suffixes=("_v2v", "_no"))
+        if not both.empty:
+            lead = (both["detected_time_s_no"] - both["detected_time_s_v2v"]).to_numpy(dtype=float)
+            earlier = both.loc[lead > 0, "speed_mph"].astype(float).tolist()
+            later = both.loc[~(lead > 0), "speed_mph"].astype(float).tolist()
+            where = (
+                "at every tested speed"
+                if not later
+                else f"at {speeds_text(earlier) or 'no'} mph (not at {speeds_text(later)} mph)"
+            )
+            shown = lead[lead > 0] if earlier else lead
+            lines.append(
+                f"V2V gives the AV a valid TTC {np.nanmin(shown):.2f}-{np.nanmax(shown):.2f} s before its own sensor"
+                f" does {where}; the first valid TTC is {both['first_ttc_s_v2v'].min():.2f}-{both['first_ttc_s_v2v'].max():.2f} s"
+                f" with V2V and {both['first_ttc_s_no'].min():.2f}-{both['first_ttc_s_no'].max():.2f} s without."
+            )
+    return lines
+
+
+def paper_table2_section(sweep: SweepData, runs: pd.DataFrame, figures: Path) -> Section:
+    """The paper's grid: our Table 2 beside the paper's, its headlines and figures."""
+    section = Section(sweep.title)
+    section.blocks += failed_note(sweep)
+    ok = finished_runs(sweep.summary)
+    replicated = len(ok) > len(runs)
+    section.headlines += table2_headlines(runs)
+    section.blocks.append(Bullets(tuple(section.headlines)))
+    if replicated:
+        section.blocks.append(
+            Para(
+                f"Each point's {len(ok) // max(1, len(runs))} replications gave identical results: one deterministic outcome each."
+            )
+        )
+    section.blocks += [Para(TABLE2_INTRO), Table(table2_frame(runs))]
+    expected = [sweep.folder / name for name in PAPER_FIGURES]
+    if not all(path.is_file() for path in expected):
+        build_paper_outputs(sweep.folder)
+    speed = reference_speed(runs["speed_mph"].astype(float).tolist())
+    captions = (
+        f"TTC over time at {speed:g} mph (the paper's Figure 7), whole run and after each strategy's first valid TTC.",
+        f"AV speed, brake pressure and deceleration at {speed:g} mph.",
+        "Per speed: first valid TTC, warning time before the unbraked strike, peak pressure and impact speed (0: no collision).",
+    )
+    section.blocks += [
+        Image(path, caption) for path, caption in zip(expected, captions, strict=True) if path.is_file()
+    ]
+    return section
+
+
+# Paper scene x latency / loss ---------------------------------------------------------------------
+
+
+def paper_cells(summary: pd.DataFrame, param: str) -> pd.DataFrame:
+    """One row per (strategy, speed, value) of the paper scene's finished runs: runs, collisions,
+    whether the replications were identical, the collision rate with its Wilson interval (NaN
+    bounds for one run or identical runs: no sampling to bound), the largest impact speed and the
+    smallest footprint gap.
+    """
+    rows = []
+    for (strategy, speed, value), group in finished_runs(summary).groupby(
+        ["strategy", "speed_mph", param], sort=True
+    ):
+        events = int(group["collision"].astype(float).fillna(0).sum())
+        same = identical(group)
+        rate, low, high = wilson_ci(events, len(group))
+        if same or len(group) == 1:
+            low = high = math.nan
+        impact = group.loc[group["collision"].astype(bool), "impact_speed_mps"]
+        rows.append(
+            {
+                "strategy": strategy, "speed_mph": float(speed), param: float(value), "runs": len(group),
+                "collisions": events, "identical": same, "collision_rate": rate,
+                "collision_rate_low": low, "collision_rate_high": high,
+                "impact_speed_max_mps": float(impact.max()) if len(impact) else math.nan,
+                "min_gap_m": float(group["min_gap_m"].min()),
+            }
+        )  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def outcome_text(runs: int, collisions: int, same: bool) -> str:
+    """A grid point's outcome: one run, identical runs (one deterministic outcome), or a count of
+    independent runs.
+    """
+    if runs == 1:
+        return "1 run, collided" if collisions else "1 run, no collision"
+    if same:
+        return (
+            f"{runs} identical runs, all collided: one deterministic outcome"
+            if collisions
+            else f"{runs} identical runs, no collision"
+        )
+    return f"{collisions} of {runs} runs collided"
+
+
+def tolerance(table: pd.DataFrame, param: str, rate: str = "collision_rate") -> dict[float, float]:
+    """Per speed: the largest `param` value up to which (every smaller grid value included) no run
+    collided; NaN if the smallest value already collides.
+    """
+    found: dict[float, float] = {}
+    for speed, part in table.groupby("speed_mph"):
+        best = math.nan
+        for _, row in part.sort_values(param).iterrows():
+            if row[rate] > 0.0:
+                break
+            best = float(row[param])
+        found[float(speed)] = best
+    return found
+
+
+def tolerance_sentence(strategy: str, param: str, cells: pd.DataFrame) -> str:
+    """What one strategy tolerates, speed by speed, from its cells (paper_cells): which speeds see
+    no collision at any tested value, up to which value each other speed stays free of collisions
+    and where its first collision is, and which tolerate none of the tested values.
+    """
+    values = sorted(cells[param].unique())
+    label = NAMES.get(param, param)
+    clear: list[float] = []
+    parts: list[str] = []
+    every: list[float] = []
+    for speed, part in cells.groupby("speed_mph", sort=True):
+        part = part.sort_values(param)
+        hits = part[part["collisions"] > 0]
+        if hits.empty:
+            clear.append(float(speed))
+            continue
+        first = hits.iloc[0]
+        outcome = outcome_text(int(first["runs"]), int(first["collisions"]), bool(first["identical"]))
+        if len(hits) == len(part):
+            every.append(float(speed))
+        elif first[param] == part[param].iloc[0]:
+            parts.append(
+                f"at {speed:g} mph a collision already at the smallest tested value, {quantity_text(param, float(first[param]))}"
+                f" ({outcome}): it tolerates none of the tested values"
+            )
+        else:
+            safe = float(part.loc[part[param] < first[param], param].max())
+            parts.append(
+                f"at {speed:g} mph no collision up to {quantity_text(param, safe)}, the first at"
+                f" {quantity_text(param, float(first[param]))} ({outcome})"
+            )
+    if every:
+        parts.append(
+            f"at {speeds_text(every)} mph a collision at every tested value: it tolerates none of them"
+        )
+    if clear:
+        parts.insert(0, f"no collision at any tested value at {speeds_text(clear)} mph")
+    span = f"{values[0]:g}-{values[-1]:g}" if len(values) > 1 else f"{values[0]:g}"
+    return f"`{strategy}`, paper scene, {label} {span}: " + "; ".join(parts) + "."
+
+
+def paper_sensitivity_section(sweep: SweepData, param: str, figures: Path) -> Section:
+    """Collisions against latency or loss in the paper scene, per strategy and speed, with the
+    tolerance of each.
+    """
+    cells = paper_cells(sweep.summary, param)
+    label = NAMES[param]
+    section = Section(sweep.title)
+    section.blocks += failed_note(sweep)
+    if cells.empty:
+        section.blocks.append(Para("No finished runs."))
+        return section
+    ok = finished_runs(sweep.summary)
+    blocks: list[Block] = []
+    for strategy in strategies_in(cells):
+        part = cells[cells["strategy"] == strategy]
+        headline = tolerance_sentence(strategy, param, part)
+        section.headlines.append(headline)
+        sampled = not part["identical"].all() and (part["runs"] > 1).any()
+        tol = tolerance(part, param)
+        largest = float(part[param].max())
+        lines = plots.rate_lines(
+            part, param, "collision_rate", "speed_mph", sweep.figure(figures, f"{strategy}_lines"),
+            x_label=label, y_label="share of runs with a collision",
+            title=f"Paper scene, {strategy}: collision against {label} (triangles: tolerance)",
+            markers={s: v for s, v in tol.items() if v < largest}, series_label="{:g} mph", bands=sampled,
+        )  # fmt: skip
+        heat = plots.rate_heatmap(
+            part, param, "speed_mph", "collision_rate", sweep.figure(figures, f"{strategy}_heatmap"),
+            x_label=label, y_label="speed (mph)", title=f"Paper scene, {strategy}: collision rate, speed x {label}",
+        )  # fmt: skip
+        table = pd.DataFrame(
+            {
+                "strategy": part["strategy"],
+                "speed (mph)": part["speed_mph"].map(value_text),
+                label: part[param].map(value_text),
+                "outcome": [
+                    outcome_text(int(r.runs), int(r.collisions), bool(r.identical)) for r in part.itertuples()
+                ],
+                "95 % interval": [
+                    "-"
+                    if not math.isfinite(r.collision_rate_low)
+                    else f"[{pct(r.collision_rate_low)}, {pct(r.collision_rate_high)}]"
+                    for r in part.itertuples()
+                ],
+                "largest impact speed (m/s)": part["impact_speed_max_mps"].map(lambda v: num(v)),
+                "closest gap (m)": part["min_gap_m"].map(lambda v: num(v)),
+            }
+        )
+        blocks += [
+            Heading(f"Strategy `{strategy}`", 3),
+            Para(headline),
+            Image(lines, f"`{strategy}`: share of runs with an AV-pedestrian collision against {label}, per speed"
+                  + ("; bands are 95 % Wilson intervals over the seeds." if sampled else " (one outcome per point: no interval).")),
+            Image(heat, f"`{strategy}`: collision rate over speed x {label}."),
+            Table(table),
+        ]  # fmt: skip
+        if strategy != "no_v2v" and "v2v_first_arrival_s" in ok.columns:
+            blocks += _why(ok[ok["strategy"] == strategy], param, label)
+    reps = sweep.replications
+    section.blocks += [
+        Para(f"{len(ok)} finished runs ({reps} seed{'s' if reps > 1 else ''} per point)."),
+        Bullets(tuple(section.headlines)),
+        *blocks,
+    ]
+    return section
+
+
+def _why(ok: pd.DataFrame, param: str, label: str) -> list[Block]:
+    """At the reference speed: when the first message arrives, when the AV has a valid TTC, and
+    its closest gap, at each value (means over seeds).
+    """
+    if ok.empty:
+        return []
+    reference = reference_speed(ok["speed_mph"].astype(float).unique().tolist())
+    at_ref = ok[ok["speed_mph"] == reference].groupby(param)
+    detail = pd.DataFrame(
+        {
+            label: [value_text(v) for v in at_ref.groups],
+            "first V2V arrival (s)": [num(v) for v in at_ref["v2v_first_arrival_s"].mean()],
+            "first valid TTC (s)": [num(v) for v in at_ref["detected_time_s"].mean()],
+            "source": list(at_ref["detected_source"].agg(lambda v: ", ".join(sorted(set(map(str, v)))))),
+            "closest gap (m)": [num(v) for v in at_ref["min_gap_m"].mean()],
+            "collisions": [
+                f"{int(c)}/{n}" for c, n in zip(at_ref["collision"].sum(), at_ref.size(), strict=True)
+            ],
+        }
+    )
+    return [
+        Para(
+            f"At {reference:g} mph, by {label} (means over seeds; source: where the first valid TTC came from):"
+        ),
+        Table(detail),
+    ]
+
+
+# Density x strategy ---------------------------------------------------------------------------------
+
+
+def _grid_table(sweep: SweepData, ok: pd.DataFrame, keys: list[str], section: Section) -> pd.DataFrame:
+    """Per grid point its runs, their outcome and the smallest gap; per strategy a headline."""
+    frame = pd.DataFrame(
+        [
+            {
+                **dict(zip(keys, key if isinstance(key, tuple) else (key,), strict=True)),
+                "runs": len(group),
+                "outcome": outcome_text(
+                    len(group), int(group["collision"].astype(bool).sum()), identical(group)
+                ),
+                "smallest gap (m)": float(group["min_gap_m"].min()),
+            }
+            for key, group in ok.groupby(keys, sort=True)
+        ]
+    )
+    for strategy in strategies_in(ok):
+        runs = ok[ok["strategy"] == strategy]
+        section.headlines.append(
+            f"{sweep.name}, `{strategy}`, paper scene: a collision in {int(runs['collision'].astype(bool).sum())}"
+            f" of {len(runs)} runs (see its table for where)."
+        )
+    return frame
+
+
+def section_for(sweep: SweepData, figures: Path) -> Section:
+    """Pick the analysis that fits the paper sweep's grid."""
+    swept = [k for k in sweep.grid if k not in ("speed_mph", "strategy")]
+    params = [k for k in swept if k in ("latency_s", "loss_probability")]
+    if len(params) == 1 and len(swept) == 1:
+        return paper_sensitivity_section(sweep, params[0], figures)
+    if not swept and not sweep.unknown_keys:
+        ok = finished_runs(sweep.summary)
+        runs = one_run_per_point(ok, ["speed_mph", "strategy"]) if not ok.empty else None
+        if runs is not None:
+            return paper_table2_section(sweep, runs, figures)
+    return generic_section(sweep, _grid_table)

@@ -1,0 +1,42 @@
+"""Replays of stored runs: analysis.animation (the paper scene) and analysis.encounter_replay (one
+encounter of a density run) draw them; this module gives them each run's configuration, read
+back from the folder's manifest through scenarios.config (analysis reads no scenario code)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from analysis import animation, encounter_replay
+from scenarios.config import RunConfig, apply_overrides
+from scenarios.families import FAMILIES
+
+
+def read_config(tables: dict[str, Any], source: str) -> RunConfig:
+    """A run's configuration from the tables its manifest holds (ConfigError naming `source`)."""
+    return apply_overrides(RunConfig(), tables, source)
+
+
+def load_replay(out_dir: Path, run_id: str, cache_dir: Path | None = None) -> animation.Replay:
+    """One paper run of an output folder, ready to draw."""
+    return animation.load_replay(out_dir, run_id, read_config, cache_dir)
+
+
+def animate_run(out_dir: Path, run_id: str, out_file: Path, **options: Any) -> Path:
+    """analysis.animation.animate_run for a run of out_dir (options as there)."""
+    return animation.animate_run(out_dir, run_id, out_file, read_config=read_config, **options)
+
+
+def animate_encounter(
+    out_dir: Path, run_id: str, encounter_id: str | None, out_file: Path, **options: Any
+) -> Path:
+    """analysis.encounter_replay.animate_encounter for an encounter of a density run of out_dir."""
+    return encounter_replay.animate_encounter(
+        out_dir, run_id, encounter_id, out_file, read_config=read_config, **options
+    )
+
+
+def is_encounter_run(out_dir: Path, run_id: str) -> bool:
+    """Whether the run is replayed by encounter (its family's runs hold many AVs and pedestrians)."""
+    family = FAMILIES.get(encounter_replay.run_scenario(out_dir, run_id) or "")
+    return family is not None and family.replay_by_encounter
