@@ -295,6 +295,17 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     show.add_argument("--strategy", help="one of: " + ", ".join(STRATEGIES))
     configuration(show)
 
+    export = commands.add_parser(
+        "export",
+        help="write the scene as plain SUMO inputs (.net.xml, routes, persons, .sumocfg) for sumo-gui -c;"
+        " the co-simulated control (TTC braking, sensing, V2V) is absent there",
+        epilog="example: v2v-sim export --speed-mph 45 --out scene && sumo-gui -c scene/scene.sumocfg",
+    )
+    export.add_argument("--speed-mph", type=_number("--speed-mph"), help="AV speed (mph)")
+    export.add_argument("--strategy", help="one of: " + ", ".join(STRATEGIES))
+    configuration(export)
+    export.add_argument("-o", "--out", type=_folder("--out"), required=True, help="output folder")
+
     bench = commands.add_parser(
         "bench", help="measure steps/s against bare SUMO and TraCI, the scaling series and the sweep"
     )
@@ -555,6 +566,18 @@ def _config_show(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _export(args: argparse.Namespace) -> int:
+    from scenarios.api import check
+    from scenarios.families import family_of
+
+    config = _config_from(args)
+    check(config)
+    for path in family_of(config.run.scenario).export(config, args.out):
+        print(f"wrote {path}")
+    print("plain SUMO: the AVs drive by SUMO's model there, without the co-simulated braking, sensing or V2V")
+    return EXIT_OK
+
+
 def _bench(args: argparse.Namespace) -> int:
     from analysis.io import write_text_atomic
     from scenarios.bench import BenchPlan, format_table, run_bench, to_json
@@ -620,7 +643,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_OK
     handlers = {
         "run": _run, "sweep": _sweep, "report": _report, "bench": _bench, "animate": _animate,
-        "config": _config_show,
+        "config": _config_show, "export": _export,
     }  # fmt: skip
     previous = signal.getsignal(signal.SIGTERM)
     signal.signal(signal.SIGTERM, _on_sigterm)

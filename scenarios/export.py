@@ -14,7 +14,6 @@ import shutil
 import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
-from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
 from xml.sax.saxutils import quoteattr
@@ -25,8 +24,8 @@ import sumolib
 from analysis.io import atomic_write, check_out_dir, write_text_atomic
 from analysis.store import package_version
 from scenarios.config import RunConfig, check_speeds
-from scenarios.density import SIDEWALK_INSET_M, density_routes_xml, plan_density
-from scenarios.paper import PED_ID, paper_routes_xml, paper_timeline
+from scenarios.density.plan import SIDEWALK_INSET_M, density_routes_xml, plan_density
+from scenarios.paper.timeline import PED_ID, paper_routes_xml, paper_timeline
 from scenarios.sumo_adapter import SumoError, SumoOptions
 from sumo_net import build_network, read_geometry
 from sumo_net.geometry import CrossingInfo, RoadGeometry
@@ -235,7 +234,3 @@ def export_density(config: RunConfig, out_dir: Path, cache_dir: Path | None = No
     continuous = density.lane_change_duration_s if density.lane_changes else 0.0
     options = SumoOptions(config.run.step_length_s, config.run.seed, lane_change_duration_s=continuous)
     return _write(config, out_dir, net_path, files, options, density.duration_s, notes)
-
-
-EXPORTERS: dict[str, Callable[..., list[Path]]] = {"paper": export_paper, "density": export_density}
-"""The exporter of each scenario family (run.scenario)."""

@@ -13,9 +13,10 @@ import pytest
 import sumo
 
 from scenarios.config import RunConfig, apply_overrides
-from scenarios.density import density_routes_xml, plan_density
-from scenarios.export import EXPORTERS, export_density, export_paper
-from scenarios.paper import AV_ID, PED_ID, TRANSMITTER_ID, paper_routes_xml, paper_timeline
+from scenarios.density.plan import density_routes_xml, plan_density
+from scenarios.export import export_density, export_paper
+from scenarios.families import FAMILIES
+from scenarios.paper.timeline import AV_ID, PED_ID, TRANSMITTER_ID, paper_routes_xml, paper_timeline
 from sumo_net import build_network, read_geometry
 from v2v_controller.validation import ConfigError
 
@@ -124,11 +125,24 @@ def test_density_export_runs_in_plain_sumo(tmp_path: Path) -> None:
         assert 0.0 <= departed[ped.ped_id] - exported[ped.ped_id] <= config.run.step_length_s + 1e-9
 
 
-@pytest.mark.parametrize("scenario", sorted(EXPORTERS))
+@pytest.mark.parametrize("scenario", ["paper", "density"])
 def test_export_refuses_a_file_as_out_dir(tmp_path: Path, scenario: str) -> None:
     target = tmp_path / "taken"
     target.write_text("keep")
     config = apply_overrides(RunConfig(), {"run": {"scenario": scenario}})
     with pytest.raises(ConfigError, match="--out"):
-        EXPORTERS[scenario](config, target)
+        FAMILIES[scenario].export(config, target)
     assert target.read_text() == "keep"
+
+
+def test_the_cli_exports_a_scene_and_refuses_a_file_as_out(tmp_path: Path, capsys) -> None:
+    from scenarios.cli import main
+
+    assert main(["export", "--speed-mph", "45", "--out", str(tmp_path / "scene")]) == 0
+    assert sorted(p.name for p in (tmp_path / "scene").iterdir()) == [
+        "scene.net.xml", "scene.ped.rou.xml", "scene.rou.xml", "scene.sumocfg",
+    ]  # fmt: skip
+    assert "without the co-simulated braking" in capsys.readouterr().out
+    (tmp_path / "file").write_text("x")
+    assert main(["export", "--out", str(tmp_path / "file")]) == 2
+    assert "--out" in capsys.readouterr().err

@@ -151,7 +151,8 @@ class _CheckingObserver:
             assert self.overlay.message_line_id(message.sender_id, AV_ID) in api.polygon.getIDList()
             poi = self.overlay.report_poi_id(message.sender_id, AV_ID, message.payload.object_id)
             assert poi in api.poi.getIDList()
-            assert np.allclose(api.poi.getPosition(poi), (message.payload.x_m, message.payload.y_m), atol=0.01)
+            reported = message.payload
+            assert np.allclose(api.poi.getPosition(poi), (reported.x_m, reported.y_m), atol=0.01)
             self.message_checks += 1
 
 

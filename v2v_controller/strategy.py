@@ -17,7 +17,8 @@ from v2v_controller.validation import require_choice
 class BrakingLaw(Protocol):
     """The brake pressure for a TTC: None for no brake decision (TTC above ttc_max_s)."""
 
-    name: str
+    @property
+    def name(self) -> str: ...
 
     def pressure_bar(self, ttc_s: float, ttc_max_s: float, p_max_bar: float) -> float | None: ...
 
