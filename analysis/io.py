@@ -1,7 +1,7 @@
 """Result files: written atomically (aside, then renamed), read back for reports.
 
 Layout of an output folder:
-    summary.csv              one row per run (analysis.summary.SUMMARY_COLUMNS or DENSITY_COLUMNS)
+    summary.csv              one row per run (its family's declared columns: ScenarioFamily.columns)
     manifest.json            configuration(s), seeds, package versions
     runs/<run_id>.parquet    per-step series of each run (a density run: its event table)
     runs/<run_id>.trajectories.parquet   every body of every step, where recorded
@@ -146,8 +146,8 @@ def read_series(out_dir: Path, run_id: str) -> pd.DataFrame:
 
 
 def write_summary(out_dir: Path, rows: Iterable[dict[str, Any]]) -> Path:
-    """Write summary.csv: rows sorted by speed then strategy, columns in SUMMARY_COLUMNS order (or
-    DENSITY_COLUMNS for density runs; see analysis.summary.table_columns).
+    """Write summary.csv: rows sorted by speed then strategy, columns in the rows' own order (each
+    family's declared order; see analysis.summary.table_columns).
     """
     rows = list(rows)
     table = pd.DataFrame(rows, columns=list(table_columns(rows)))

@@ -124,7 +124,7 @@ _HOW = {
     "rate": "pooled rate {events} / {trials}, Wilson interval",
     "mean": "mean, t interval",
     "count": "mean count, quasi-Poisson interval",
-    "none": "-",
+    "none": "per run only",
 }
 
 

@@ -1,10 +1,13 @@
 """The report of the sweeps: reads sweep folders, aggregates over seeds, draws the figures and
 states each finding with its numbers, as Markdown and as self-contained HTML.
 
-`write_findings(root)` takes a folder that is itself a sweep's output (summary.csv, manifest.json)
-or holds several of them (e.g. one per shipped sweep), and writes root/report.md, root/report.html
-(figures embedded) and root/figures/*.png, each figure named after its sweep's folder (a safe
-slug), never after a name read from a file. What each sweep yields depends on its grid:
+`write_report(root, section_for)` takes a folder that is itself a sweep's output (summary.csv,
+manifest.json) or holds several of them (e.g. one per shipped sweep), and writes root/report.md,
+root/report.html (figures embedded) and root/figures/*.png, each figure named after its sweep's
+folder (a safe slug), never after a name read from a file. This module knows no scenario family:
+each sweep's section comes from `section_for` (scenarios.report hands it each family's analysis,
+scenarios/paper/report.py and scenarios/density/report.py). What each sweep yields depends on its
+family and grid:
 - paper scene x speed x strategy (the paper's Table 2): our Table 2 beside the paper's, its
   figures, and per strategy where it collides and how early V2V informs the AV;
 - paper scene x latency or loss: per strategy and speed, the collisions at each value and the

@@ -39,7 +39,10 @@ def test_the_readmes_python_example_runs_as_written(tmp_path) -> None:
     found = re.search(r"## Python API\n\n```python\n(.*?)```", README.read_text(), re.S)
     assert found is not None, "the README's Python example"
     done = subprocess.run(
-        [sys.executable, "-c", found.group(1)], capture_output=True, text=True, timeout=300, cwd=tmp_path
+        [sys.executable, "-c", found.group(1)], capture_output=True, text=True, timeout=600, cwd=tmp_path
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("True 6.3")
+    # The sweep's summary, as `v2v-sim sweep paper` writes it: no_v2v collides at 60, 65, 70 mph.
+    assert re.search(r"no_v2v\s+3\n", done.stdout) and re.search(r"\nv2v\s+0\n", done.stdout), done.stdout
+    assert (tmp_path / "results" / "paper" / "report.md").is_file()

@@ -1,0 +1,61 @@
+"""Declared measures (analysis.metrics): their aggregation on planted values, their validation,
+and the documentation table generated from the density family's declarations."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from analysis.aggregate import aggregate
+from analysis.metrics import Metric, columns
+from scenarios.density import measures
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "traffic-experiments.md"
+
+
+def test_a_mean_a_count_and_a_pooled_rate_aggregate_to_their_known_answers() -> None:
+    runs = pd.DataFrame(
+        {"speed_mph": [30.0] * 3, "strategy": ["v2v"] * 3, "gap_m": [1.0, 2.0, 3.0],
+         "lead_s": [-1.0, -1.0, -1.3], "hits": [1, 2, 0], "tries": [10, 10, 10], "error": ["", "", ""]}
+    )  # fmt: skip
+    declared = (
+        Metric("gap_m", "m", "mean", "a gap"),
+        Metric("lead_s", "s", "mean", "a lead", signed=True),
+        Metric("hits", "1", "count", "hits"),
+        Metric("hit_rate", "1", "rate", "hits per try", "hits", "tries", column=False),
+        Metric("tries", "1", "none", "tries"),
+    )
+    row = aggregate(runs, ["speed_mph", "strategy"], declared).iloc[0]
+    # Mean 2, t(0.975, 2) = 4.303, s = 1: 2 -+ 4.303 / sqrt(3), the low end cut off at 0 (a gap).
+    assert row["gap_m_mean"] == 2.0 and row["gap_m_low"] == 0.0
+    assert row["gap_m_high"] == pytest.approx(2.0 + 4.3027 / math.sqrt(3), abs=1e-3)
+    assert row["lead_s_low"] < -1.0  # signed: not cut off at 0
+    assert row["hit_rate"] == pytest.approx(0.1) and (row["hit_rate_events"], row["hit_rate_trials"]) == (
+        3,
+        30,
+    )
+    assert row["hits_mean"] == 1.0 and row["hits_low"] >= 0.0
+    assert "tries_mean" not in row  # a per-run quantity is not aggregated
+    assert columns(declared) == ("gap_m", "lead_s", "hits", "tries")
+
+
+def test_a_metric_names_its_mistake() -> None:
+    with pytest.raises(ValueError, match="aggregation"):
+        Metric("x", "1", "median", "x")
+    with pytest.raises(ValueError, match="events and trials"):
+        Metric("x_rate", "1", "rate", "x")
+
+
+def test_the_docs_measures_table_is_generated_from_the_declarations() -> None:
+    text = DOC.read_text()
+    assert measures.doc_text(text) == text, "run: python -m scenarios.density.measures"
+    assert all(f"`{m.name}`" in text for m in measures.declared())
+
+
+def test_the_density_columns_follow_from_the_declarations() -> None:
+    assert measures.all_columns()[: len(measures.IDENTITY)] == measures.IDENTITY
+    assert measures.all_columns()[-1] == "error"
+    assert len(set(measures.all_columns())) == len(measures.all_columns())
