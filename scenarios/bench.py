@@ -27,6 +27,7 @@ from scenarios.paper.run import run_paper_scene
 from scenarios.paper.timeline import AV_ID, paper_routes_xml, paper_timeline
 from scenarios.sumo_adapter import SumoOptions, SumoSession
 from sumo_net import build_network, read_geometry
+from v2v_controller.units import LANE_WIDTH_12FT_M, PED_SPEED_MPS
 from v2v_controller.world import WorldSnapshot
 
 # Targets of the performance issue (checked and printed, never asserted).
@@ -263,7 +264,7 @@ def density_bench_config(vehicles: int, pedestrians: int, steps: int) -> RunConf
     per_m = 4 * DENSITY_BENCH_FLOW / 3600.0 / speed_mps
     length_m = round(vehicles / per_m + 200.0, 1)
     xs = [round(length_m * (k + 0.5) / pedestrians, 1) for k in range(pedestrians)]
-    walk_s = (4 * 3.6576 + 2.0) / 1.2192  # kerb to kerb plus a metre of sidewalk each side
+    walk_s = (4 * LANE_WIDTH_12FT_M + 2.0) / PED_SPEED_MPS  # kerb to kerb plus a metre of sidewalk each side
     return apply_overrides(
         RunConfig(),
         {

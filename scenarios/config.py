@@ -82,7 +82,7 @@ class SceneConfig:
     transmitter_width_m: float = 1.95
     transmitter_speed_factor: float = 1.0
     transmitter_decel_mps2: float = 4.5
-    ped_speed_mps: float = 4.0 * units.FT_TO_M
+    ped_speed_mps: float = units.PED_SPEED_MPS
     ped_length_m: float = units.PED_LENGTH_M
     ped_width_m: float = units.PED_WIDTH_M
     ped_wait_inset_m: float = 0.05

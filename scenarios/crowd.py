@@ -11,27 +11,27 @@ decision; then the controller commands it, as in the paper scene, and hands it b
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from scenarios.loop import run_loop
 from scenarios.sumo_adapter import Backend, SumoOptions, SumoSession
 from sumo_net import RoadSpec, build_network, read_geometry
 from sumo_net.geometry import CrossingInfo, RoadGeometry, edge_at
 from v2v_controller.braking import BrakingConfig
 from v2v_controller.channel import ChannelConfig
 from v2v_controller.controller import TTCConfig
-from v2v_controller.cosim import ControllerSetup, CoSimulation
+from v2v_controller.cosim import ControllerSetup, CoSimulation, StepOutcome
 from v2v_controller.sensor import SensorConfig
 from v2v_controller.sensor import reach_m as sensor_reach_m
 from v2v_controller.strategy import get_strategy
-from v2v_controller.units import PED_LENGTH_M, PED_WIDTH_M
+from v2v_controller.units import PED_LENGTH_M, PED_SPEED_MPS, PED_WIDTH_M
 from v2v_controller.validation import require_int, require_positive
+from v2v_controller.world import WorldSnapshot
 
 CAR_LENGTH_M, CAR_WIDTH_M = 5.0, 1.8  # SUMO's default passenger car
-PED_SPEED_MPS = 1.2192  # 4 ft/s, as in the paper
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ def pedestrian_position(
     crossing: CrossingInfo, index: int, count: int, time_s: float
 ) -> tuple[float, float, float]:
     """(x, y, heading_deg) of pedestrian `index` at `time_s`: walking kerb to kerb and back over its
-    crossing at 1.2192 m/s, each pedestrian a different phase of the round trip.
+    crossing at PED_SPEED_MPS (4 ft/s), each pedestrian a different phase of the round trip.
     """
     span = crossing.north_y_m - crossing.south_y_m - 1.0
     period = 2.0 * span / PED_SPEED_MPS
@@ -157,6 +157,75 @@ class CrowdTiming:
     """(time, AV id, commanded speed) of every brake decision, for comparing runs."""
 
 
+@dataclass
+class _ReleaseOnIdleBrake:
+    """The crowded road's hand-over: an AV is the controller's from its first brake decision
+    (every SUMO check off) and handed back as soon as its brake has released (a brake model may
+    lag); no path check (the benchmark measures cost, not behaviour)."""
+
+    controlled: set[str] = field(default_factory=set)
+
+    def start(self, sim: SumoSession, time_s: float) -> None:
+        pass
+
+    def apply(self, sim: SumoSession, snapshot: WorldSnapshot, outcome: StepOutcome) -> None:
+        for av_id, decision in outcome.decisions.items():
+            if decision.brake_decision:
+                if av_id not in self.controlled:
+                    sim.take_control(av_id)
+                    self.controlled.add(av_id)
+                sim.set_speed(av_id, decision.cmd_speed_mps)
+            elif av_id in self.controlled and decision.applied_pressure_bar == 0.0:
+                sim.release_control(av_id)
+                self.controlled.discard(av_id)
+
+
+class _CrowdSteps:
+    """The crowded road's hooks: pedestrians moved along their crossings, counters and timings
+    kept after the warm-up, the run ended after warmup + steps steps."""
+
+    def __init__(self, crossings: tuple[CrossingInfo, ...], warmup_steps: int, steps: int) -> None:
+        self.crossings = crossings
+        self.warmup_steps = warmup_steps
+        self.total_steps = warmup_steps + steps
+        self.taken = 0
+        self.sumo_s: list[float] = []
+        self.loop_s: list[float] = []
+        self.read: list[int] = []
+        self.detections = self.delivered = self.braking = 0
+        self.decisions: list[tuple[float, str, float]] = []
+
+    def before_step(self, sim: SumoSession, next_time_s: float) -> None:
+        for k, crossing in enumerate(self.crossings):
+            x, y, heading = pedestrian_position(crossing, k, len(self.crossings), next_time_s)
+            sim.place_pedestrian(f"ped{k:03d}", crossing.edge_id, x, y, heading)
+
+    def after_step(self, sim: SumoSession, time_s: float) -> None:
+        self.taken += 1
+
+    def snapshot(self, sim: SumoSession, time_s: float) -> WorldSnapshot | None:
+        return sim.snapshot()
+
+    def record(self, sim: SumoSession, snapshot: WorldSnapshot, outcome: StepOutcome) -> None:
+        for av_id, decision in outcome.decisions.items():
+            if decision.brake_decision:
+                self.decisions.append((snapshot.time_s, av_id, decision.cmd_speed_mps))
+        if self.taken > self.warmup_steps:
+            self.detections += sum(len(d) for d in outcome.detections.values())
+            self.delivered += sum(len(m) for m in outcome.delivered.values())
+            self.braking += sum(d.brake_decision for d in outcome.decisions.values())
+
+    def timer(self, sumo_s: float, total_s: float, snapshot: WorldSnapshot | None) -> None:
+        if self.taken > self.warmup_steps:
+            self.sumo_s.append(sumo_s)
+            self.loop_s.append(total_s)
+            if snapshot is not None:
+                self.read.append(len(snapshot.vehicles))
+
+    def done(self, time_s: float) -> bool:
+        return self.taken >= self.total_steps
+
+
 def run_crowd(
     spec: CrowdSpec,
     steps: int,
@@ -170,7 +239,8 @@ def run_crowd(
     controller: bool = True,
     watch: bool = True,
 ) -> CrowdTiming:
-    """Run the crowded scene for `warmup_steps` + `steps` steps and time each measured step.
+    """Run the crowded scene for `warmup_steps` + `steps` steps (scenarios.loop) and time each
+    measured step.
 
     With `controller`, the full co-simulation: every vehicle senses and transmits, every
     `av_every`-th is an AV. Without, SUMO alone on the same scene (pedestrians moved the same way):
@@ -201,18 +271,13 @@ def run_crowd(
     # neither see one nor stand between one and a sensor.
     radius_m = sensor_reach_m(sensor, CAR_WIDTH_M) + 2.0 * CAR_LENGTH_M + 1.0
     crossings = geometry.crossings[: spec.pedestrians]
-    sumo_s: list[float] = []
-    loop_s: list[float] = []
-    read: list[int] = []
-    detections = delivered = braking = 0
-    decisions: list[tuple[float, str, float]] = []
-    controlled: set[str] = set()
+    hooks = _CrowdSteps(crossings, warmup_steps, steps)
     with SumoSession(
         net_path, crowd_routes_xml(spec, geometry), SumoOptions(step_length_s, seed), backend
     ) as sim:
         if controller and watch:
             sim.watch_near_pedestrians(radius_m, avs)
-        time_s = sim.step()
+        sim.step()  # the vehicles in, then the pedestrians (they need their first edge loaded)
         for k, crossing in enumerate(crossings):
             first_edge = crossing.pedestrian_route[0]
             start, end = geometry.edge_spans_m[first_edge]
@@ -220,48 +285,19 @@ def run_crowd(
                 f"ped{k:03d}", crossing.pedestrian_route, max(0.0, abs(end - start) - 0.5), "ped_type",
                 (PED_LENGTH_M, PED_WIDTH_M),
             )  # fmt: skip
-        for i in range(warmup_steps + steps):
-            for k, crossing in enumerate(crossings):
-                x, y, heading = pedestrian_position(crossing, k, len(crossings), time_s + step_length_s)
-                sim.place_pedestrian(f"ped{k:03d}", crossing.edge_id, x, y, heading)
-            started = time.perf_counter()
-            time_s = sim.step()
-            stepped = time.perf_counter()
-            if not controller:
-                if i >= warmup_steps:
-                    sumo_s.append(stepped - started)
-                    loop_s.append(stepped - started)
-                continue
-            snapshot = sim.snapshot()
-            outcome = cosim.step(snapshot)
-            for av_id, decision in outcome.decisions.items():
-                if decision.brake_decision:
-                    decisions.append((time_s, av_id, decision.cmd_speed_mps))
-                    if av_id not in controlled:
-                        sim.take_control(av_id)
-                        controlled.add(av_id)
-                    sim.set_speed(av_id, decision.cmd_speed_mps)
-                elif av_id in controlled and decision.applied_pressure_bar == 0.0:
-                    # Handed back only once the brake has released (a brake model may lag).
-                    sim.release_control(av_id)
-                    controlled.discard(av_id)
-            if i >= warmup_steps:
-                finished = time.perf_counter()
-                sumo_s.append(stepped - started)
-                loop_s.append(finished - started)
-                read.append(len(snapshot.vehicles))
-                detections += sum(len(d) for d in outcome.detections.values())
-                delivered += sum(len(m) for m in outcome.delivered.values())
-                braking += sum(d.brake_decision for d in outcome.decisions.values())
+        run_loop(
+            sim, cosim if controller else None, hooks, _ReleaseOnIdleBrake(), step_s=step_length_s,
+            timer=hooks.timer,
+        )  # fmt: skip
     return CrowdTiming(
         vehicles=spec.vehicles,
         pedestrians=len(crossings),
         avs=len(avs),
-        sumo_step_s=sumo_s,
-        loop_step_s=loop_s,
-        vehicles_read=read,
-        detections=detections,
-        messages_delivered=delivered,
-        brake_decisions=braking,
-        decisions=decisions,
+        sumo_step_s=hooks.sumo_s,
+        loop_step_s=hooks.loop_s,
+        vehicles_read=hooks.read,
+        detections=hooks.detections,
+        messages_delivered=hooks.delivered,
+        brake_decisions=hooks.braking,
+        decisions=hooks.decisions,
     )

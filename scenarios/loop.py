@@ -168,6 +168,8 @@ def run_loop(
         if cosim is None:
             if timer is not None:
                 timer(stepped - step_started, stepped - step_started, None)
+            if hooks.done(time_s):
+                break
             continue
         snapshot = hooks.snapshot(sim, time_s)
         if snapshot is None:

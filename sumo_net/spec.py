@@ -12,7 +12,7 @@ import itertools
 import json
 from dataclasses import asdict, dataclass
 
-from v2v_controller.units import FT_TO_M, MPH_TO_MPS
+from v2v_controller.units import LANE_WIDTH_12FT_M, MPH_TO_MPS
 from v2v_controller.validation import (
     ConfigError,
     require_bool,
@@ -37,7 +37,7 @@ class RoadSpec:
     length_m: float = 800.0
     crossing_x_m: float = 600.0
     lanes_per_direction: int = 2
-    lane_width_m: float = 12 * FT_TO_M
+    lane_width_m: float = LANE_WIDTH_12FT_M
     sidewalk_width_m: float = 2.0
     crossing_width_m: float = 4.0
     speed_limit_mps: float = 75 * MPH_TO_MPS

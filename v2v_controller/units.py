@@ -9,6 +9,12 @@ MPH_TO_MPS = 0.44704
 FT_TO_M = 0.3048
 """1 ft in m (exact, international foot)."""
 
+PED_SPEED_MPS = 4.0 * FT_TO_M
+"""The paper's pedestrian speed, 4 ft/s = 1.2192 m/s."""
+
+LANE_WIDTH_12FT_M = 12.0 * FT_TO_M
+"""A 12 ft lane (3.6576 m), the paper's."""
+
 PED_LENGTH_M = 0.215
 """A pedestrian's body along its heading: SUMO's person default length."""
 
