@@ -103,6 +103,9 @@ class ScenarioFamily:
     """The summary row's columns in order (the first ones are identity(config)'s, the last "error")."""
     metrics: tuple[Metric, ...] = ()
     """The family's declared measures (analysis.metrics): how its columns aggregate over seeds."""
+    measures_doc: str | None = None
+    """The document (a path from the repository's root) that holds the family's measures table,
+    generated from `metrics` by `python -m scenarios.measures_doc`."""
     gui: bool = False
     """Whether `v2v-sim run --gui` can draw this family in sumo-gui."""
     replay_by_encounter: bool = False

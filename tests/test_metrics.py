@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 
 from analysis.aggregate import aggregate
-from analysis.metrics import Metric, columns
+from analysis.metrics import Metric, columns, with_table
 from scenarios.density import measures
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "traffic-experiments.md"
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_a_mean_a_count_and_a_pooled_rate_aggregate_to_their_known_answers() -> None:
@@ -49,10 +49,21 @@ def test_a_metric_names_its_mistake() -> None:
         Metric("x_rate", "1", "rate", "x")
 
 
-def test_the_docs_measures_table_is_generated_from_the_declarations() -> None:
-    text = DOC.read_text()
-    assert measures.doc_text(text) == text, "run: python -m scenarios.density.measures"
-    assert all(f"`{m.name}`" in text for m in measures.declared())
+def test_each_familys_measures_table_is_generated_from_its_declarations() -> None:
+    from scenarios.families import FAMILIES
+    from scenarios.measures_doc import rendered
+
+    texts = rendered()
+    assert len(texts) == 2  # docs/model.md (paper), docs/traffic-experiments.md (density)
+    for path, text in texts.items():
+        assert path.read_text() == text, "run: python -m scenarios.measures_doc"
+    for family in FAMILIES.values():
+        assert all(f"`{m.name}`" in texts[ROOT / family.measures_doc] for m in family.metrics)
+
+
+def test_a_document_without_the_markers_is_refused() -> None:
+    with pytest.raises(ValueError, match="measures of toy"):
+        with_table("no markers here", "toy", ())
 
 
 def test_the_density_columns_follow_from_the_declarations() -> None:

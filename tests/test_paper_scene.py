@@ -216,3 +216,12 @@ def test_after_a_collision_the_av_brakes_at_full_pressure_to_rest() -> None:
     law = (10.0 - before.loc[before["ttc_s"] <= 10.0, "ttc_s"].clip(lower=0.0)) / 10.0 * 200.0
     assert summary["max_pressure_bar"] == pytest.approx(law.max(), abs=1e-9) and law.max() < 200.0
     assert summary["max_applied_pressure_bar"] == 200.0
+
+
+def test_the_summary_row_is_the_declared_columns_in_order(runs) -> None:
+    from scenarios.families import FAMILIES
+
+    # As published (the order is part of summary.csv): identity, the declared measures, error.
+    assert tuple(runs["v2v"].summary) == FAMILIES["paper"].columns
+    assert FAMILIES["paper"].columns[:3] == ("run_id", "speed_mph", "strategy")
+    assert FAMILIES["paper"].columns[-3:] == ("steps", "end_time_s", "error")

@@ -33,6 +33,7 @@ def density_identity(config: RunConfig) -> dict[str, Any]:
 class DensityFamily(ScenarioFamily):
     name = "density"
     replay_by_encounter = True
+    measures_doc = "docs/traffic-experiments.md"
     description = "random multilane traffic, AVs and V2V-equipped vehicles, pedestrians at crossings"
 
     @property

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from scenarios.family import RunResult, ScenarioFamily, identity
+from scenarios.paper.measures import COLUMNS, MEASURES
 
 if TYPE_CHECKING:  # pragma: no cover - types only
     import pandas as pd
@@ -14,23 +15,13 @@ if TYPE_CHECKING:  # pragma: no cover - types only
     from analysis.report import Section, SweepData
     from scenarios.config import RunConfig
 
-COLUMNS: tuple[str, ...] = (
-    "run_id", "speed_mph", "strategy", "latency_s", "latency_distribution", "loss_probability", "seed",
-    "detected_time_s", "first_ttc_s", "detected_source", "first_info_time_s", "sensor_detected_time_s",
-    "v2v_first_arrival_s", "strike_time_s", "ped_walk_time_s", "collision", "collision_time_s",
-    "impact_speed_mps", "standstill_contact", "sumo_collision", "sumo_collision_time_s",
-    "sumo_disagrees", "min_ttc_s", "min_distance_m", "min_gap_m",
-    "max_decel_mps2", "max_pressure_bar", "max_applied_pressure_bar", "final_speed_mps", "stop_gap_m",
-    "messages_sent", "messages_delivered", "messages_lost", "messages_too_old", "steps", "end_time_s",
-    "error",
-)  # fmt: skip
-"""The summary row of a paper run (scenarios.paper.summary.summarise defines each column)."""
-
 
 class PaperFamily(ScenarioFamily):
     name = "paper"
     description = "the paper's case study: one AV, one transmitter, one pedestrian crossing midblock"
     columns = COLUMNS
+    metrics = MEASURES
+    measures_doc = "docs/model.md"
     gui = True
 
     @property
