@@ -205,7 +205,11 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
             help="libsumo (default: SUMO in this process) or traci (SUMO over a socket); same results",
         )
 
-    run = commands.add_parser("run", help="run one scenario")
+    run = commands.add_parser(
+        "run",
+        help="run one scenario and write its series, trajectories and summary row",
+        epilog="example: v2v-sim run --speed-mph 60 --strategy no_v2v --out results/one",
+    )
     run.add_argument("--speed-mph", type=_number("--speed-mph"), required=True, help="AV speed (mph)")
     run.add_argument("--strategy", required=True, help="one of: " + ", ".join(STRATEGIES))
     run.add_argument(
@@ -279,6 +283,7 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
         "report",
         help="write report.md and report.html (figures embedded) with the findings of saved sweeps;"
         " for the paper's grid also table2.md and its figures",
+        epilog="example: v2v-sim report results/paper",
     )
     report.add_argument(
         "dir", type=Path, help="an output folder of run or sweep, or a folder holding several sweep folders"
@@ -307,7 +312,9 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     export.add_argument("-o", "--out", type=_folder("--out"), required=True, help="output folder")
 
     bench = commands.add_parser(
-        "bench", help="measure steps/s against bare SUMO and TraCI, the scaling series and the sweep"
+        "bench",
+        help="measure steps/s against bare SUMO and TraCI, the scaling series and the sweep",
+        epilog="example: v2v-sim bench --json bench.json",
     )
     bench.add_argument("--json", type=Path, help="also write the measurements to this JSON file")
     bench.add_argument("--quick", action="store_true", help="a few-second smoke check (numbers mean little)")
@@ -316,6 +323,7 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     animate = commands.add_parser(
         "animate",
         help="a top-down replay of one saved run (GIF or MP4), or of one encounter of a density run",
+        epilog="example: v2v-sim animate results/one 60mph_no_v2v_XXXXXXXX (the run id in its summary.csv)",
     )
     animate.add_argument("dir", type=Path, help="an output folder of run or sweep")
     animate.add_argument("run_id", help="the run's id (summary.csv, column run_id)")
@@ -334,6 +342,9 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
         "--frame-step", type=_int_at_least("--frame-step", 1), default=2, help="simulation steps per frame"
     )
     animate.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    for listed in commands._choices_actions:  # each command's --help opens with its line in the list
+        chosen = commands.choices[listed.dest]
+        chosen.description = chosen.description or listed.help
     return parser
 
 

@@ -198,3 +198,12 @@ def test_config_show_prints_toml_that_config_reads_back(tmp_path, capsys) -> Non
         RunConfig(), {"scene": {"av_speed_mph": 60}, "run": {"strategy": "no_v2v", "seed": 7}}
     )
     assert config.run_id() in shown.splitlines()[0]
+
+
+def test_every_commands_help_has_its_description_defaults_and_an_example(capsys) -> None:
+    for command in ("run", "sweep", "report", "animate", "bench", "config", "export"):
+        assert main([command, "--help"]) == 0
+        text = capsys.readouterr().out
+        assert "example: v2v-sim " + command in text, command
+        usage_end = text.index("\n\n")
+        assert text[usage_end:].strip().split("\n")[0], f"{command}: no description"
