@@ -49,13 +49,15 @@ FULL_DECEL_MPS2 = 9.0
 
 
 class Comparison(NamedTuple):
-    """Strategy `a` against `b` on the pooled rate events / trials, speed by speed."""
+    """Strategy `a` against `b` on the pooled rate events / trials, speed by speed; `braking`: the
+    two differ in their braking law, so their braking AVs' peak decelerations are compared too."""
 
     a: str
     b: str
     events: str
     trials: str
     what: str
+    braking: bool = False
 
 
 COMPARISONS: tuple[Comparison, ...] = (
@@ -63,6 +65,7 @@ COMPARISONS: tuple[Comparison, ...] = (
     Comparison(
         "v2v", "v2v_full_brake", "rear_end_conflicts", "followed_episodes",
         "Does proportional braking lower the risk behind? Rear-end conflicts per followed braking episode",
+        braking=True,
     ),
 )  # fmt: skip
 """The strategy section's headline comparisons, as data: a new one is one line."""
@@ -121,7 +124,8 @@ def compare_by_speed(ok: pd.DataFrame, a: str, b: str, events: str, trials: str,
 
 
 def strategy_section(sweep: SweepData, figures: Path) -> Section:
-    """The strategies on the same random scenes: pedestrian and rear-end risk, braking."""
+    """The strategies on the same random scenes: pedestrian and rear-end risk, braking: headlines
+    from COMPARISONS, one bullet per strategy, two figures and a table per speed and strategy."""
     ok = finished_runs(sweep.summary)
     table = aggregate(ok, ["speed_mph", "strategy"], declared())
     section = Section(sweep.title)
@@ -132,7 +136,6 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
     panels = plots.strategy_panels(
         table, sweep.figure(figures, "panels"), title=f"{md_unescape(sweep.name)}: by strategy"
     )
-    overall = aggregate(ok.assign(all="all"), ["all", "strategy"], declared())
     bars = plots.grouped_bars(
         table, "speed_mph", "rear_end_conflict_rate", sweep.figure(figures, "rear_end"),
         x_label="speed (mph)", y_label="rear-end conflicts per followed braking episode",
@@ -140,10 +143,53 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
     )  # fmt: skip
     by = {s: ok[ok["strategy"] == s] for s in strategies_in(ok)}
     events = _event_tables(sweep)
+    headlines = _strategy_headlines(sweep, ok, by, events)
+    section.headlines += headlines
+    section.blocks += [
+        Bullets(tuple(headlines + _strategy_bullets(sweep, ok, by, events))),
+        Image(panels, "By strategy against speed: pedestrian collisions per encounter and rear-end conflicts per followed braking episode (95 % Wilson bands, pooled over seeds); a braking AV's peak deceleration (mean over a run's braking AVs, then over seeds) and the smallest follower TTC (95 % t bands over seeds)."),
+        Image(bars, "Rear-end conflicts (follower TTC <= 1.5 s or DRAC > 3.35 m/s^2) per followed braking episode (one with a vehicle behind), by strategy and speed."),
+        Table(_strategy_table(table)),
+    ]  # fmt: skip
+    return section
+
+
+def _strategy_headlines(
+    sweep: SweepData, ok: pd.DataFrame, by: dict[str, pd.DataFrame], events: dict[str, pd.DataFrame] | None
+) -> list[str]:
+    """One headline per declared comparison whose two strategies ran (and, for one that compares
+    braking laws, the braking AVs' peak decelerations speed by speed)."""
+    headlines = []
+    for c in COMPARISONS:
+        if c.a not in by or c.b not in by:
+            continue
+        headlines.append(compare_by_speed(ok, c.a, c.b, c.events, c.trials, c.what))
+        if not c.braking:
+            continue
+        decel = []
+        for speed in sorted(ok["speed_mph"].astype(float).unique()):
+            means = [
+                mean_ci(by[s].loc[by[s]["speed_mph"] == speed, "peak_decel_mean_mps2"].to_numpy(dtype=float))[
+                    0
+                ]
+                for s in (c.a, c.b)
+            ]
+            decel.append(f"{speed:g} mph {num(means[0])} against {num(means[1])}")
+        headlines.append(
+            "A braking AV's peak deceleration (m/s^2, mean over a run's braking AVs, then over runs), "
+            f"`{c.a}` against `{c.b}`, speed by speed: " + "; ".join(decel) + _hard_share(sweep, events, (c.a, c.b)) + "."
+        )  # fmt: skip
+    return headlines
+
+
+def _strategy_bullets(
+    sweep: SweepData, ok: pd.DataFrame, by: dict[str, pd.DataFrame], events: dict[str, pd.DataFrame] | None
+) -> list[str]:
+    """Per strategy, all speeds pooled: its pedestrian, rear-end, braking and V2V numbers."""
+    overall = aggregate(ok.assign(all="all"), ["all", "strategy"], declared())
     bullets = []
-    for s in by:
+    for s, runs in by.items():
         row = overall[overall["strategy"] == s].iloc[0]
-        runs = by[s]
         impacts = runs["impact_speed_max_mps"].dropna()
         anatomy = _collision_anatomy(sweep, events, s)
         bullets.append(
@@ -166,29 +212,11 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
             f" {int(runs['human_ped_contacts'].sum())} ({int(runs['human_ped_collisions'].sum())} with the vehicle"
             f" moving); vehicle-pedestrian contacts SUMO's own check disagrees on {int(runs['sumo_disagreements'].sum())}."
         )
-    headlines = []
-    for comparison in COMPARISONS:
-        if comparison.a in by and comparison.b in by:
-            headlines.append(
-                compare_by_speed(
-                    ok, comparison.a, comparison.b, comparison.events, comparison.trials, comparison.what
-                )
-            )
-    if "v2v" in by and "v2v_full_brake" in by:
-        decel = []
-        for speed in sorted(ok["speed_mph"].astype(float).unique()):
-            means = [
-                mean_ci(by[s].loc[by[s]["speed_mph"] == speed, "peak_decel_mean_mps2"].to_numpy(dtype=float))[
-                    0
-                ]
-                for s in ("v2v", "v2v_full_brake")
-            ]
-            decel.append(f"{speed:g} mph {num(means[0])} against {num(means[1])}")
-        headlines.append(
-            "A braking AV's peak deceleration (m/s^2, mean over a run's braking AVs, then over runs), `v2v`"
-            " against `v2v_full_brake`, speed by speed: " + "; ".join(decel) + _hard_share(sweep, events, ("v2v", "v2v_full_brake")) + "."
-        )  # fmt: skip
-    section.headlines += headlines
+    return bullets
+
+
+def _strategy_table(table: pd.DataFrame) -> pd.DataFrame:
+    """Per speed and strategy: the rates with their intervals and the braking and follower means."""
     rows = []
     for _, row in table.iterrows():
         rows.append(
@@ -206,13 +234,7 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
                 "lead time (s)": mean_text(row, "lead_time_mean_s"),
             }
         )  # fmt: skip
-    section.blocks += [
-        Bullets(tuple(headlines + bullets)),
-        Image(panels, "By strategy against speed: pedestrian collisions per encounter and rear-end conflicts per followed braking episode (95 % Wilson bands, pooled over seeds); a braking AV's peak deceleration (mean over a run's braking AVs, then over seeds) and the smallest follower TTC (95 % t bands over seeds)."),
-        Image(bars, "Rear-end conflicts (follower TTC <= 1.5 s or DRAC > 3.35 m/s^2) per followed braking episode (one with a vehicle behind), by strategy and speed."),
-        Table(pd.DataFrame(rows)),
-    ]  # fmt: skip
-    return section
+    return pd.DataFrame(rows)
 
 
 def _event_tables(sweep: SweepData) -> dict[str, pd.DataFrame] | None:
