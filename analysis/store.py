@@ -21,7 +21,6 @@ import json
 import math
 import sys
 from collections.abc import Iterable
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
@@ -29,18 +28,11 @@ import pandas as pd
 
 from analysis import io
 from analysis.io import atomic_write, series_path, trajectories_path, write_summary, write_text_atomic
+from analysis.version import package_version
 
 STORE_DIR = io.STORE_DIR
 SUMMARY_PARQUET = "summary.parquet"
 STATUS_OK, STATUS_FAILED = "ok", "failed"
-
-
-def package_version() -> str:
-    """The installed version of this package (part of every run's key)."""
-    try:
-        return version("v2v-sim")
-    except PackageNotFoundError:  # pragma: no cover - running from a source tree
-        return "unknown"
 
 
 def run_key(config_digest: str, package: str | None = None) -> str:

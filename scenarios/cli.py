@@ -64,12 +64,9 @@ def _shipped_sweeps_text() -> str:
 
 
 def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
+    from analysis.version import package_version
 
-    try:
-        return version("v2v-sim")
-    except PackageNotFoundError:  # pragma: no cover - running from a source tree
-        return "unknown"
+    return package_version()
 
 
 def _number(field: str) -> Any:

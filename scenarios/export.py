@@ -22,7 +22,7 @@ import numpy as np
 import sumolib
 
 from analysis.io import atomic_write, check_out_dir, write_text_atomic
-from analysis.store import package_version
+from analysis.version import package_version
 from scenarios.config import RunConfig, check_speeds
 from scenarios.density.plan import SIDEWALK_INSET_M, density_routes_xml, plan_density
 from scenarios.paper.timeline import PED_ID, paper_routes_xml, paper_timeline
