@@ -27,6 +27,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from v2v_controller.strategy import ordered
+
 if TYPE_CHECKING:  # pragma: no cover - types only
     from analysis.metrics import Metric
 
@@ -202,7 +204,15 @@ def aggregate(summary: pd.DataFrame, by: Sequence[str], metrics: Sequence[Metric
         for metric in shown:
             row.update(metric.aggregate(runs))
         rows.append(row)
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    if "strategy" in by and not table.empty:  # strategies in the registry's order, not alphabetical
+        rank = {name: i for i, name in enumerate(ordered(set(table["strategy"].dropna())))}
+        table = table.sort_values(
+            list(by),
+            key=lambda column: column.map(rank) if column.name == "strategy" else column,
+            kind="mergesort",
+        ).reset_index(drop=True)
+    return table
 
 
 IDENTITY_COLUMNS = ("run_id", "seed")

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -108,6 +108,36 @@ class Metric:
         if any(column not in runs for column in needed):
             return {}
         return AGGREGATIONS[self.aggregation](runs, self)
+
+
+@dataclass
+class MeasureSet:
+    """A family's measures: the identity columns its rows start with, the measures its own code
+    computes (in the row's order), and those added from outside (each with its `compute`, after
+    them, before "error"). The row's columns follow from it."""
+
+    identity: tuple[str, ...]
+    built_in: tuple[Metric, ...]
+    extra: list[Metric] = field(default_factory=list)
+
+    def declared(self) -> tuple[Metric, ...]:
+        """Every declared measure, in column order."""
+        return (*self.built_in, *self.extra)
+
+    def columns(self) -> tuple[str, ...]:
+        """The summary row's columns: identity, the measures, "error"."""
+        return (*self.identity, *columns(self.declared()), "error")
+
+    def register(self, metric: Metric) -> Metric:
+        """Add a measure computed from the family's per-run source (a plug-in's, or a test's)."""
+        if metric.compute is None or metric.name in self.columns():
+            raise ValueError(f"measure {metric.name!r}: needs a compute and a name no column has")
+        self.extra.append(metric)
+        return metric
+
+    def computed(self, source: Any) -> dict[str, Any]:
+        """The added measures' values for one run, from its source."""
+        return computed(self.extra, source)
 
 
 def columns(metrics: Sequence[Metric]) -> tuple[str, ...]:

@@ -134,10 +134,11 @@ def speed_pressure(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float
 
 
 def sweep_overview(summary: pd.DataFrame, path: Path) -> Path:
-    """Per speed: first TTC, detection lead of V2V, peak pressure and impact speed, both strategies."""
+    """Per speed: first TTC, warning time, peak pressure and impact speed, every strategy (in the
+    registry's order)."""
     figure = Figure(figsize=(11, 7))
     axes = figure.subplots(2, 2).ravel()
-    for strategy in ("v2v", "no_v2v"):
+    for strategy in ordered(set(summary["strategy"].dropna())):
         rows = summary[summary["strategy"] == strategy].sort_values("speed_mph")
         if rows.empty:
             continue

@@ -520,6 +520,20 @@ def metrics_table(metrics: Sequence[Metric]) -> GridTable:
     return table
 
 
+def with_added_measures(section: Section, sweep: SweepData, added: Sequence[Metric], family: str) -> Section:
+    """`section` followed by a table per grid point of the measures added to the family from
+    outside (none: unchanged): each family's hand-written analysis does not know them."""
+    ok = finished_runs(sweep.summary)
+    if added and not ok.empty:
+        keys = [k for k in sweep.grid if k in ok.columns] or ["speed_mph", "strategy"]
+        frame = metrics_table(added)(sweep, ok, keys, section)
+        section.blocks += [
+            Para(f"Measures added to the {family} family, per grid point:"),
+            Table(formatted(frame)),
+        ]
+    return section
+
+
 def generic_section(sweep: SweepData, grid_table: GridTable | None = None) -> Section:
     """Any sweep no family analysis fits: its table per grid point (by default every declared
     measure of none: the runs per point), numbers formatted."""

@@ -386,7 +386,9 @@ def _run(args: argparse.Namespace) -> int:
             "--backend", "libsumo", "sumo-gui runs only through TraCI: drop --backend or use traci"
         )
     if args.gui and not family_of(config.run.scenario).gui:
-        raise ConfigError("--gui", config.run.scenario, "sumo-gui draws the paper scene only (run.scenario)")
+        raise ConfigError(
+            "--gui", config.run.scenario, "this scenario family is not drawn in sumo-gui (run.scenario)"
+        )
     run_options: dict[str, Any] = {
         "backend": args.backend or "libsumo",
         "trajectories": not args.no_trajectories,

@@ -6,6 +6,8 @@ options. What the co-simulation adds on top of SUMO is not there: the AVs' TTC b
 sensors and V2V, the TraCI calls that hold vehicles in lane, and the pedestrians, whom the run
 places every step (moveToXY). They become SUMO persons walking the same crossing at the same
 speed, timed to step onto it when the run's pedestrian reaches the kerb (see _PERSONS_NOTE).
+Each family writes its own (scenarios/paper/export.py, scenarios/density/export.py) with these
+pieces.
 """
 
 from __future__ import annotations
@@ -18,18 +20,13 @@ from pathlib import Path
 from typing import NamedTuple
 from xml.sax.saxutils import quoteattr
 
-import numpy as np
 import sumolib
 
-from analysis.io import atomic_write, check_out_dir, write_text_atomic
+from analysis.io import atomic_write, write_text_atomic
 from analysis.version import package_version
-from scenarios.config import RunConfig, check_speeds
-from scenarios.density.plan import SIDEWALK_INSET_M, density_routes_xml, plan_density
-from scenarios.paper.timeline import PED_ID, paper_routes_xml, paper_timeline
+from scenarios.config import RunConfig
 from scenarios.sumo_adapter import SumoError, SumoOptions
-from sumo_net import build_network, read_geometry
 from sumo_net.geometry import CrossingInfo, RoadGeometry
-from v2v_controller.units import PED_LENGTH_M, PED_WIDTH_M
 
 # Fixed names (never built from the configuration), referenced from the .sumocfg by name.
 NET_FILE, ROUTES_FILE, PERSONS_FILE = "scene.net.xml", "scene.rou.xml", "scene.ped.rou.xml"
@@ -40,7 +37,7 @@ _NOT_PROCESSING = {"step-length", "seed", "no-step-log", "no-warnings", "duratio
 _NO_DAWDLING = {"pedestrian.striping.dawdling": "0"}
 _EDGE_END_M = 0.5  # a person departs and arrives this far from its sidewalk's end at the crossing
 
-_CONTROL_NOTE = """Plain SUMO: the co-simulated control is absent. The AV's TTC braking, its sensing and V2V
+CONTROL_NOTE = """Plain SUMO: the co-simulated control is absent. The AV's TTC braking, its sensing and V2V
 run only inside v2v-sim; here SUMO drives the AVs by its own model, and their vType has
 jmIgnoreJunctionFoeProb="1" (in the run the controller brakes for pedestrians, not SUMO),
 so an AV does not yield to a pedestrian on a crossing."""
@@ -54,11 +51,11 @@ Approximated: off the crossing it follows SUMO's walking-area path, and one that
 before t = 0 departs at 0, late."""
 _NO_PRIORITY_NOTE = """This crossing has no priority (road.crossing_priority = false): SUMO's person waits at
 the kerb for a gap in traffic, which the run's pedestrian never does, and then steps out later."""
-_HOLD_NOTE = "{who} may change lanes here; the run holds {them} in lane through TraCI."
+HOLD_NOTE = "{who} may change lanes here; the run holds {them} in lane through TraCI."
 WalkKey = tuple[str, int, float]  # what SUMO's walk to a crossing depends on: its edge, direction, speed
 
 
-class _Walk(NamedTuple):
+class Walk(NamedTuple):
     """One pedestrian: its crossing, direction (+1 north), speed, and the time (s) at which the
     run's pedestrian is at the kerb it steps off (its walk extended back, if it starts on the road).
     """
@@ -75,12 +72,12 @@ class _Walk(NamedTuple):
         return self.crossing.edge_id, self.direction, self.speed_mps
 
 
-def _header(config: RunConfig, notes: list[str]) -> str:
+def header(config: RunConfig, notes: list[str]) -> str:
     text = "\n".join([f"Exported by v2v-sim {package_version()} from run {config.run_id()}.", *notes])
     return "<!-- " + text.replace("--", "- -").replace("\n", "\n     ") + "\n-->\n"  # "--" ends a comment
 
 
-def _person_xml(geometry: RoadGeometry, walk: _Walk, person_id: str, depart_s: float) -> str:
+def _person_xml(geometry: RoadGeometry, walk: Walk, person_id: str, depart_s: float) -> str:
     # pedestrian_route: the eastbound edge into the crossing's node (south sidewalk), then the
     # westbound edge out of it (north sidewalk); a southbound walker walks them the other way.
     eastbound, westbound = walk.crossing.pedestrian_route
@@ -96,7 +93,7 @@ def _person_xml(geometry: RoadGeometry, walk: _Walk, person_id: str, depart_s: f
 
 
 def _leads_s(
-    net_path: Path, geometry: RoadGeometry, walks: list[_Walk], types: str, step_s: float
+    net_path: Path, geometry: RoadGeometry, walks: list[Walk], types: str, step_s: float
 ) -> dict[WalkKey, float]:
     """How long a SUMO person takes from its departure to its crossing, per walk key, measured by
     walking each once in plain SUMO on the empty network: the path over the walking area is
@@ -127,18 +124,18 @@ def _leads_s(
     return leads
 
 
-def _persons_xml(config: RunConfig, net_path: Path, geometry: RoadGeometry, walks: list[_Walk],
+def persons_xml(config: RunConfig, net_path: Path, geometry: RoadGeometry, walks: list[Walk],
                  types: str, notes: list[str]) -> str:  # fmt: skip
     leads = _leads_s(net_path, geometry, walks, types, config.run.step_length_s) if walks else {}
     # SUMO reads a route file in departure order.
     departs = sorted((max(0.0, w.kerb_s - leads[w.key]), w.person_id, w) for w in walks)
     priority = [] if config.road.crossing_priority else [_NO_PRIORITY_NOTE]
-    header = _header(config, [_CONTROL_NOTE, _PERSONS_NOTE, *priority, *notes])
+    top = header(config, [CONTROL_NOTE, _PERSONS_NOTE, *priority, *notes])
     body = "".join(_person_xml(geometry, walk, walk.person_id, depart) for depart, _, walk in departs)
-    return f"{header}<routes>\n{types}{body}</routes>\n"
+    return f"{top}<routes>\n{types}{body}</routes>\n"
 
 
-def _write(config: RunConfig, out_dir: Path, net_path: Path, files: dict[str, str], options: SumoOptions,
+def write_scene(config: RunConfig, out_dir: Path, net_path: Path, files: dict[str, str], options: SumoOptions,
            end_s: float, notes: list[str]) -> list[Path]:  # fmt: skip
     """Write the network, `files` (route files by name), then the .sumocfg, last so that a .sumocfg
     on disk has its inputs beside it. Returns the paths in that order.
@@ -147,7 +144,7 @@ def _write(config: RunConfig, out_dir: Path, net_path: Path, files: dict[str, st
     run = dict(zip((a.removeprefix("--") for a in args[0::2]), args[1::2], strict=True))
     processing = {k: v for k, v in run.items() if k not in _NOT_PROCESSING} | _NO_DAWDLING
     sumocfg = (
-        f"{_header(config, [_CONTROL_NOTE, *notes])}<configuration>\n  <input>\n"
+        f"{header(config, [CONTROL_NOTE, *notes])}<configuration>\n  <input>\n"
         f'    <net-file value="{NET_FILE}"/>\n    <route-files value="{",".join(files)}"/>\n  </input>\n'
         f'  <time>\n    <begin value="0"/>\n    <end value="{end_s:.2f}"/>\n'
         f'    <step-length value="{run["step-length"]}"/>\n  </time>\n  <processing>\n'
@@ -165,72 +162,3 @@ def _write(config: RunConfig, out_dir: Path, net_path: Path, files: dict[str, st
         write_text_atomic(out_dir / name, text)
         written.append(out_dir / name)
     return written
-
-
-def export_paper(config: RunConfig, out_dir: Path, cache_dir: Path | None = None) -> list[Path]:
-    """Write the paper scene of `config` into `out_dir` as plain SUMO inputs (see the module).
-    ConfigError for an `out_dir` that cannot hold them or a scene that does not fit."""
-    check_out_dir(out_dir)
-    check_speeds(config)
-    net_path = build_network(config.road, cache_dir)
-    geometry = read_geometry(net_path)
-    tl = paper_timeline(config, geometry)
-    scene, limit, v_av = config.scene, config.road.speed_limit_mps, tl.av_speed_mps
-    crossing = next(c for c in geometry.crossings if c.edge_id == geometry.crossing_edge_id)
-    # The run's pedestrian walks north from where it waits in the outside lane, from ped_walk_time_s.
-    kerb_s = tl.ped_walk_time_s - (tl.ped_wait_y_m - crossing.south_y_m) / tl.ped_speed_mps
-    walk = _Walk(PED_ID, "walker", crossing, +1, tl.ped_speed_mps, kerb_s)
-    types = (f'  <vType id="walker" vClass="pedestrian" length="{scene.ped_length_m:.4f}"'
-             f' width="{scene.ped_width_m:.4f}" speedDev="0"/>\n')  # fmt: skip
-    notes = [_HOLD_NOTE.format(who="The transmitter", them="it")]
-    if limit > v_av + 1e-9:  # the AV's vType allows the road's limit: the run sets its speed
-        notes.append(f"SUMO speeds the AV up from its cruise speed, {v_av:.2f} m/s, to the road's limit,\n"
-                     f"{limit:.2f} m/s, so it reaches the crossing earlier than in the run.")  # fmt: skip
-    ped_note = (
-        f"In the run the pedestrian stands in the outside lane from t = {tl.ped_appear_time_s:.2f} s\n"
-        f"(which is what stops the transmitter), walks on from {tl.ped_walk_time_s:.2f} s and is at\n"
-        f"the strike point at {tl.strike_time_s:.2f} s; here it steps onto the crossing at {kerb_s:.2f} s\n"
-        "and is on the road only while it walks."
-    )
-    files = {
-        ROUTES_FILE: _header(config, [_CONTROL_NOTE, *notes]) + paper_routes_xml(config, geometry, tl),
-        PERSONS_FILE: _persons_xml(config, net_path, geometry, [walk], types, [ped_note]),
-    }
-    # The run's own limit on its length (SUMO steps on, on an empty road, once everyone has left).
-    end_s = tl.strike_time_s + config.run.max_duration_s
-    options = SumoOptions(config.run.step_length_s, config.run.seed)
-    return _write(config, out_dir, net_path, files, options, end_s, notes)
-
-
-def export_density(config: RunConfig, out_dir: Path, cache_dir: Path | None = None) -> list[Path]:
-    """Write the density scene of `config` (the run's seeded plan) into `out_dir` as plain SUMO
-    inputs (see the module). ConfigError for an `out_dir` that cannot hold them or a bad plan."""
-    check_out_dir(out_dir)
-    check_speeds(config)
-    net_path = build_network(config.road, cache_dir)
-    geometry = read_geometry(net_path)
-    density = config.density
-    # The plan is the run's first draw from its Generator, made as the run makes it: same seed, same scene.
-    rng = np.random.default_rng(config.run.seed)
-    plan = plan_density(density, geometry, config.scene.av_speed_mps, config.scene.ped_speed_mps, rng)
-    walks = [
-        # The run's pedestrian starts SIDEWALK_INSET_M behind the kerb at start_s.
-        _Walk(p.ped_id, "walker_child" if p.child else "walker_adult", geometry.crossings[p.crossing_index],
-              p.direction, p.speed_mps, p.start_s + SIDEWALK_INSET_M / p.speed_mps)
-        for p in plan.pedestrians
-    ]  # fmt: skip
-    types = "".join(
-        f'  <vType id="walker_{name}" vClass="pedestrian" length="{PED_LENGTH_M}" width="{PED_WIDTH_M}"'
-        f' height="{height}" speedDev="0"/>\n'
-        for name, height in (("adult", density.adult_height_m), ("child", density.child_height_m))
-    )
-    notes = [] if density.lane_changes else [_HOLD_NOTE.format(who="Vehicles", them="every one")]
-    if plan.parked:
-        notes.append("The parked cars exist only in the controller's world: they are not SUMO vehicles.")
-    files = {
-        ROUTES_FILE: _header(config, [_CONTROL_NOTE, *notes]) + density_routes_xml(plan, geometry),
-        PERSONS_FILE: _persons_xml(config, net_path, geometry, walks, types, []),
-    }
-    continuous = density.lane_change_duration_s if density.lane_changes else 0.0
-    options = SumoOptions(config.run.step_length_s, config.run.seed, lane_change_duration_s=continuous)
-    return _write(config, out_dir, net_path, files, options, density.duration_s, notes)

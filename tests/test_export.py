@@ -13,9 +13,10 @@ import pytest
 import sumo
 
 from scenarios.config import RunConfig, apply_overrides
+from scenarios.density.export import export_density
 from scenarios.density.plan import density_routes_xml, plan_density
-from scenarios.export import export_density, export_paper
 from scenarios.families import FAMILIES
+from scenarios.paper.export import export_paper
 from scenarios.paper.timeline import AV_ID, PED_ID, TRANSMITTER_ID, paper_routes_xml, paper_timeline
 from sumo_net import build_network, read_geometry
 from v2v_controller.validation import ConfigError

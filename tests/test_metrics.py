@@ -70,3 +70,18 @@ def test_the_density_columns_follow_from_the_declarations() -> None:
     assert measures.all_columns()[: len(measures.IDENTITY)] == measures.IDENTITY
     assert measures.all_columns()[-1] == "error"
     assert len(set(measures.all_columns())) == len(measures.all_columns())
+
+
+def test_aggregated_tables_list_strategies_in_the_registrys_order() -> None:
+    from v2v_controller.strategy import uses_v2v
+
+    names = ["v2v_full_brake", "zzz_other", "no_v2v", "v2v", "aaa_other"]
+    runs = pd.DataFrame({"speed_mph": [30.0] * 5, "strategy": names, "hits": [0] * 5, "error": [""] * 5})
+    table = aggregate(runs, ["speed_mph", "strategy"], (Metric("hits", "1", "count", "hits"),))
+    assert list(table["strategy"]) == ["no_v2v", "v2v", "v2v_full_brake", "aaa_other", "zzz_other"]
+    assert [uses_v2v(n) for n in ("no_v2v", "v2v", "v2v_full_brake", "zzz_other")] == [
+        False,
+        True,
+        True,
+        False,
+    ]

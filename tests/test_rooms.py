@@ -144,6 +144,20 @@ def test_a_toy_channel_model_runs_through_a_sweep_and_into_the_report(tmp_path, 
     assert "v2v.model" in report and "toy\\_instant" in report
 
 
+def test_a_toy_channel_model_gridded_in_traffic_reaches_the_report(tmp_path, instant_channel) -> None:
+    # A text-valued grid key in a density sweep: the report tables it (it cannot draw a rate
+    # against it), it does not fail.
+    sweep = DENSITY_SWEEP.replace(
+        '[grid.run]\nstrategy = ["v2v"]\n', '[grid.v2v]\nmodel = ["abstract", "toy_instant"]\n'
+    )
+    result = scenarios.sweep(_sweep_file(tmp_path, sweep), tmp_path / "out", jobs=1)
+    assert result.ok and len(result.summary) == 2
+    lost = dict(zip(result.summary["run_id"], result.summary["messages_out_of_range"], strict=True))
+    assert sorted(lost.values())[0] == 0  # the toy model has no range limit, and counts none
+    report = _report(tmp_path / "out")
+    assert "v2v.model" in report and "toy\\_instant" in report
+
+
 # A toy strategy -----------------------------------------------------------------------------------
 
 
@@ -233,6 +247,35 @@ def test_a_toy_measure_runs_through_a_sweep_and_into_the_report(tmp_path, double
     report = _report(tmp_path / "out")
     assert "Measures added to the density family" in report
     assert f"| v2v | 30 | 1 | {2 * row['avs_seen']:.2f} |" in report  # the table shows the known answer
+
+
+@pytest.fixture
+def paper_measure() -> Iterator[Metric]:
+    from scenarios.paper import measures as paper_measures
+
+    metric = paper_measures.register_measure(
+        Metric(
+            "toy_steps_doubled", "1", "mean", "twice the run's steps (a test's)", compute=lambda s: 2 * len(s)
+        )
+    )
+    yield metric
+    paper_measures.MEASURE_SET.extra.remove(metric)
+
+
+def test_a_toy_measure_of_the_paper_family_runs_through_a_sweep_and_into_the_report(
+    tmp_path, paper_measure
+) -> None:
+    spec = _sweep_file(
+        tmp_path,
+        'name = "paper_measure"\n[grid.scene]\nav_speed_mph = [45]\n[grid.run]\nstrategy = ["v2v"]\n',
+    )
+    result = scenarios.sweep(spec, tmp_path / "out", jobs=1)
+    row = result.summary.iloc[0]
+    assert list(result.summary.columns)[-2:] == ["toy_steps_doubled", "error"]
+    assert row["toy_steps_doubled"] == 2 * row["steps"]  # known answer: another column
+    assert "Measures added to the paper family" in _report(tmp_path / "out")
+    again = scenarios.sweep(spec, tmp_path / "out", jobs=1)  # its recheck recomputes the measure too
+    assert again.reused == 1
 
 
 def test_speed_units_are_defined_once() -> None:

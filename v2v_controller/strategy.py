@@ -98,6 +98,13 @@ def get_strategy(name: str, field: str = "strategy") -> Strategy:
     return STRATEGIES[require_choice(field, name, STRATEGIES)]
 
 
+def uses_v2v(name: str) -> bool:
+    """Whether the strategy called `name` uses V2V information (False for a name no entry has: a
+    report then claims nothing about V2V for it)."""
+    strategy = STRATEGIES.get(name)
+    return strategy is not None and strategy.use_v2v
+
+
 def ordered(names: set[str] | list[str] | tuple[str, ...]) -> list[str]:
     """`names` in report order: registered strategies by their `order`, then any other name sorted."""
     present = set(names)

@@ -77,6 +77,6 @@ class DensityFamily(ScenarioFamily):
         )
 
     def export(self, config: RunConfig, out_dir: Path, cache_dir: Path | None = None) -> list[Path]:
-        from scenarios.export import export_density
+        from scenarios.density.export import export_density
 
         return export_density(config, out_dir, cache_dir)

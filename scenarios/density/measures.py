@@ -8,7 +8,7 @@ Definitions: scenarios.density.metrics (module docstring) and docs/traffic-exper
 
 from __future__ import annotations
 
-from analysis.metrics import Metric, columns
+from analysis.metrics import MeasureSet, Metric
 
 IDENTITY: tuple[str, ...] = (
     "run_id", "scenario", "speed_mph", "strategy", "latency_s", "latency_distribution",
@@ -102,24 +102,11 @@ CHANNEL: tuple[Metric, ...] = (
     Metric("end_time_s", "s", "none", "simulated time at the end"),
 )
 
-EXTRA: list[Metric] = []
-"""Measures added from outside this file (each with its `compute` on DensityMetrics), appended
-before "error"; `register_measure` adds one."""
+MEASURE_SET = MeasureSet(IDENTITY, (*PLANNED, *MEASURES, *CHANNEL))
+"""The density row: identity, the plan's counts, DensityMetrics.row()'s measures, the channel's
+counts and the steps, then measures added from outside (register_measure)."""
 
-
-def register_measure(metric: Metric) -> Metric:
-    """Add a measure computed from a run's DensityMetrics (a plug-in's, or a test's)."""
-    if metric.compute is None or metric.name in all_columns():
-        raise ValueError(f"measure {metric.name!r}: needs a compute and a new name")
-    EXTRA.append(metric)
-    return metric
-
-
-def declared() -> tuple[Metric, ...]:
-    """Every declared measure, in column order."""
-    return (*PLANNED, *MEASURES, *CHANNEL, *EXTRA)
-
-
-def all_columns() -> tuple[str, ...]:
-    """The density summary row's columns."""
-    return (*IDENTITY, *columns(declared()), "error")
+EXTRA = MEASURE_SET.extra
+declared = MEASURE_SET.declared
+all_columns = MEASURE_SET.columns
+register_measure = MEASURE_SET.register

@@ -25,11 +25,9 @@ from analysis.report import (
     Table,
     failed_note,
     finished_runs,
-    formatted,
     generic_section,
     md_unescape,
     mean_text,
-    metrics_table,
     num,
     pct,
     quantity_text,
@@ -38,8 +36,10 @@ from analysis.report import (
     speeds_text,
     strategies_in,
     value_text,
+    with_added_measures,
 )
 from scenarios.density.measures import EXTRA, declared
+from v2v_controller.strategy import uses_v2v
 from v2v_controller.units import MPH_TO_MPS
 
 NEAR_FULL_DECEL_MPS2 = 8.5
@@ -287,7 +287,7 @@ def _collision_anatomy(sweep: SweepData, events: dict[str, pd.DataFrame] | None,
         for _, hit in hits.iterrows():
             total += 1
             first = hit["own_detection_s"]
-            if strategy != "no_v2v" and (math.isnan(first) or hit["v2v_first_s"] < first):
+            if uses_v2v(strategy) and (math.isnan(first) or hit["v2v_first_s"] < first):
                 first = hit["v2v_first_s"]
             warning = hit["collision_s"] - first if math.isfinite(first) else 0.0
             stop_s = float(run["speed_mph"]) * MPH_TO_MPS / sweep.full_decel_mps2
@@ -416,22 +416,18 @@ def _grid_table(sweep: SweepData, ok: pd.DataFrame, keys: list[str], section: Se
 def section_for(sweep: SweepData, figures: Path) -> Section:
     """Pick the analysis that fits the density sweep's grid; measures added to the family (not
     written about by hand here) follow as a table per grid point."""
-    section = _analysis(sweep, figures)
-    ok = finished_runs(sweep.summary)
-    if EXTRA and not ok.empty:
-        keys = [k for k in sweep.grid if k in ok.columns] or ["speed_mph", "strategy"]
-        frame = metrics_table(EXTRA)(sweep, ok, keys, section)
-        section.blocks += [
-            Para("Measures added to the density family, per grid point:"),
-            Table(formatted(frame)),
-        ]
-    return section
+    return with_added_measures(_analysis(sweep, figures), sweep, EXTRA, "density")
 
 
 def _analysis(sweep: SweepData, figures: Path) -> Section:
     swept = [k for k in sweep.grid if k not in ("speed_mph", "strategy")]
     if not swept and "strategy" in sweep.grid:
         return strategy_section(sweep, figures)
-    if len(swept) == 1 and not sweep.unknown_keys:
+    if len(swept) == 1 and not sweep.unknown_keys and _numeric(sweep.grid[swept[0]]):
         return density_param_section(sweep, swept[0], figures)
     return generic_section(sweep, _grid_table)
+
+
+def _numeric(values: list[object]) -> bool:
+    """Whether a swept key's values are numbers (a rate against them can be drawn and stated)."""
+    return all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)

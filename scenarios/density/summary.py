@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
-from analysis.metrics import columns, computed
+from analysis.metrics import columns
 from scenarios.density import measures
 from scenarios.density.family import density_identity
 from scenarios.recheck import same
@@ -41,7 +41,7 @@ def summary_row(
         "messages_too_old": stats.too_old,
         "steps": steps,
         "end_time_s": end_s,
-        **computed(measures.EXTRA, metrics),
+        **measures.MEASURE_SET.computed(metrics),
     }
     return {
         **density_identity(config),

@@ -7,11 +7,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from scenarios.family import RunResult, ScenarioFamily, identity
-from scenarios.paper.measures import COLUMNS, MEASURES
+from scenarios.paper.measures import MEASURE_SET
 
 if TYPE_CHECKING:  # pragma: no cover - types only
     import pandas as pd
 
+    from analysis.metrics import Metric
     from analysis.report import Section, SweepData
     from scenarios.config import RunConfig
 
@@ -19,10 +20,16 @@ if TYPE_CHECKING:  # pragma: no cover - types only
 class PaperFamily(ScenarioFamily):
     name = "paper"
     description = "the paper's case study: one AV, one transmitter, one pedestrian crossing midblock"
-    columns = COLUMNS
-    metrics = MEASURES
     measures_doc = "docs/model.md"
     gui = True
+
+    @property
+    def columns(self) -> tuple[str, ...]:  # type: ignore[override]
+        return MEASURE_SET.columns()  # follows the declared measures (a plug-in may add one)
+
+    @property
+    def metrics(self) -> tuple[Metric, ...]:  # type: ignore[override]
+        return MEASURE_SET.declared()
 
     @property
     def run_id_prefix(self) -> str:
@@ -71,6 +78,6 @@ class PaperFamily(ScenarioFamily):
         )
 
     def export(self, config: RunConfig, out_dir: Path, cache_dir: Path | None = None) -> list[Path]:
-        from scenarios.export import export_paper
+        from scenarios.paper.export import export_paper
 
         return export_paper(config, out_dir, cache_dir)

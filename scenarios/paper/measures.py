@@ -1,11 +1,11 @@
 """The paper family's summary row, declared once (analysis.metrics.Metric): its columns follow from
-this tuple (scenarios.paper.summary.summarise computes them; a test holds its keys equal), and so
+these declarations (scenarios.paper.summary.summarise computes them; a test holds its keys equal), and so
 does the summary table of docs/model.md. Definitions: summarise's docstring.
 """
 
 from __future__ import annotations
 
-from analysis.metrics import Metric, columns
+from analysis.metrics import MeasureSet, Metric
 
 IDENTITY: tuple[str, ...] = (
     "run_id", "speed_mph", "strategy", "latency_s", "latency_distribution", "loss_probability", "seed",
@@ -70,5 +70,8 @@ MEASURES: tuple[Metric, ...] = (
 )
 """What summarise returns after the identity, in its order."""
 
-COLUMNS: tuple[str, ...] = (*IDENTITY, *columns(MEASURES), "error")
-"""The summary row of a paper run."""
+MEASURE_SET = MeasureSet(IDENTITY, MEASURES)
+"""The paper row: identity, summarise's measures, then measures added from outside
+(register_measure, each computed from the run's per-step series)."""
+
+register_measure = MEASURE_SET.register

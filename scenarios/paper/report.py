@@ -36,8 +36,11 @@ from analysis.report import (
     speeds_text,
     strategies_in,
     value_text,
+    with_added_measures,
 )
 from analysis.table2 import TABLE2_INTRO, table2_frame, table2_markdown
+from scenarios.paper.measures import MEASURE_SET
+from v2v_controller.strategy import uses_v2v
 
 PAPER_FIGURES = ("fig7.png", "speed_pressure.png", "sweep_overview.png")
 """The paper's figures build_paper_outputs writes into an output folder, in the report's order."""
@@ -302,7 +305,7 @@ def paper_sensitivity_section(sweep: SweepData, param: str, figures: Path) -> Se
             Image(heat, f"`{strategy}`: collision rate over speed x {label}."),
             Table(table),
         ]  # fmt: skip
-        if strategy != "no_v2v" and "v2v_first_arrival_s" in ok.columns:
+        if uses_v2v(strategy) and "v2v_first_arrival_s" in ok.columns:
             blocks += _why(ok[ok["strategy"] == strategy], param, label)
     reps = sweep.replications
     section.blocks += [
@@ -369,7 +372,12 @@ def _grid_table(sweep: SweepData, ok: pd.DataFrame, keys: list[str], section: Se
 
 
 def section_for(sweep: SweepData, figures: Path) -> Section:
-    """Pick the analysis that fits the paper sweep's grid."""
+    """Pick the analysis that fits the paper sweep's grid; measures added to the family follow as
+    a table per grid point."""
+    return with_added_measures(_analysis(sweep, figures), sweep, MEASURE_SET.extra, "paper")
+
+
+def _analysis(sweep: SweepData, figures: Path) -> Section:
     swept = [k for k in sweep.grid if k not in ("speed_mph", "strategy")]
     params = [k for k in swept if k in ("latency_s", "loss_probability")]
     if len(params) == 1 and len(swept) == 1:

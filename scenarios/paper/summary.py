@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 import pandas as pd
 
 from scenarios.family import identity
+from scenarios.paper.measures import MEASURE_SET
 from scenarios.recheck import same
 from v2v_controller.collision import MOVING_MPS
 from v2v_controller.controller import INFO_NONE
@@ -31,7 +32,7 @@ def summarise(
     timeline: Any,
     channel_stats: Any,
 ) -> dict[str, Any]:
-    """One summary row (scenarios.paper.family.COLUMNS) for a finished run.
+    """One summary row (the columns of scenarios.paper.measures.MEASURE_SET) for a finished run.
 
     - detected_time_s / first_ttc_s: the first step at which the AV has pedestrian information that
       gives a valid TTC (< 10000 s), and that TTC: the paper's "detected time" and "TTC" of Table 2.
@@ -97,6 +98,7 @@ def summarise(
         "messages_too_old": channel_stats.too_old,
         "steps": len(series),
         "end_time_s": float(series["t_s"].iloc[-1]),
+        **MEASURE_SET.computed(series),
         "error": "",
     }
 
