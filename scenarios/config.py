@@ -42,6 +42,9 @@ from v2v_controller.validation import (
 
 MPH_TO_MPS = units.MPH_TO_MPS  # re-exported: scenarios.config.MPH_TO_MPS
 
+SCENE_VARIANTS: tuple[str, ...] = ("waiting", "walking")
+"""The paper scene's variants (scene.variant; scenarios.paper.timeline says what each is)."""
+
 MAX_TOML_BYTES = 1_000_000
 """A configuration or sweep file larger than this is refused (the shipped ones are under 2 kB)."""
 
@@ -69,9 +72,20 @@ class SceneConfig:
       its left, when an unbraked AV's front bumper reaches the crossing's centreline. 0 puts half the
       pedestrian's body in the AV's path: a placement that gives a strike, not the result of a search
       for the worst one (other valid placements make the AV's own warning shorter).
-    - transmitter_settle_s = 1: the transmitter is at rest this long before the pedestrian walks.
+    - transmitter_settle_s = 1: the transmitter is at rest this long before the pedestrian walks
+      (waiting), or steps off the kerb into the road (walking).
     - ped_notice_s = 1: the pedestrian stands at the kerb this long before the transmitter has to
       start braking for it.
+    - variant = "waiting": where the pedestrian is before it walks (scenarios.paper.timeline).
+      "waiting": in the outside lane in front of the stopped transmitter, which SUMO's junction
+      model stopped for it (the first reproduction's scene). "walking": on the sidewalk,
+      `ped_start_back_m` behind the kerb, walking continuously across from the time that makes an
+      unbraked AV strike it; the transmitter yields to it by its own sensor
+      (v2v_controller.yielding), as the paper's "vehicle 1 ... slows down for the pedestrian".
+    - ped_start_back_m = 1: walking: the pedestrian starts this far behind the kerb (the middle of
+      the 2 m sidewalk).
+    - yield_decel_mps2 = 3.4: walking: the transmitter's comfortable deceleration (AASHTO's rate
+      for stopping sight distance, 11.2 ft/s^2); the scene places it so that it needs no more.
     """
 
     av_speed_mph: float = 45.0
@@ -89,9 +103,15 @@ class SceneConfig:
     strike_lateral_m: float = 0.0
     transmitter_settle_s: float = 1.0
     ped_notice_s: float = 1.0
+    variant: str = "waiting"
+    ped_start_back_m: float = 1.0
+    yield_decel_mps2: float = 3.4
 
     def __post_init__(self) -> None:
         require_positive("scene.av_speed_mph", self.av_speed_mph)
+        require_choice("scene.variant", self.variant, SCENE_VARIANTS)
+        require_non_negative("scene.ped_start_back_m", self.ped_start_back_m)
+        require_positive("scene.yield_decel_mps2", self.yield_decel_mps2)
         for name in (
             "av_start_distance_m", "av_length_m", "av_width_m", "transmitter_length_m",
             "transmitter_width_m", "transmitter_speed_factor", "transmitter_decel_mps2", "ped_speed_mps",
@@ -193,6 +213,9 @@ class RunConfig:
 # Keys added after the first published results, with the value that behaves as before they existed.
 _ADDED_KEYS: dict[tuple[str, str], Any] = {
     ("v2v", "model"): "abstract",
+    ("scene", "variant"): "waiting",
+    ("scene", "ped_start_back_m"): 1.0,
+    ("scene", "yield_decel_mps2"): 3.4,
     ("road", "extra_crossings_x_m"): (),
     ("sensor", "mount_height_m"): None,
     ("sensor", "position_sigma_m"): 0.0,

@@ -83,6 +83,21 @@ class AlwaysInControl:
 
 
 @dataclass
+class Combined:
+    """Several hand-over policies, each for its own vehicles, applied in order."""
+
+    policies: tuple[ControlHandover, ...]
+
+    def start(self, sim: SumoSession, time_s: float) -> None:
+        for policy in self.policies:
+            policy.start(sim, time_s)
+
+    def apply(self, sim: SumoSession, snapshot: WorldSnapshot, outcome: StepOutcome) -> None:
+        for policy in self.policies:
+            policy.apply(sim, snapshot, outcome)
+
+
+@dataclass
 class ControlWhileBraking:
     """Traffic's policy: an AV drives by SUMO's model until its first brake decision; then the
     controller commands it (speed_mode: SUMO keeps only the safe speed behind a leader) until no

@@ -8,6 +8,7 @@ position go back to SUMO. The result is data: a per-step table and a summary row
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
@@ -16,7 +17,7 @@ import pandas as pd
 
 from scenarios.config import RunConfig
 from scenarios.family import RunResult, StepObserver, controller_side
-from scenarios.loop import AlwaysInControl, run_loop
+from scenarios.loop import AlwaysInControl, Combined, ControlHandover, run_loop
 from scenarios.paper.summary import summarise
 from scenarios.paper.timeline import (
     AV_ID,
@@ -33,6 +34,7 @@ from sumo_net.geometry import RoadGeometry
 from v2v_controller.collision import footprint_clearance_many_m
 from v2v_controller.cosim import ControllerSetup, CoSimulation, StepOutcome
 from v2v_controller.world import VehicleState, WorldSnapshot
+from v2v_controller.yielding import YieldingDriver
 
 # After the pedestrian has crossed and the AV has stopped or passed, run this much longer (s).
 _END_MARGIN_S = 0.5
@@ -74,6 +76,27 @@ class PaperStep(NamedTuple):
     sumo_contact: bool
     contact: bool
     post_contact: bool
+
+
+@dataclass
+class TransmitterYields:
+    """The walking scene's transmitter: driven by the project from the first step, at its speed
+    until its yielding model (v2v_controller.yielding, from its own sensor's detections) brakes it
+    to rest before the pedestrian's path."""
+
+    driver: YieldingDriver
+    step_s: float
+
+    def start(self, sim: SumoSession, time_s: float) -> None:
+        sim.take_control(self.driver.vehicle_id)
+
+    def apply(self, sim: SumoSession, snapshot: WorldSnapshot, outcome: StepOutcome) -> None:
+        vehicle = snapshot.vehicle(self.driver.vehicle_id)
+        if vehicle is None:
+            return
+        detections = outcome.detections.get(self.driver.vehicle_id)
+        speed = self.driver.speed_mps(vehicle, detections, snapshot.time_s, self.step_s)
+        sim.set_speed(self.driver.vehicle_id, vehicle.speed_mps if speed is None else speed)
 
 
 class _PaperSteps:
@@ -204,7 +227,16 @@ def run_paper_scene(
     )
     recorder = TrajectoryRecorder({AV_ID: "av", TRANSMITTER_ID: "transmitter"}) if trajectories else None
     hooks = _PaperSteps(config, geometry, timeline, cosim, recorder)
-    handover = AlwaysInControl((AV_ID,), lane_held_ids=(TRANSMITTER_ID,), require=(AV_ID, TRANSMITTER_ID))
+    handover: ControlHandover = AlwaysInControl(
+        (AV_ID,), lane_held_ids=(TRANSMITTER_ID,), require=(AV_ID, TRANSMITTER_ID)
+    )
+    if timeline.variant == "walking":
+        scene = config.scene
+        yielding = YieldingDriver(
+            TRANSMITTER_ID, timeline.transmitter_stop_x_m, timeline.transmitter_lane_far_y_m,
+            scene.yield_decel_mps2, max(scene.transmitter_decel_mps2, scene.yield_decel_mps2),
+        )  # fmt: skip
+        handover = Combined((handover, TransmitterYields(yielding, step_s)))
     session = SumoSession(
         net_path,
         paper_routes_xml(config, geometry, timeline),

@@ -62,6 +62,12 @@ class PaperTimeline:
     transmitter_lane_y_m: float
     transmitter_stop_x_m: float
     transmitter_rest_time_s: float
+    variant: str = "waiting"
+    transmitter_brake_time_s: float = float("nan")
+    """Walking: when the transmitter's yielding model (v2v_controller.yielding) is planned to start
+    braking at scene.yield_decel_mps2; waiting: NaN (SUMO's junction model stops it)."""
+    transmitter_lane_far_y_m: float = float("nan")
+    """The outside lane's far (left) edge: a pedestrian beyond it has crossed the transmitter's path."""
 
     def ped_state(self, time_s: float) -> tuple[float, float, float, float] | None:
         """The pedestrian's (x, y, vx, vy) at `time_s`, or None before it appears."""
@@ -96,13 +102,19 @@ def paper_timeline(config: RunConfig, geometry: RoadGeometry) -> PaperTimeline:
             f"the AV's rear would start {geometry.road_start_x_m - av_start_x + scene.av_length_m:.2f} m"
             " before the start of the road",
         )
-    # The pedestrian walks north (+y) from the south (right) kerb of the eastbound carriageway.
-    wait_y = (
-        outside.centre_y_m
-        - scene.transmitter_width_m / 2.0
-        + scene.ped_width_m / 2.0
-        + scene.ped_wait_inset_m
-    )
+    # The pedestrian walks north (+y) from the south (right) kerb of the eastbound carriageway:
+    # waiting, from inside the line of the stopped transmitter's right side; walking, from the
+    # sidewalk, ped_start_back_m behind the kerb.
+    walking = scene.variant == "walking"
+    if walking:
+        wait_y = geometry.crossing_south_y_m - scene.ped_start_back_m
+    else:
+        wait_y = (
+            outside.centre_y_m
+            - scene.transmitter_width_m / 2.0
+            + scene.ped_width_m / 2.0
+            + scene.ped_wait_inset_m
+        )
     strike_y = inside.centre_y_m - scene.av_width_m / 2.0 + scene.strike_lateral_m
     if strike_y <= wait_y:
         raise blame(
@@ -117,17 +129,33 @@ def paper_timeline(config: RunConfig, geometry: RoadGeometry) -> PaperTimeline:
     done_time = walk_time + (end_y - wait_y) / scene.ped_speed_mps
 
     v_tx = scene.transmitter_speed_factor * v_av
-    half_brake_s = v_tx / (2.0 * scene.transmitter_decel_mps2)
     stop_x = geometry.stop_line_x_m - TRANSMITTER_STOP_BEFORE_LINE_M
-    rest_time = walk_time - scene.transmitter_settle_s
-    # Braking from v at b takes v/b and covers v^2/2b, which the unbraked car covers in v/2b: so it
-    # starts braking v/2b before, and comes to rest v/2b after, the moment it would pass unbraked.
-    unbraked_arrival = rest_time - half_brake_s
-    tx_start_x = stop_x - v_tx * unbraked_arrival
-    appear_time = unbraked_arrival - half_brake_s - scene.ped_notice_s
+    lane_far_y = outside.centre_y_m + outside.width_m / 2.0
+    brake_time = float("nan")
+    if walking:
+        # As in the waiting scene, the transmitter is at rest transmitter_settle_s before the
+        # pedestrian steps into the road (its body over the kerb, into the transmitter's lane),
+        # braking at yield_decel_mps2 from the moment its yielding model starts (the last moment
+        # that comfortable rate still stops it: v^2 / 2b before its stop).
+        kerb_y = geometry.crossing_south_y_m
+        steps_out = walk_time + (kerb_y - scene.ped_width_m / 2.0 - wait_y) / scene.ped_speed_mps
+        rest_time = steps_out - scene.transmitter_settle_s
+        brake_time = rest_time - v_tx / scene.yield_decel_mps2
+        tx_start_x = stop_x - v_tx * v_tx / (2.0 * scene.yield_decel_mps2) - v_tx * brake_time
+        # It must see the pedestrian before then: the pedestrian stands on the sidewalk from
+        # ped_notice_s before (or from when it starts walking, if that is earlier).
+        appear_time = min(walk_time, brake_time - scene.ped_notice_s)
+    else:
+        half_brake_s = v_tx / (2.0 * scene.transmitter_decel_mps2)
+        rest_time = walk_time - scene.transmitter_settle_s
+        # Braking from v at b takes v/b and covers v^2/2b, which the unbraked car covers in v/2b: so it
+        # starts braking v/2b before, and comes to rest v/2b after, the moment it would pass unbraked.
+        unbraked_arrival = rest_time - half_brake_s
+        tx_start_x = stop_x - v_tx * unbraked_arrival
+        appear_time = unbraked_arrival - half_brake_s - scene.ped_notice_s
     timing = ("scene.av_speed_mph", "scene.av_start_distance_m", "scene.transmitter_speed_factor",
-              "scene.transmitter_decel_mps2", "scene.transmitter_settle_s", "scene.ped_notice_s",
-              "scene.ped_speed_mps", "scene.strike_lateral_m")  # fmt: skip
+              "scene.transmitter_decel_mps2", "scene.yield_decel_mps2", "scene.transmitter_settle_s",
+              "scene.ped_notice_s", "scene.ped_speed_mps", "scene.strike_lateral_m")  # fmt: skip
     if appear_time < 0.0:
         raise blame(
             config,
@@ -162,6 +190,9 @@ def paper_timeline(config: RunConfig, geometry: RoadGeometry) -> PaperTimeline:
         transmitter_lane_y_m=outside.centre_y_m,
         transmitter_stop_x_m=stop_x,
         transmitter_rest_time_s=rest_time,
+        variant=scene.variant,
+        transmitter_brake_time_s=brake_time,
+        transmitter_lane_far_y_m=lane_far_y,
     )
 
 
