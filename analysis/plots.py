@@ -165,6 +165,32 @@ def sweep_overview(summary: pd.DataFrame, path: Path) -> Path:
     return _save(figure, path)
 
 
+def scene_param_panels(rows: pd.DataFrame, param: str, path: Path, *, x_label: str, title: str) -> Path:
+    """One line per speed against a swept scene quantity: V2V's first TTC, its lead over the AV's
+    own sensor, the V2V AV's peak pressure, and the no-V2V AV's impact speed (0: no collision).
+    `rows`: per speed and value, columns first_ttc_s, lead_s, max_pressure_bar, impact_speed_mps."""
+    figure = Figure(figsize=(11, 7))
+    axes = figure.subplots(2, 2).ravel()
+    speeds = sorted(rows["speed_mph"].unique())
+    colours = _palette(speeds)
+    panels = (
+        ("first_ttc_s", "V2V: first valid TTC (s)"),
+        ("lead_s", "V2V lead over the AV's own sensor (s)"),
+        ("max_pressure_bar", "V2V: peak brake pressure (bar)"),
+        ("impact_speed_mps", "no V2V: impact speed (m/s; 0 = no collision)"),
+    )
+    for axis, (column, label) in zip(axes, panels, strict=True):
+        for speed in speeds:
+            part = rows[rows["speed_mph"] == speed].sort_values(param)
+            axis.plot(part[param], part[column], "-o", ms=3.5, color=colours[speed], label=f"{speed:g} mph")
+        axis.set_ylabel(label)
+        axis.set_xlabel(x_label)
+        axis.grid(alpha=0.3)
+    axes[0].legend(loc="best", fontsize=8)
+    figure.suptitle(title)
+    return _save(figure, path)
+
+
 # Extension figures (the report of the sensitivity sweeps). Each takes an aggregated table with a
 # rate column and its `_low` / `_high` Wilson bounds (analysis.aggregate).
 

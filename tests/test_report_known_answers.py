@@ -290,3 +290,35 @@ def test_shares_are_pooled_rates_and_non_negative_means_stay_non_negative() -> N
     assert mean_ci([0.2, 9.0])[1] < 0.0 and row["follower_min_gap_m_low"] == 0.0
     assert row["lead_time_mean_s_low"] == pytest.approx(mean_ci([-2.0, 3.0])[1])
     assert row["lead_time_mean_s_low"] < 0.0
+
+
+def test_a_swept_scene_quantity_states_where_the_first_ttc_jumps_and_the_collisions(tmp_path) -> None:
+    """Planted: 30 and 60 mph x an inset 0, 0.3, 0.6, 0.7; V2V's first TTC 2.5 s below 0.65 and 8 s
+    above; no_v2v collides at 60 mph at every value and at 30 mph only at 0.7."""
+    rows, runs = [], {}
+    for speed in (30.0, 60.0):
+        for inset in (0.0, 0.3, 0.6, 0.7):
+            for strategy in ("v2v", "no_v2v"):
+                hit = strategy == "no_v2v" and (speed == 60.0 or inset == 0.7)
+                ttc = (8.0 if inset > 0.65 else 2.5) if strategy == "v2v" else 1.5
+                row = _paper_row(speed, strategy, 0, hit, first_ttc_s=ttc, detected_time_s=20.0 - ttc)
+                row["run_id"] = f"{speed:g}_{strategy}_{inset}"
+                rows.append(row)
+                runs[row["run_id"]] = {"scene": {"ped_wait_inset_m": inset}}
+    folder = tmp_path / "knife"
+    folder.mkdir()
+    write_summary(folder, rows)
+    grid = {
+        "scene.av_speed_mph": [30, 60],
+        "scene.ped_wait_inset_m": [0.0, 0.3, 0.6, 0.7],
+        "run.strategy": ["v2v", "no_v2v"],
+    }
+    manifest = {"sweep": "knife", "description": "planted", "replications": 1, "grid": grid, "runs": runs}
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    write_findings(folder)
+    assert _headlines(folder) == [
+        "knife, `v2v`, paper scene against ped_wait_inset_m: the first valid TTC changes most at 30 mph between 0.6 and 0.7 (2.50 -> 8.00 s); 60 mph between 0.6 and 0.7 (2.50 -> 8.00 s).",
+        "knife, `no_v2v`, paper scene against ped_wait_inset_m: collisions at 30 mph for ped_wait_inset_m 0.7; 60 mph at every tested value. With V2V: 0 collisions in 8 points.",
+    ]
+    text = (folder / "report.md").read_text()
+    assert "| 30 | 0.7 | 8.00 | 6.50 | 150 | 12.5 |" in text  # the lead: 18.5 - 12.0 s
