@@ -191,6 +191,47 @@ def scene_param_panels(rows: pd.DataFrame, param: str, path: Path, *, x_label: s
     return _save(figure, path)
 
 
+def warning_map(
+    points: pd.DataFrame,
+    boundary: pd.DataFrame,
+    path: Path,
+    *,
+    title: str,
+    marked: pd.DataFrame | None = None,
+    paper: pd.DataFrame | None = None,
+) -> Path:
+    """The no-V2V outcome over speed (x) and the AV's own warning time (y): each run a dot, its
+    colour the impact speed (a ring: no collision); `boundary` (speed_mph, warning_s) the line
+    below which even full braking cannot stop in time; `marked` runs of the default scene circled;
+    `paper` (speed_mph, warning_s, collision) the paper's PreScan runs. A run whose AV had its
+    first valid TTC only after the strike time is drawn at 0."""
+    figure = Figure(figsize=(9, 6))
+    axes = figure.add_subplot()
+    points = points.assign(warning_s=points["warning_s"].clip(lower=0.0))  # detected only after: at 0
+    hit = points[points["collision"].astype(bool)]
+    clear = points[~points["collision"].astype(bool)]
+    axes.scatter(clear["speed_mph"], clear["warning_s"], s=40, facecolors="none", edgecolors="tab:green",
+                 label="no collision")  # fmt: skip
+    top = max(1.0, float(points["impact_speed_mps"].max()))
+    dots = axes.scatter(hit["speed_mph"], hit["warning_s"], s=40, c=hit["impact_speed_mps"], cmap="Reds",
+                        vmin=0.0, vmax=top, label="collision")  # fmt: skip
+    figure.colorbar(dots, ax=axes, label="impact speed (m/s)")
+    line = boundary.sort_values("speed_mph")
+    axes.plot(line["speed_mph"], line["warning_s"], "k--", linewidth=1.0, label="full braking's limit v/2a")
+    if marked is not None and len(marked):
+        axes.scatter(marked["speed_mph"], marked["warning_s"], s=160, facecolors="none",
+                     edgecolors="tab:blue", linewidths=1.5, label="our default scene")  # fmt: skip
+    if paper is not None and len(paper):
+        axes.scatter(paper["speed_mph"], paper["warning_s"], marker="x", s=50, color="black",
+                     label="the paper's PreScan runs (first TTC)")  # fmt: skip
+    axes.set_xlabel("AV speed (mph)")
+    axes.set_ylabel("the AV's own warning before the unbraked strike (s)")
+    axes.set_title(title)
+    axes.grid(alpha=0.3)
+    axes.legend(loc="upper left", fontsize=8)
+    return _save(figure, path)
+
+
 # Extension figures (the report of the sensitivity sweeps). Each takes an aggregated table with a
 # rate column and its `_low` / `_high` Wilson bounds (analysis.aggregate).
 

@@ -322,3 +322,28 @@ def test_a_swept_scene_quantity_states_where_the_first_ttc_jumps_and_the_collisi
     ]
     text = (folder / "report.md").read_text()
     assert "| 30 | 0.7 | 8.00 | 6.50 | 150 | 12.5 |" in text  # the lead: 18.5 - 12.0 s
+
+
+def test_the_warning_time_map_states_each_speeds_bracket_against_full_braking(tmp_path) -> None:
+    """Planted: 20 and 60 mph x confirmation latency 0.1, 1.0 s; warnings 1.8/0.9 s at 20 mph (no
+    collision / collision) and 1.5/0.6 s at 60 mph (both collide); full braking at 9 m/s^2 needs
+    v/2a: 0.50 s at 20 mph, 1.49 s at 60 mph."""
+    rows, runs = [], {}
+    for speed, warnings in ((20.0, (1.8, 0.9)), (60.0, (1.5, 0.6))):
+        for latency, warning in zip((0.1, 1.0), warnings, strict=True):
+            hit = speed == 60.0 or latency == 1.0
+            row = _paper_row(speed, "no_v2v", 0, hit, detected_time_s=16.0 - warning)
+            row["run_id"] = f"{speed:g}_{latency}"
+            rows.append(row)
+            runs[row["run_id"]] = {"sensor": {"detection_latency_s": latency}}
+    folder = tmp_path / "map"
+    folder.mkdir()
+    write_summary(folder, rows)
+    grid = {"scene.av_speed_mph": [20, 60], "sensor.detection_latency_s": [0.1, 1.0]}
+    manifest = {"sweep": "map", "description": "planted", "replications": 1, "grid": grid, "runs": runs}
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    write_findings(folder)
+    assert _headlines(folder) == [
+        "map, `no_v2v`, paper scene, the AV's own warning time (strike time minus its first valid TTC) against the outcome: 20 mph a collision up to 0.90 s, none from 1.80 s (full braking needs 0.50 s); 60 mph a collision up to 1.50 s, at every tested warning (full braking needs 1.49 s)."
+    ]
+    assert (folder / "figures" / "map_warning_map.png").is_file()

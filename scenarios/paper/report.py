@@ -14,6 +14,7 @@ import pandas as pd
 from analysis import plots
 from analysis.aggregate import identical, one_run_per_point, wilson_ci
 from analysis.io import read_series, read_summary, series_path, write_text_atomic
+from analysis.paper_data import paper_table2
 from analysis.plots import figure7, speed_pressure, sweep_overview
 from analysis.report import (
     NAMES,
@@ -41,6 +42,7 @@ from analysis.report import (
 from analysis.table2 import TABLE2_INTRO, table2_frame, table2_markdown
 from scenarios.paper.measures import MEASURE_SET
 from v2v_controller.strategy import uses_v2v
+from v2v_controller.units import MPH_TO_MPS
 
 PAPER_FIGURES = ("fig7.png", "speed_pressure.png", "sweep_overview.png")
 """The paper's figures build_paper_outputs writes into an output folder, in the report's order."""
@@ -347,6 +349,88 @@ def _why(ok: pd.DataFrame, param: str, label: str) -> list[Block]:
 # Density x strategy ---------------------------------------------------------------------------------
 
 
+WARNING_KEY = "sensor.detection_latency_s"
+"""The swept key of the warning-time map: the sensor's confirmation latency moves the AV's own first
+detection, and so its warning, without moving anything else."""
+DEFAULT_LATENCY_S = 0.1  # sensor.detection_latency_s's default (v2v_controller.sensor.SensorConfig)
+
+
+def warning_rows(summary: pd.DataFrame) -> pd.DataFrame:
+    """The no-V2V runs: speed, the AV's own warning (strike time - first valid TTC; NaN if it never
+    had one), collision and impact speed (0 without a collision)."""
+    own = finished_runs(summary)
+    own = own[own["strategy"] == "no_v2v"]
+    return pd.DataFrame(
+        {
+            "speed_mph": own["speed_mph"].astype(float),
+            "warning_s": own["strike_time_s"].astype(float) - own["detected_time_s"].astype(float),
+            "collision": own["collision"].astype(bool),
+            "impact_speed_mps": own["impact_speed_mps"]
+            .astype(float)
+            .where(own["collision"].astype(bool), 0.0),
+            "latency_s": own[WARNING_KEY].astype(float) if WARNING_KEY in own else math.nan,
+        }
+    ).reset_index(drop=True)
+
+
+def warning_map_section(sweep: SweepData, figures: Path) -> Section:
+    """The no-V2V outcome over speed x the AV's own warning time, with full braking's limit
+    (a stop from v at braking.max_decel_mps2 needs v/2a of warning) and, per speed, the measured
+    bracket: the longest warning that still ended in a collision and the shortest that did not."""
+    section = Section(sweep.title)
+    section.blocks += failed_note(sweep)
+    rows = warning_rows(sweep.summary)
+    if rows.empty:
+        section.blocks.append(Para("No finished no-V2V runs."))
+        return section
+    decel = sweep.full_decel_mps2
+    speeds = sorted(rows["speed_mph"].unique())
+    boundary = pd.DataFrame(
+        {"speed_mph": speeds, "warning_s": [s * MPH_TO_MPS / (2.0 * decel) for s in speeds]}
+    )
+    table2 = paper_table2()
+    paper = pd.DataFrame(
+        {
+            "speed_mph": table2["speed_mph"],
+            "warning_s": table2["no_v2v_ttc_s"],
+            "collision": table2["no_v2v_collision"],
+        }
+    )
+    figure = plots.warning_map(
+        rows, boundary, sweep.figure(figures, "warning_map"),
+        title="Without V2V: outcome over speed x the AV's own warning time",
+        marked=rows[(rows["latency_s"] - DEFAULT_LATENCY_S).abs() < 1e-9], paper=paper,
+    )  # fmt: skip
+    brackets = []
+    table = []
+    for speed in speeds:
+        part = rows[rows["speed_mph"] == speed]
+        hit, clear = part[part["collision"]], part[~part["collision"]]
+        limit = speed * MPH_TO_MPS / (2.0 * decel)
+        longest_hit = float(hit["warning_s"].max()) if len(hit) else math.nan
+        shortest_clear = float(clear["warning_s"].min()) if len(clear) else math.nan
+        if hit.empty:
+            told = f"no collision down to {shortest_clear:.2f} s"
+        else:
+            told = f"a collision up to {longest_hit:.2f} s" + (
+                f", none from {shortest_clear:.2f} s" if len(clear) else ", at every tested warning"
+            )
+        brackets.append(f"{speed:g} mph {told} (full braking needs {limit:.2f} s)")
+        table.append({"speed (mph)": value_text(speed), "runs": len(part), "collisions": len(hit),
+                      "longest warning with a collision (s)": num(longest_hit),
+                      "shortest warning without (s)": num(shortest_clear), "full braking needs (s)": num(limit)})  # fmt: skip
+    section.headlines.append(
+        f"{sweep.name}, `no_v2v`, paper scene, the AV's own warning time (strike time minus its first valid TTC)"
+        f" against the outcome: {'; '.join(brackets)}."
+    )
+    section.blocks += [
+        Bullets(tuple(section.headlines)),
+        Image(figure, "Each no-V2V run: its speed and the AV's own warning (dot colour: impact speed; ring: no collision); dashed: the warning full braking needs, v/2a; circled: the default sensor (0.1 s confirmation); crosses: the paper's PreScan runs at their first TTC, a warning of practically zero; a run detected only after the strike time is drawn at 0."),
+        Table(pd.DataFrame(table)),
+    ]  # fmt: skip
+    return section
+
+
 def scene_rows(summary: pd.DataFrame, param: str) -> pd.DataFrame:
     """Per speed and value of `param` (one run each, or identical replications): V2V's first TTC
     and peak pressure, its lead (the no-V2V AV's detected time minus the V2V AV's), the no-V2V
@@ -482,6 +566,8 @@ def _analysis(sweep: SweepData, figures: Path) -> Section:
     params = [k for k in swept if k in ("latency_s", "loss_probability")]
     if len(params) == 1 and len(swept) == 1:
         return paper_sensitivity_section(sweep, params[0], figures)
+    if swept == [WARNING_KEY] and "no_v2v" in set(sweep.summary["strategy"]):
+        return warning_map_section(sweep, figures)
     if (
         len(swept) == 1
         and swept[0].startswith("scene.")
