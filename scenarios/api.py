@@ -133,7 +133,7 @@ def sweep(
             "command": "sweep",
             "sweep": spec.name,
             "description": spec.description,
-            "grid": {key: list(values) for key, values in spec.grid},
+            "grid": spec.grid_table(),
             "replications": spec.replications,
             "seed": base.run.seed,
             "base_config": base.to_dict(),

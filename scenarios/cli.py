@@ -461,7 +461,7 @@ _OPTION_KEYS = {"latency_s": "v2v.latency_s", "loss": "v2v.loss_probability", "s
 def _refuse_overridden(args: argparse.Namespace, spec: Any, tables: dict[str, Any] | None) -> None:
     """An option (or a key of --config's `tables`) that the sweep's grid sets would be silently
     ignored: refuse."""
-    grid_keys = {key for key, _ in spec.grid}
+    grid_keys = set(spec.grid_table())
     for option, key in _OPTION_KEYS.items():
         if getattr(args, option) is not None and key in grid_keys:
             flag = "--" + option.replace("_", "-")

@@ -14,6 +14,13 @@
     [grid.run]
     strategy = ["v2v", "no_v2v"]
 
+A dimension may set several keys together: under [grid.linked.NAME] each dotted key lists its
+values, all lists as long, and the i-th values go together (a vehicle's length and width, say):
+
+    [grid.linked.transmitter]
+    "scene.transmitter_length_m" = [5.14, 8.5]
+    "scene.transmitter_width_m" = [1.95, 2.5]
+
 Runs are ordered by grid point (the last dimension varies fastest), then replication. Replication 0
 keeps the configured seed (so a one-replication sweep has the run ids of single runs); replication
 k >= 1 uses a seed derived from it with numpy's SeedSequence, so replications are independent
@@ -48,15 +55,32 @@ MAX_RUNS = 1_000_000
 such as replications = 1000000000 must not fill the disk or the memory before anything runs."""
 
 
+GridKey = str | tuple[str, ...]
+"""A grid dimension's dotted key, or the keys of a linked dimension (each value then a tuple)."""
+
+
 @dataclass(frozen=True)
 class SweepSpec:
-    """A sweep: `base` configuration, `grid` ((dotted key, values), ...) and replications."""
+    """A sweep: `base` configuration, `grid` ((dotted key or linked keys, values), ...) and
+    replications."""
 
     name: str
     description: str
     base: RunConfig
-    grid: tuple[tuple[str, tuple[Any, ...]], ...]
+    grid: tuple[tuple[GridKey, tuple[Any, ...]], ...]
     replications: int = 1
+
+    def grid_table(self) -> dict[str, list[Any]]:
+        """Every swept key and its values, a linked dimension's keys each with its own list (as the
+        manifest records them)."""
+        table: dict[str, list[Any]] = {}
+        for key, values in self.grid:
+            if isinstance(key, tuple):
+                for i, one in enumerate(key):
+                    table[one] = [value[i] for value in values]
+            else:
+                table[key] = list(values)
+        return table
 
     @property
     def size(self) -> int:
@@ -90,8 +114,14 @@ class SweepSpec:
         """Every run's grid values and replication, in run order, one at a time."""
         keys = [key for key, _ in self.grid]
         for combo in itertools.product(*(values for _, values in self.grid)):
+            point: dict[str, Any] = {}
+            for key, value in zip(keys, combo, strict=True):
+                if isinstance(key, tuple):
+                    point.update(zip(key, value, strict=True))
+                else:
+                    point[key] = value
             for replication in range(self.replications):
-                yield {**dict(zip(keys, combo, strict=True)), "replication": replication}
+                yield {**point, "replication": replication}
 
     def iter_configs(self) -> Iterator[tuple[dict[str, Any], RunConfig]]:
         """Every run's (grid point, configuration), in run order, one at a time. Raises ConfigError
@@ -167,8 +197,11 @@ def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
         raise ConfigError(
             "grid", grid_tables, "must be tables of lists, e.g. [grid.scene] av_speed_mph = [...]"
         )
-    grid = []
+    grid: list[tuple[GridKey, tuple[Any, ...]]] = []
     for table, fields in grid_tables.items():
+        if table == "linked":
+            grid += _linked(fields, base, source)
+            continue
         if table not in TABLES:
             raise ConfigError(f"grid.{table}", fields, "unknown table; expected one of " + ", ".join(TABLES))
         if not isinstance(fields, dict):
@@ -188,6 +221,37 @@ def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
     # Each value was checked above against the base, naming its key; combinations are checked as
     # the runs are listed (a sweep may be too large to list here).
     return SweepSpec(name, description, base, tuple(grid), replications)
+
+
+def _linked(tables: Any, base: RunConfig, source: str) -> list[tuple[GridKey, tuple[Any, ...]]]:
+    """The linked dimensions of [grid.linked.NAME] tables (see the module)."""
+    if not isinstance(tables, dict):
+        raise ConfigError("grid.linked", tables, "must be tables of dotted keys and lists")
+    dimensions: list[tuple[GridKey, tuple[Any, ...]]] = []
+    for name, fields in tables.items():
+        where = f"grid.linked.{name}"
+        if not isinstance(fields, dict) or not fields:
+            raise ConfigError(
+                where, fields, 'must list dotted keys, e.g. "scene.transmitter_width_m" = [...]'
+            )
+        lengths = set()
+        for key, values in fields.items():
+            table, _, field = key.partition(".")
+            if table not in TABLES or not field:
+                raise ConfigError(f"{where}.{key}", values, "must be a dotted key of a table, e.g. scene.x")
+            if not isinstance(values, list) or not values:
+                raise ConfigError(f"{where}.{key}", values, "must be a non-empty list of values")
+            for value in values:
+                apply_overrides(base, {table: {field: value}}, source)  # each value checked, named
+            lengths.add(len(values))
+        if len(lengths) != 1:
+            raise ConfigError(where, sorted(lengths), "its lists must be as long as each other")
+        keys = tuple(fields)
+        rows = tuple(zip(*(fields[k] for k in keys), strict=True))
+        if len({repr(r) for r in rows}) != len(rows):
+            raise ConfigError(where, list(rows), "lists the same combination twice")
+        dimensions.append((keys, rows))
+    return dimensions
 
 
 def load_sweep(path: Path) -> SweepSpec:

@@ -80,3 +80,48 @@ def test_sweep_from_a_file_dry_run_then_run(tmp_path, capsys) -> None:
     summary = pd.read_csv(tmp_path / "out" / "summary.csv")
     assert sorted(summary["latency_s"]) == [0.1, 0.6] and (summary["strategy"] == "v2v").all()
     assert main(["sweep", str(tmp_path / "missing.toml"), "--dry-run"]) == 2
+
+
+def test_a_linked_dimension_sets_its_keys_together() -> None:
+    spec = parse_sweep(
+        {
+            "grid": {
+                "scene": {"av_speed_mph": [30, 60]},
+                "linked": {
+                    "body": {
+                        "scene.transmitter_length_m": [5.14, 8.5],
+                        "scene.transmitter_width_m": [1.95, 2.5],
+                    }
+                },
+            }
+        },
+        "linked.toml",
+    )
+    assert spec.size == 4
+    bodies = [
+        (c.scene.av_speed_mph, c.scene.transmitter_length_m, c.scene.transmitter_width_m)
+        for c in spec.configs()
+    ]
+    assert bodies == [(30.0, 5.14, 1.95), (30.0, 8.5, 2.5), (60.0, 5.14, 1.95), (60.0, 8.5, 2.5)]
+    assert spec.grid_table() == {
+        "scene.av_speed_mph": [30, 60],
+        "scene.transmitter_length_m": [5.14, 8.5],
+        "scene.transmitter_width_m": [1.95, 2.5],
+    }
+
+
+@pytest.mark.parametrize(
+    ("linked", "named"),
+    [
+        (
+            {"body": {"scene.transmitter_length_m": [5.14, 8.5], "scene.transmitter_width_m": [1.95]}},
+            "grid.linked.body",
+        ),
+        ({"body": {"nosuch.key": [1]}}, "grid.linked.body.nosuch.key"),
+        ({"body": {"scene.transmitter_width_m": [-1.0]}}, "scene.transmitter_width_m"),
+        ({"body": {"scene.transmitter_width_m": [2.0, 2.0]}}, "grid.linked.body"),
+    ],
+)
+def test_a_bad_linked_dimension_is_named(linked: dict, named: str) -> None:
+    with pytest.raises(ConfigError, match=named.replace(".", r"\.")):
+        parse_sweep({"grid": {"linked": linked}}, "bad.toml")
