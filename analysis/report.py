@@ -322,7 +322,7 @@ def _from_runs(summary: pd.DataFrame, manifest: dict[str, Any], key: str) -> lis
     values = []
     for run_id in summary["run_id"]:
         value = runs.get(run_id, {}).get(table, {}).get(name) if isinstance(runs.get(run_id), dict) else None
-        if isinstance(value, bool) or not isinstance(value, str | int | float):
+        if not isinstance(value, str | int | float):  # bool is an int: a switch (braking.enabled) too
             return None
         values.append(md_escape(value) if isinstance(value, str) else value)
     return values

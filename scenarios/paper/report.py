@@ -355,6 +355,105 @@ detection, and so its warning, without moving anything else."""
 DEFAULT_LATENCY_S = 0.1  # sensor.detection_latency_s's default (v2v_controller.sensor.SensorConfig)
 
 
+BRAKING_KEY = "braking.enabled"
+"""A sweep that runs each placement with the AV's braking off too is a worst-case search: the
+braking-off run checks that an unbraked AV strikes the pedestrian there."""
+
+
+def worst_rows(sweep: SweepData) -> tuple[pd.DataFrame, list[str]]:
+    """Per speed and placement (every swept key but speed, strategy and braking): whether the
+    unbraked AV struck, the AV's own warning without V2V, and both strategies' outcomes."""
+    ok = finished_runs(sweep.summary)
+    keys = [k for k in sweep.grid if k not in ("speed_mph", "strategy", BRAKING_KEY)]
+    point = ["speed_mph", *keys]
+    braking = ok[BRAKING_KEY].astype(bool)
+    unbraked = ok[~braking][[*point, "collision"]].rename(columns={"collision": "struck"})
+    own = ok[braking & (ok["strategy"] == "no_v2v")]
+    v2v = ok[braking & (ok["strategy"] == "v2v")]
+    own = own.assign(warning_s=own["strike_time_s"] - own["detected_time_s"])[
+        [*point, "warning_s", "collision", "impact_speed_mps", "detected_time_s"]
+    ]
+    both = own.merge(unbraked, on=point).merge(
+        v2v[[*point, "collision", "first_ttc_s", "detected_time_s", "max_pressure_bar"]], on=point,
+        how="left", suffixes=("", "_v2v"),
+    )  # fmt: skip
+    both["lead_s"] = both["detected_time_s"] - both["detected_time_s_v2v"]
+    return both.sort_values(point, kind="mergesort").reset_index(drop=True), keys
+
+
+def _placement(row: pd.Series, keys: list[str]) -> str:
+    return ", ".join(f"{k.split('.', 1)[1]} {value_text(row[k])}" for k in keys)
+
+
+def worst_case_section(sweep: SweepData) -> Section:
+    """The worst-case search: per speed, among the searched placements where an unbraked AV strikes
+    the pedestrian, the one that leaves the AV's own sensor the least warning, and what each
+    strategy does there."""
+    section = Section(sweep.title)
+    section.blocks += failed_note(sweep)
+    rows, keys = worst_rows(sweep)
+    if rows.empty:
+        section.blocks.append(Para("No finished runs with all three of no_v2v, v2v and braking off."))
+        return section
+    valid = rows[rows["struck"].astype(bool)]
+    picked = []
+    for speed in sorted(rows["speed_mph"].unique()):
+        part = valid[valid["speed_mph"] == speed]
+        if part.empty:
+            continue
+        picked.append(part.loc[part["warning_s"].idxmin()])
+    worst = pd.DataFrame(picked)
+    searched = rows.groupby("speed_mph").size()
+    struck = valid.groupby("speed_mph").size()
+    own_hits = worst[worst["collision"].astype(bool)]
+    v2v_hits = worst[worst["collision_v2v"].astype(bool)]
+    section.headlines += [
+        f"{sweep.name}, `no_v2v`, paper scene, worst case of {int(searched.max())} placements searched per speed"
+        f" (those where an unbraked AV strikes: {int(struck.min())}-{int(struck.max())}): the least own warning is "
+        + "; ".join(
+            f"{r.speed_mph:g} mph {r.warning_s:.2f} s"
+            + (f" (a collision at {r.impact_speed_mps:.1f} m/s)" if r.collision else " (no collision)")
+            for r in worst.itertuples()
+        )
+        + f"; collisions at {speeds_text(own_hits['speed_mph'].tolist()) or 'no'} mph.",
+        f"{sweep.name}, `v2v`, paper scene, in each speed's worst placement: "
+        + (
+            "no collision at any speed"
+            if v2v_hits.empty
+            else f"collisions at {speeds_text(v2v_hits['speed_mph'].tolist())} mph"
+        )
+        + f"; first valid TTC {worst['first_ttc_s'].min():.2f}-{worst['first_ttc_s'].max():.2f} s, lead over the"
+        f" AV's own sensor {worst['lead_s'].min():.2f}-{worst['lead_s'].max():.2f} s.",
+    ]
+    table = pd.DataFrame(
+        {
+            "speed (mph)": worst["speed_mph"].map(value_text),
+            "worst placement": [_placement(r, keys) for _, r in worst.iterrows()],
+            "own warning (s)": worst["warning_s"].map(lambda v: num(v)),
+            "no-V2V outcome": [
+                f"collision, {r.impact_speed_mps:.1f} m/s" if r.collision else "no collision"
+                for r in worst.itertuples()
+            ],
+            "V2V outcome": ["collision" if r.collision_v2v else "no collision" for r in worst.itertuples()],
+            "V2V first TTC (s)": worst["first_ttc_s"].map(lambda v: num(v)),
+            "V2V lead (s)": worst["lead_s"].map(lambda v: num(v)),
+            "placements struck unbraked": [
+                f"{int(struck[s])} of {int(searched[s])}" for s in worst["speed_mph"]
+            ],
+        }
+    )
+    section.blocks += [
+        Bullets(tuple(section.headlines)),
+        Para(
+            "Searched: every combination of "
+            + "; ".join(f"`{k}` {', '.join(value_text(v) for v in sweep.grid[k])}" for k in keys)
+            + "; a placement counts only if the run with the AV's braking off struck the pedestrian."
+        ),
+        Table(table),
+    ]  # fmt: skip
+    return section
+
+
 def warning_rows(summary: pd.DataFrame) -> pd.DataFrame:
     """The no-V2V runs: speed, the AV's own warning (strike time - first valid TTC; NaN if it never
     had one), collision and impact speed (0 without a collision)."""
@@ -566,6 +665,8 @@ def _analysis(sweep: SweepData, figures: Path) -> Section:
     params = [k for k in swept if k in ("latency_s", "loss_probability")]
     if len(params) == 1 and len(swept) == 1:
         return paper_sensitivity_section(sweep, params[0], figures)
+    if BRAKING_KEY in swept and {True, False} <= set(sweep.grid[BRAKING_KEY]):
+        return worst_case_section(sweep)
     if swept == [WARNING_KEY] and "no_v2v" in set(sweep.summary["strategy"]):
         return warning_map_section(sweep, figures)
     if (
