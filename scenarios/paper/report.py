@@ -442,8 +442,23 @@ def worst_case_section(sweep: SweepData) -> Section:
             ],
         }
     )
+    bounds = []
+    for key in keys:
+        values = [v for v in sweep.grid[key] if isinstance(v, int | float)]
+        if not values:
+            continue
+        at = sorted({value_text(v) for v in worst[key] if v in (min(values), max(values))})
+        if at:
+            bounds.append(
+                f"`{key}` at {', '.join(at)} (searched {value_text(min(values))} to {value_text(max(values))})"
+            )
     section.blocks += [
         Bullets(tuple(section.headlines)),
+        Para(
+            ("The worst placements sit at the edge of the searched space in " + "; ".join(bounds) + ": a wider"
+             " space could leave less warning there; the search supports 'worst' only within these bounds.")
+            if bounds else "Every worst placement lies inside the searched space."
+        ),
         Para(
             "Searched: every combination of "
             + "; ".join(f"`{k}` {', '.join(value_text(v) for v in sweep.grid[k])}" for k in keys)
