@@ -97,6 +97,7 @@ def speed_pressure(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float
     figure = Figure(figsize=(10, 8))
     axes = figure.subplots(3, 1, sharex=True)
     start = np.inf
+    collided = False
     for strategy, series in series_by_strategy.items():
         valid = series[series["ttc_s"] < NO_TTC_S]
         if not valid.empty:
@@ -115,6 +116,7 @@ def speed_pressure(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float
             series["t_s"], -series["av_accel_mps2"], looks(strategy).line_style, color=looks(strategy).colour
         )
         contact = series[series["contact"]]
+        collided = collided or not contact.empty
         for axis in axes:
             if not contact.empty:
                 axis.axvline(
@@ -129,7 +131,9 @@ def speed_pressure(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float
     axes[2].set_ylabel("deceleration (m/s²)")
     axes[2].set_xlabel("time (s)")
     axes[0].legend(loc="best")
-    axes[0].set_title(f"AV speed and braking at {speed_mph:g} mph (dotted vertical: collision)")
+    # The title promises the collision line only where one is drawn.
+    told = " (dotted vertical: collision)" if collided else " (no collision)"
+    axes[0].set_title(f"AV speed and braking at {speed_mph:g} mph{told}")
     return _save(figure, path)
 
 
