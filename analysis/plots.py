@@ -208,10 +208,11 @@ def warning_map(
     colour the impact speed (a ring: no collision); `boundary` (speed_mph, warning_s) the line
     below which even full braking cannot stop in time; `marked` runs of the default scene circled;
     `paper` (speed_mph, warning_s, collision) the paper's PreScan runs. A run whose AV had its
-    first valid TTC only after the strike time is drawn at 0."""
+    first valid TTC only after the strike time, or never, is drawn at 0."""
     figure = Figure(figsize=(9, 6))
     axes = figure.add_subplot()
-    points = points.assign(warning_s=points["warning_s"].clip(lower=0.0))  # detected only after: at 0
+    # Detected only after the strike time, or never: no own warning, drawn at 0.
+    points = points.assign(warning_s=points["warning_s"].fillna(0.0).clip(lower=0.0))
     hit = points[points["collision"].astype(bool)]
     clear = points[~points["collision"].astype(bool)]
     axes.scatter(clear["speed_mph"], clear["warning_s"], s=40, facecolors="none", edgecolors="tab:green",

@@ -62,8 +62,10 @@ class SceneConfig:
       (1: both lanes flow alike) and brakes, by SUMO's own model, at up to transmitter_decel_mps2
       (4.5 m/s^2, SUMO's default car decel).
     - Pedestrian: 4 ft/s = 1.2192 m/s (paper); body 0.215 m x 0.478 m (SUMO's person defaults).
-    - ped_wait_inset_m = 0.05: the pedestrian waits in the outside lane with its whole body inside the
-      line of the transmitter's right side (this far in), i.e. in front of where the transmitter stops.
+    - ped_wait_inset_m = 0.05: the pedestrian waits in the outside lane inside the line of the
+      transmitter's right side, its centre this far plus half its width (ped_width_m / 2) in (facing
+      north, its 0.215 m deep body's edge is then 0.18 m in), i.e. in front of where the
+      transmitter stops.
       There SUMO's cars yield to it (measured: they ignore a pedestrian standing on the kerb line), and
       the stopped transmitter hides it from the lane behind at any distance. Waiting nearer the kerb,
       it would be seen along the transmitter's right side from far behind (from 83 m and more in this

@@ -352,15 +352,17 @@ def test_the_warning_time_map_states_each_speeds_bracket_against_full_braking(tm
 def test_the_worst_case_search_picks_the_least_warning_among_placements_that_strike(tmp_path) -> None:
     """Planted: 30 and 60 mph x strike_lateral_m -0.3, 0; each placement run as no_v2v, v2v and with
     braking off. At 30 mph the -0.3 placement leaves less warning (0.8 s) but its unbraked run
-    misses the pedestrian, so the worst valid one is 0 (1.6 s, no collision); at 60 mph -0.3 strikes
-    unbraked and leaves 1.2 s (a collision at 9.5 m/s)."""
+    touches the pedestrian only 0.5 s after the strike time (the pedestrian walked into its side),
+    so the worst valid one is 0 (1.6 s, no collision); at 60 mph -0.3 strikes unbraked with the AV's
+    front (at the strike time) and leaves 1.2 s (a collision at 9.5 m/s)."""
     rows, runs = [], {}
     warnings = {(30.0, -0.3): 0.8, (30.0, 0.0): 1.6, (60.0, -0.3): 1.2, (60.0, 0.0): 1.5}
     for (speed, lateral), warning in warnings.items():
         for strategy, braking in (("no_v2v", True), ("v2v", True), ("no_v2v", False)):
             if not braking:
-                hit = not (speed == 30.0 and lateral == -0.3)
-                values = {}
+                hit = True
+                side = speed == 30.0 and lateral == -0.3
+                values = {"collision_time_s": 16.5 if side else 16.0}
             elif strategy == "no_v2v":
                 hit = speed == 60.0 and lateral == -0.3
                 values = {"detected_time_s": 16.0 - warning, "impact_speed_mps": 9.5 if hit else math.nan}
@@ -379,7 +381,7 @@ def test_the_worst_case_search_picks_the_least_warning_among_placements_that_str
     (folder / "manifest.json").write_text(json.dumps(manifest))
     write_findings(folder)
     assert _headlines(folder) == [
-        "worst, `no_v2v`, paper scene, worst case of 2 placements searched per speed (those where an unbraked AV strikes: 1-2): the least own warning is 30 mph 1.60 s (no collision); 60 mph 1.20 s (a collision at 9.5 m/s); collisions at 60 mph.",
+        "worst, `no_v2v`, paper scene, worst case of 2 placements searched per speed (those where an unbraked AV's front strikes: 1-2): the least own warning is 30 mph 1.60 s (no collision); 60 mph 1.20 s (a collision at 9.5 m/s); collisions at 60 mph.",
         "worst, `v2v`, paper scene, in each speed's worst placement: no collision at any speed; first valid TTC 4.00-4.00 s, lead over the AV's own sensor 2.40-2.80 s.",
     ]
     text = (folder / "report.md").read_text()

@@ -42,7 +42,7 @@ from analysis.report import (
 from analysis.table2 import TABLE2_INTRO, table2_frame, table2_markdown
 from scenarios.paper.measures import MEASURE_SET
 from v2v_controller.strategy import uses_v2v
-from v2v_controller.units import MPH_TO_MPS
+from v2v_controller.units import MPH_TO_MPS, PED_WIDTH_M
 
 PAPER_FIGURES = ("fig7.png", "speed_pressure.png", "sweep_overview.png")
 """The paper's figures build_paper_outputs writes into an output folder, in the report's order."""
@@ -357,7 +357,12 @@ DEFAULT_LATENCY_S = 0.1  # sensor.detection_latency_s's default (v2v_controller.
 
 BRAKING_KEY = "braking.enabled"
 """A sweep that runs each placement with the AV's braking off too is a worst-case search: the
-braking-off run checks that an unbraked AV strikes the pedestrian there."""
+braking-off run checks that an unbraked AV strikes the pedestrian there with its front."""
+FRONT_STRIKE_SLACK_S = 0.02
+"""A front strike: the braking-off run's first contact no later than the strike time plus the time
+the front bumper takes to pass the pedestrian's half body along the road (its width: it walks
+across) and one step. Later, the pedestrian walked into the AV's side or rear: no strike by the
+unbraked AV's front, and no valid placement."""
 
 
 def worst_rows(sweep: SweepData) -> tuple[pd.DataFrame, list[str]]:
@@ -367,7 +372,15 @@ def worst_rows(sweep: SweepData) -> tuple[pd.DataFrame, list[str]]:
     keys = [k for k in sweep.grid if k not in ("speed_mph", "strategy", BRAKING_KEY)]
     point = ["speed_mph", *keys]
     braking = ok[BRAKING_KEY].astype(bool)
-    unbraked = ok[~braking][[*point, "collision"]].rename(columns={"collision": "struck"})
+    unbraked = ok[~braking]
+    front_by_s = (
+        unbraked["strike_time_s"]
+        + PED_WIDTH_M / 2.0 / (unbraked["speed_mph"].astype(float) * MPH_TO_MPS)
+        + FRONT_STRIKE_SLACK_S
+    )
+    unbraked = unbraked.assign(
+        struck=unbraked["collision"].astype(bool) & (unbraked["collision_time_s"] <= front_by_s + 1e-9)
+    )[[*point, "struck"]]
     own = ok[braking & (ok["strategy"] == "no_v2v")]
     v2v = ok[braking & (ok["strategy"] == "v2v")]
     own = own.assign(warning_s=own["strike_time_s"] - own["detected_time_s"])[
@@ -409,7 +422,7 @@ def worst_case_section(sweep: SweepData) -> Section:
     v2v_hits = worst[worst["collision_v2v"].astype(bool)]
     section.headlines += [
         f"{sweep.name}, `no_v2v`, paper scene, worst case of {int(searched.max())} placements searched per speed"
-        f" (those where an unbraked AV strikes: {int(struck.min())}-{int(struck.max())}): the least own warning is "
+        f" (those where an unbraked AV's front strikes: {int(struck.min())}-{int(struck.max())}): the least own warning is "
         + "; ".join(
             f"{r.speed_mph:g} mph {r.warning_s:.2f} s"
             + (f" (a collision at {r.impact_speed_mps:.1f} m/s)" if r.collision else " (no collision)")
@@ -462,7 +475,9 @@ def worst_case_section(sweep: SweepData) -> Section:
         Para(
             "Searched: every combination of "
             + "; ".join(f"`{k}` {', '.join(value_text(v) for v in sweep.grid[k])}" for k in keys)
-            + "; a placement counts only if the run with the AV's braking off struck the pedestrian."
+            + "; a placement counts only if, with the AV's braking off, its front struck the pedestrian"
+            " (not the pedestrian walking into its side or rear). The worst value of a dimension is only as"
+            " fine as its grid: between two grid values a placement may leave a little less."
         ),
         Table(table),
     ]  # fmt: skip
@@ -539,7 +554,7 @@ def warning_map_section(sweep: SweepData, figures: Path) -> Section:
     )
     section.blocks += [
         Bullets(tuple(section.headlines)),
-        Image(figure, "Each no-V2V run: its speed and the AV's own warning (dot colour: impact speed; ring: no collision); dashed: the warning full braking needs, v/2a; circled: the default sensor (0.1 s confirmation); crosses: the paper's PreScan runs at their first TTC, a warning of practically zero; a run detected only after the strike time is drawn at 0."),
+        Image(figure, "Each no-V2V run: its speed and the AV's own warning (dot colour: impact speed; ring: no collision); dashed: the warning full braking needs, v/2a; circled: the default sensor (0.1 s confirmation); crosses: the paper's PreScan runs at their first TTC, a warning of practically zero; a run detected only after the strike time, or never, is drawn at 0."),
         Table(pd.DataFrame(table)),
     ]  # fmt: skip
     return section

@@ -138,7 +138,9 @@ def paper_timeline(config: RunConfig, geometry: RoadGeometry) -> PaperTimeline:
         # braking at yield_decel_mps2 from the moment its yielding model starts (the last moment
         # that comfortable rate still stops it: v^2 / 2b before its stop).
         kerb_y = geometry.crossing_south_y_m
-        steps_out = walk_time + (kerb_y - scene.ped_width_m / 2.0 - wait_y) / scene.ped_speed_mps
+        # It walks north, so its body's extent along y is its length (SUMO's person is ped_length_m
+        # along its heading).
+        steps_out = walk_time + (kerb_y - scene.ped_length_m / 2.0 - wait_y) / scene.ped_speed_mps
         rest_time = steps_out - scene.transmitter_settle_s
         brake_time = rest_time - v_tx / scene.yield_decel_mps2
         tx_start_x = stop_x - v_tx * v_tx / (2.0 * scene.yield_decel_mps2) - v_tx * brake_time
