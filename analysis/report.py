@@ -442,6 +442,12 @@ def failed_note(sweep: SweepData) -> list[Block]:
     ]
 
 
+def numeric(values: Sequence[Any]) -> bool:
+    """Whether a swept key's values are all numbers (not switches): a quantity a rate or a line
+    can be drawn against."""
+    return all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+
+
 def strategies_in(frame: pd.DataFrame) -> list[str]:
     """The strategies present, in the report's order (registered ones first)."""
     present = set(frame["strategy"])

@@ -82,6 +82,16 @@ class AlwaysInControl:
             sim.set_speed(av_id, outcome.decisions[av_id].cmd_speed_mps)
 
 
+class NoHandover:
+    """No vehicle changes hands: SUMO drives them all (SUMO alone, for benchmarks)."""
+
+    def start(self, sim: SumoSession, time_s: float) -> None:
+        pass
+
+    def apply(self, sim: SumoSession, snapshot: WorldSnapshot, outcome: StepOutcome) -> None:
+        pass
+
+
 @dataclass
 class Combined:
     """Several hand-over policies, each for its own vehicles, applied in order."""

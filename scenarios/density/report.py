@@ -29,6 +29,7 @@ from analysis.report import (
     md_unescape,
     mean_text,
     num,
+    numeric,
     pct,
     quantity_text,
     rate_text,
@@ -423,11 +424,6 @@ def _analysis(sweep: SweepData, figures: Path) -> Section:
     swept = [k for k in sweep.grid if k not in ("speed_mph", "strategy")]
     if not swept and "strategy" in sweep.grid:
         return strategy_section(sweep, figures)
-    if len(swept) == 1 and not sweep.unknown_keys and _numeric(sweep.grid[swept[0]]):
+    if len(swept) == 1 and not sweep.unknown_keys and numeric(sweep.grid[swept[0]]):
         return density_param_section(sweep, swept[0], figures)
     return generic_section(sweep, _grid_table)
-
-
-def _numeric(values: list[object]) -> bool:
-    """Whether a swept key's values are numbers (a rate against them can be drawn and stated)."""
-    return all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)

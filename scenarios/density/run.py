@@ -35,7 +35,7 @@ from scenarios.density.plan import (
 )
 from scenarios.density.summary import summary_row
 from scenarios.family import RunResult, controller_side
-from scenarios.loop import ControlWhileBraking, StepTimer, run_loop
+from scenarios.loop import ControlWhileBraking, NoHandover, StepTimer, run_loop
 from scenarios.sumo_adapter import FOLLOWING_SPEED_MODE, Backend, SumoOptions, SumoSession
 from scenarios.trajectories import TrajectoryRecorder
 from sumo_net import build_network, read_geometry
@@ -248,7 +248,6 @@ def run_sumo_alone(
     baseline a benchmark compares the co-simulation with. Returns the steps taken."""
     scene = _scene(config, cache_dir)
     hooks = _DensitySteps(config, scene.geometry, scene.plan, _metrics(config, scene), None)
-    idle = ControlWhileBraking(scene.cosim, FOLLOWING_SPEED_MODE, False, 0.0)  # never applied: no decisions
     routes = density_routes_xml(scene.plan, scene.geometry)
     with SumoSession(scene.net_path, routes, scene.options, backend) as sim:
         sim.prune_arrivals()
@@ -256,7 +255,7 @@ def run_sumo_alone(
             sim,
             None,
             hooks,
-            idle,
+            NoHandover(),
             step_s=config.run.step_length_s,
             until_s=config.density.duration_s,
             timer=timer,

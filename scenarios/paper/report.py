@@ -30,6 +30,7 @@ from analysis.report import (
     finished_runs,
     generic_section,
     num,
+    numeric,
     pct,
     pick_speed,
     quantity_text,
@@ -702,7 +703,7 @@ def _analysis(sweep: SweepData, figures: Path) -> Section:
     if (
         len(swept) == 1
         and swept[0].startswith("scene.")
-        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in sweep.grid[swept[0]])
+        and numeric(sweep.grid[swept[0]])
         and {"v2v", "no_v2v"} <= set(sweep.summary["strategy"])
     ):
         return scene_param_section(sweep, swept[0], figures)
