@@ -9,6 +9,9 @@ is estimated far more tightly than two independent rates allow.
   against c at one half).
 - `paired_bootstrap_difference`: the difference of two pooled rates (events / trials) with a 95 %
   percentile interval from resampling matched runs (seeds), both strategies together.
+- `paired_difference_bounds`: the same difference with an interval valid unconditionally
+  (Bonferroni over the two discordant shares' exact intervals), which says whether the difference
+  is bounded; `pilot_discordance` and `pairs_for_width` size a sweep from a pilot to a width.
 - `newcombe_interval`: the interval of the same difference if the two were independent (Newcombe's
   hybrid score method from Wilson intervals), for comparison.
 - `minimum_detectable_difference`: the smallest true difference a test at this size detects with
@@ -139,15 +142,27 @@ def minimum_detectable_difference(interval: Difference) -> float:
 
 
 def _binomial_cdf(k: int, n: int, p: float) -> float:
-    """P(X <= k) for X ~ Binomial(n, p)."""
-    return sum(math.comb(n, i) * p**i * (1.0 - p) ** (n - i) for i in range(k + 1))
+    """P(X <= k) for X ~ Binomial(n, p), its terms summed in log space (math.comb(n, i) overflows
+    a float from n ~ 1,030 at i = n / 2)."""
+    if k < 0:
+        return 0.0
+    if k >= n or p <= 0.0:
+        return 1.0
+    if p >= 1.0:
+        return 0.0
+    log_p, log_q, log_n = math.log(p), math.log1p(-p), math.lgamma(n + 1)
+    return min(1.0, sum(
+        math.exp(log_n - math.lgamma(i + 1) - math.lgamma(n - i + 1) + i * log_p + (n - i) * log_q)
+        for i in range(k + 1)
+    ))  # fmt: skip
 
 
-def clopper_pearson(successes: int, trials: int) -> tuple[float, float]:
-    """The exact 95 % (Clopper-Pearson) interval of a binomial proportion, by bisection on the
-    binomial tails (2.5 % each side)."""
+def clopper_pearson(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """The exact (Clopper-Pearson) interval of a binomial proportion at `confidence` (95 %: 2.5 %
+    each side), by bisection on the binomial tails."""
     if trials == 0:
         return math.nan, math.nan
+    tail = (1.0 - confidence) / 2.0
 
     def solve(target: float, k: int) -> float:
         lo, hi = 0.0, 1.0
@@ -159,9 +174,58 @@ def clopper_pearson(successes: int, trials: int) -> tuple[float, float]:
                 hi = mid
         return 0.5 * (lo + hi)
 
-    low = 0.0 if successes == 0 else solve(0.975, successes - 1)
-    high = 1.0 if successes == trials else solve(0.025, successes)
+    low = 0.0 if successes == 0 else solve(1.0 - tail, successes - 1)
+    high = 1.0 if successes == trials else solve(tail, successes)
     return low, high
+
+
+def paired_difference_bounds(b: int, c: int, n: int) -> Difference:
+    """The difference of paired proportions (b - c) / n with a 95 % interval that holds whatever
+    the discordance (unlike `mcnemar_difference`, which conditions on it): the two discordant
+    shares p_b and p_c each get a Clopper-Pearson interval at 97.5 %, and by Bonferroni both hold
+    together with at least 95 %, so p_b - p_c lies in [low_b - high_c, high_b - low_c]. With no
+    discordant pair it is [-(1 - 0.0125^(1/n)), +(1 - 0.0125^(1/n))]: how far apart strategies
+    that never disagreed in n pairs can still be. Conservative by construction (coverage >= 95 %)."""
+    if n == 0:
+        return Difference(math.nan, math.nan, math.nan)
+    low_b, high_b = clopper_pearson(b, n, 0.975)
+    low_c, high_c = clopper_pearson(c, n, 0.975)
+    return Difference((b - c) / n, low_b - high_c, high_b - low_c)
+
+
+def pilot_discordance(b: int, c: int, n: int) -> tuple[float, float]:
+    """Planning values of the two discordant shares from a pilot's b and c of n pairs: (x + 1/2) /
+    (n + 1), the Jeffreys prior's posterior mean, so a pilot that saw no discordant pair still plans
+    for some."""
+    if n < 0 or b < 0 or c < 0 or b + c > n:
+        raise ValueError(f"pilot_discordance: need 0 <= b + c <= n, got b={b}, c={c}, n={n}")
+    return (b + 0.5) / (n + 1.0), (c + 0.5) / (n + 1.0)
+
+
+def pairs_for_width(p_b: float, p_c: float, width: float, *, max_pairs: int = 10_000_000) -> int:
+    """The fewest pairs n at which `paired_difference_bounds` at the expected counts (n p_b, n p_c,
+    rounded) is at most `width` wide; the width falls with n, found by doubling then bisection.
+    `max_pairs` if even that many do not suffice."""
+    if not (0.0 <= p_b <= 1.0 and 0.0 <= p_c <= 1.0 and p_b + p_c <= 1.0) or not width > 0.0:
+        raise ValueError(f"pairs_for_width: need shares in [0, 1] and width > 0, got {p_b}, {p_c}, {width}")
+
+    def wide(n: int) -> bool:
+        d = paired_difference_bounds(round(n * p_b), round(n * p_c), n)
+        return d.high - d.low > width
+
+    high = 16
+    while wide(high):
+        if high >= max_pairs:
+            return max_pairs
+        high = min(2 * high, max_pairs)
+    low = high // 2
+    while high - low > 1:
+        mid = (low + high) // 2
+        if wide(mid):
+            low = mid
+        else:
+            high = mid
+    return high
 
 
 def mcnemar_difference(b: int, c: int, n: int) -> Difference:

@@ -149,3 +149,68 @@ def test_one_discordant_pair_resolves_nothing() -> None:
 def test_no_units_on_either_side_are_no_pairs() -> None:
     empty = pd.DataFrame({"k": pd.Series([], dtype="string[pyarrow]"), "hit": pd.Series([], dtype=bool)})
     assert pair_outcomes(empty, empty, ["k"], "hit") == (0, 0, 0, 0, 0)
+
+
+def test_binomial_tails_hold_where_the_binomial_coefficient_overflows() -> None:
+    """math.comb(3000, 1500) is ~1e901, past a float: the log-space sum still gives the tail. The
+    median of Binomial(3000, 1/2) has P(X <= 1499) = (1 - P(X = 1500)) / 2, P(X = 1500) =
+    C(3000, 1500) / 2^3000 ~ sqrt(2 / (pi 3000)) = 0.014567 (Stirling)."""
+    from analysis.paired import _binomial_cdf
+
+    stirling = (1 - math.sqrt(2 / (math.pi * 3000))) / 2
+    assert _binomial_cdf(1499, 3000, 0.5) == pytest.approx(stirling, rel=1e-4)
+    assert _binomial_cdf(-1, 10, 0.3) == 0.0 and _binomial_cdf(10, 10, 0.3) == 1.0
+    assert _binomial_cdf(0, 10, 0.3) == pytest.approx(0.7**10)
+
+
+def test_valid_paired_bounds_known_values() -> None:
+    """Bonferroni over two Clopper-Pearson intervals at 97.5 %: values from scipy.stats.beta's
+    quantiles (Beta(x, n - x + 1) at 1.25 %, Beta(x + 1, n - x) at 98.75 %), computed apart; with no
+    discordant pair the closed form 1 - 0.0125^(1/n)."""
+    from analysis.paired import paired_difference_bounds
+
+    for (b, c, n), (low, high) in {
+        (1, 4, 18): (-0.5091325791156348, 0.25378484400738555),
+        (0, 2, 18): (-0.3808803717442085, 0.20657060240561265),
+        (1, 0, 1169): (-0.0037307485910467284, 0.0054459022322148835),
+        (12, 3, 2000): (-0.002057223482268232, 0.010924220708166954),
+    }.items():
+        d = paired_difference_bounds(b, c, n)
+        assert d.difference == pytest.approx((b - c) / n)
+        assert (d.low, d.high) == pytest.approx((low, high), abs=1e-9)
+    edge = 1 - 0.0125 ** (1 / 1000)
+    assert paired_difference_bounds(0, 0, 1000) == pytest.approx((0.0, -edge, edge), abs=1e-12)
+    assert all(math.isnan(x) for x in paired_difference_bounds(0, 0, 0))
+
+
+def test_valid_paired_bounds_cover_a_planted_difference() -> None:
+    """Coverage, planted: p_b = 0.4 %, p_c = 0.1 % (a true difference of +0.3 points) over 1,500
+    pairs, 400 simulated sweeps: the bounds hold in at least 95 % of them (they are conservative);
+    the conditional exact interval, given as a contrast, is not built to."""
+    from analysis.paired import paired_difference_bounds
+
+    rng = np.random.default_rng(15)
+    draws = rng.multinomial(1500, [0.004, 0.001, 0.995], size=400)
+    covered = [
+        (d := paired_difference_bounds(int(b), int(c), 1500)).low <= 0.003 <= d.high for b, c, _ in draws
+    ]
+    assert np.mean(covered) >= 0.95
+
+
+def test_pilot_sizing_to_a_width() -> None:
+    """Jeffreys planning values (x + 1/2) / (n + 1); the fewest pairs whose bounds at the expected
+    counts are at most the width: with no discordance at all, 1 - 0.0125^(1/n) <= 0.25 points
+    needs n >= ln 0.0125 / ln 0.9975 = 1750.7, so 1,751."""
+    from analysis.paired import paired_difference_bounds, pairs_for_width, pilot_discordance
+
+    assert pilot_discordance(1, 0, 1169) == pytest.approx((1.5 / 1170, 0.5 / 1170))
+    with pytest.raises(ValueError):
+        pilot_discordance(3, 0, 2)
+    assert pairs_for_width(0.0, 0.0, 0.005) == 1751
+    p_b, p_c = pilot_discordance(0, 0, 1169)
+    n = pairs_for_width(p_b, p_c, 0.005)
+    at = paired_difference_bounds(round(n * p_b), round(n * p_c), n)
+    before = paired_difference_bounds(round((n - 1) * p_b), round((n - 1) * p_c), n - 1)
+    assert at.high - at.low <= 0.005 < before.high - before.low
+    with pytest.raises(ValueError):
+        pairs_for_width(0.5, 0.6, 0.005)
