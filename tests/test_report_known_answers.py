@@ -224,7 +224,7 @@ def test_density_strategies_are_compared_speed_by_speed(tmp_path) -> None:
         "Random traffic, AV-pedestrian collisions per encounter, paired on 8 runs matched by seed, `v2v` minus"
         " `no_v2v`, all speeds pooled: the rates differ by -16.7 points [-16.7, -16.7] (bootstrap over the"
         " matched runs, within each speed), [-24.3, -10.3] were the two independent; not decided: the"
-        " encounter pairing needs every matched run's event table."
+        " pairing by planned pedestrian and AV needs every matched run's event table."
     )  # no run files: the encounters cannot pair, and the bootstrap alone does not decide (a reviewer
     # found one missing file turned 'not resolved' into 'resolved' by falling back to it)
 
@@ -269,10 +269,14 @@ def test_encounters_pair_by_planned_pedestrian_and_av_for_mcnemar(tmp_path) -> N
     # Exact paired interval: b / (b + c) = 1/5 has the Clopper-Pearson interval [0.00505, 0.71642];
     # x (b + c) / n = 5/18 x (2t - 1): [-27.50, +12.02] points around (1 - 4) / 18 = -16.67.
     # Detectable: k = 7.8489, 5 background pairs: (k + sqrt(k^2 + 20k)) / 2 / 18 = 62.87 points.
+    # Valid bounds (scipy's beta quantiles, apart): 1/18 at 97.5 % is [0.0007, 0.3059], 4/18 is
+    # [0.0521, 0.5098]: [0.0007 - 0.5098, 0.3059 - 0.0521] = [-50.91, +25.38] points.
     assert paired.endswith(
         "; paired by planned pedestrian and AV (18 encounters), 1 collided only with `v2v` and 4 only with"
         " `no_v2v`: a difference of -16.67 points [-27.50, +12.02] (exact, conditional on the discordant pairs;"
-        " McNemar p = 0.38); not resolved: the exact paired interval contains 0; the smallest difference this"
+        " McNemar p = 0.38); valid whatever the discordance, [-50.91, +25.38] (76.29 points wide; Bonferroni"
+        " over the two discordant shares' exact intervals); not resolved: the exact paired interval contains 0;"
+        " not bounded: the valid interval is wider than 0.5 points; the smallest difference this"
         " size detects (80 % power, 5 % two-sided) is 62.87 points."
     )
     assert paired.startswith(
@@ -494,5 +498,77 @@ def test_a_swept_traffic_key_gets_its_paired_comparison(tmp_path) -> None:
     assert (
         "paired by planned pedestrian and AV (18 encounters), 0 collided only with `v2v` and 2 only with"
         " `no_v2v`: a difference of -11.11 points [-11.11, +7.60] (exact, conditional on the discordant pairs;"
-        " McNemar p = 0.50); not resolved: the exact paired interval contains 0" in paired
+        " McNemar p = 0.50); valid whatever the discordance, [-38.09, +20.66] (58.75 points wide; Bonferroni"
+        " over the two discordant shares' exact intervals); not resolved: the exact paired interval contains 0"
+        in paired
     )
+
+
+def test_braking_episodes_pair_by_av_and_order_for_the_rear_end_question(tmp_path) -> None:
+    """Planted: 4 seeds at 30 mph; in each run AVs a1 and a2 each have one followed braking episode
+    (and a3 one without a follower, which is not a unit). v2v has a rear-end conflict behind a1 in
+    seeds 0-2; v2v_full_brake behind a1 in seed 0 and behind a2 in seed 3. Units 8; discordant 2
+    (v2v only: seeds 1, 2) against 1 (full brake only: seed 3), exact McNemar p = 2 x 4/8 -> 1.00."""
+    folder = tmp_path / "rear"
+    (folder / "runs").mkdir(parents=True)
+    rows = []
+    for seed in range(4):
+        for strategy in ("v2v", "v2v_full_brake"):
+            if strategy == "v2v":
+                hits = {"a1"} if seed < 3 else set()
+            else:
+                hits = {"a1"} if seed == 0 else ({"a2"} if seed == 3 else set())
+            episodes = pd.DataFrame(
+                {"kind": "episode", "av_id": ["a1", "a2", "a3"], "other_id": ["f1", "f2", ""],
+                 "t_s": [20.0, 30.0, 40.0], "samples": [50.0, 50.0, 0.0],
+                 "rear_end_conflict": [a in hits for a in ("a1", "a2", "a3")], "peak_decel_mps2": math.nan}
+            )  # fmt: skip
+            table = pd.concat([_three_encounters(set()), episodes], ignore_index=True)
+            row = _density_row(30.0, strategy, seed, 0, 3, rear_end_conflicts=len(hits), followed_episodes=2)
+            table.to_parquet(folder / "runs" / f"{row['run_id']}.parquet")
+            rows.append(row)
+    write_summary(folder, rows)
+    _manifest(folder, "r", {"scene.av_speed_mph": [30], "run.strategy": ["v2v", "v2v_full_brake"]}, 4)
+    write_findings(folder)
+    (rear,) = [
+        h
+        for h in _headlines(folder)
+        if h.startswith("Does proportional braking lower the risk behind?") and "paired on" in h
+    ]
+    # Valid bounds (scipy's beta quantiles, apart): 2/8 at 97.5 % is [0.0221, 0.6942], 1/8 is
+    # [0.0016, 0.5755]: [0.0221 - 0.5755, 0.6942 - 0.0016] = [-55.34, +69.26] points.
+    assert (
+        "; paired by braking AV and its followed episode (8 followed episodes), 2 had a rear-end conflict only"
+        " with `v2v` and 1 only with `v2v_full_brake`: a difference of +12.50 points"
+    ) in rear
+    assert "McNemar p = 1.00); valid whatever the discordance, [-55.34, +69.26]" in rear
+    assert "not resolved: the exact paired interval contains 0; not bounded" in rear
+
+
+def test_a_difference_is_bounded_when_the_valid_interval_is_narrow(tmp_path) -> None:
+    """Planted: 20 seeds, 100 encounters a run, no collision under either strategy: 2,000 pairs
+    and no discordant one; the valid interval is +-(1 - 0.0125^(1/2000)) = +-0.219 points, within
+    the 0.5-point bar: bounded, though not resolved."""
+    folder = tmp_path / "bounded"
+    (folder / "runs").mkdir(parents=True)
+    rows = []
+    for seed in range(20):
+        for strategy in ("no_v2v", "v2v"):
+            table = pd.DataFrame(
+                {"kind": "encounter", "av_id": [f"a{i}" for i in range(100)],
+                 "other_id": [f"p{i}" for i in range(100)], "collision_s": math.nan, "t_s": 29.0,
+                 "own_detection_s": 29.0, "v2v_first_s": 28.0, "impact_speed_mps": math.nan,
+                 "min_ttc_s": 3.0, "peak_decel_mps2": math.nan}
+            )  # fmt: skip
+            row = _density_row(30.0, strategy, seed, 0, 100)
+            table.to_parquet(folder / "runs" / f"{row['run_id']}.parquet")
+            rows.append(row)
+    write_summary(folder, rows)
+    _manifest(folder, "b", {"scene.av_speed_mph": [30], "run.strategy": ["no_v2v", "v2v"]}, 20)
+    write_findings(folder)
+    (paired,) = [h for h in _headlines(folder) if "paired on" in h and "collisions" in h]
+    assert (
+        "(2000 encounters), none collided under one strategy only; valid whatever the discordance,"
+        " [-0.22, +0.22] (0.44 points wide; Bonferroni over the two discordant shares' exact intervals);"
+        " not resolved: no discordant pair; bounded: the valid interval is at most 0.5 points wide"
+    ) in paired

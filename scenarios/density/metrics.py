@@ -449,6 +449,7 @@ class DensityMetrics:
                     "t_s": w.start_s, "released_s": e.released_s, "follower_min_gap_m": w.min_gap_m,
                     "follower_min_ttc_s": w.min_ttc_s, "follower_max_drac_mps2": w.max_drac_mps2,
                     "samples": w.samples,
+                    "rear_end_conflict": w.samples > 0 and w.conflict(self.rear_ttc_s, self.rear_drac_mps2),
                 }
             )  # fmt: skip
         return rows

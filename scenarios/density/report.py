@@ -4,7 +4,7 @@ collisions against one swept traffic or V2V key, or a table per grid point."""
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -23,6 +23,7 @@ from analysis.paired import (
     newcombe_interval,
     pair_outcomes,
     paired_bootstrap_difference,
+    paired_difference_bounds,
 )
 from analysis.report import (
     NAMES,
@@ -59,11 +60,50 @@ FULL_DECEL_MPS2 = 9.0
 """The deceleration at full pressure when the sweep's manifest does not say (braking.max_decel_mps2)."""
 
 
+class PairRule(NamedTuple):
+    """How one kind of event row pairs up between two strategies' runs of one seed: `unit` names
+    a row's matched unit in the text; `units(rows)` gives its key columns "av" and "unit" and the
+    boolean "hit", or None if the rows cannot pair (a row naming no AV or other party, or tables
+    written before the column the hit is read from)."""
+
+    kind: str
+    unit: str
+    units: Callable[[pd.DataFrame], pd.DataFrame | None]
+
+
+def _encounter_units(rows: pd.DataFrame) -> pd.DataFrame | None:
+    if rows["av_id"].isna().any() or rows["other_id"].isna().any():
+        return None
+    return pd.DataFrame({"av": rows["av_id"].to_numpy(dtype=object),
+                         "unit": rows["other_id"].to_numpy(dtype=object),
+                         "hit": rows["collision_s"].notna().to_numpy()})  # fmt: skip
+
+
+def _episode_units(rows: pd.DataFrame) -> pd.DataFrame | None:
+    """A braking AV's followed episodes in order: its k-th under one strategy pairs with its k-th
+    under the other (the two strategies see the same pedestrians at the same times; the follower
+    may differ once the braking differs, so it is not part of the key)."""
+    if "rear_end_conflict" not in rows or rows["av_id"].isna().any():
+        return None
+    followed = rows[rows["samples"].astype(float) > 0].sort_values("t_s", kind="stable")
+    return pd.DataFrame({"av": followed["av_id"].to_numpy(dtype=object),
+                         "unit": followed.groupby("av_id").cumcount().to_numpy(),
+                         "hit": followed["rear_end_conflict"].astype(bool).to_numpy()})  # fmt: skip
+
+
+ENCOUNTER_PAIRS = PairRule("encounter", "planned pedestrian and AV", _encounter_units)
+EPISODE_PAIRS = PairRule("episode", "braking AV and its followed episode", _episode_units)
+
+TARGET_WIDTH = 0.005
+"""A difference is bounded when its valid 95 % interval is at most this wide (0.5 percentage
+points, issue 15's bar for a conclusive traffic finding)."""
+
+
 class Comparison(NamedTuple):
     """Strategy `a` against `b` on the pooled rate events / trials, speed by speed; `braking`: the
     two differ in their braking law, so their braking AVs' peak decelerations are compared too;
-    `pairs`: the event-table kind whose rows pair up between the strategies (by their AV and other
-    party, in the runs of one seed) for the exact McNemar test, or None."""
+    `pairs`: how the event rows pair up between the strategies (in the runs of one seed) for the
+    exact McNemar test and the valid paired interval, or None."""
 
     a: str
     b: str
@@ -71,18 +111,20 @@ class Comparison(NamedTuple):
     trials: str
     what: str
     braking: bool = False
-    pairs: str | None = None
+    pairs: PairRule | None = None
+    trials_noun: str = "encounters"
+    verb: str = "collided"
 
 
 COMPARISONS: tuple[Comparison, ...] = (
     Comparison(
         "v2v", "no_v2v", "collisions", "encounters", "Random traffic, AV-pedestrian collisions per encounter",
-        pairs="encounter",
+        pairs=ENCOUNTER_PAIRS,
     ),
     Comparison(
         "v2v", "v2v_full_brake", "rear_end_conflicts", "followed_episodes",
         "Does proportional braking lower the risk behind? Rear-end conflicts per followed braking episode",
-        braking=True,
+        braking=True, pairs=EPISODE_PAIRS, trials_noun="followed episodes", verb="had a rear-end conflict",
     ),
 )  # fmt: skip
 """The strategy section's headline comparisons, as data: a new one is one line."""
@@ -234,29 +276,25 @@ def _run_tables(
     return tables
 
 
-def _encounter_pairs(
-    matched: pd.DataFrame, events: dict[str, pd.DataFrame], kind: str
+def _event_pairs(
+    matched: pd.DataFrame, events: dict[str, pd.DataFrame], rule: PairRule
 ) -> tuple[int, int, int] | None:
-    """(units, b, c) of the event rows of `kind` paired by matched run, AV and other party: b had
-    a collision under the first strategy only, c under the second only; None if a run's table is
-    missing or a row names no AV or other party (it could not be paired)."""
-    tables = {"a": [], "b": []}
+    """(units, b, c) of the event rows paired by `rule` over the matched runs: b had the event
+    under the first strategy only, c under the second only; None if a run's table is missing or its
+    rows cannot pair."""
+    tables: dict[str, list[pd.DataFrame]] = {"a": [], "b": []}
     for pair, row in enumerate(matched.itertuples()):
         for side in ("a", "b"):
             table = events.get(getattr(row, f"run_id_{side}"))
             if table is None:
                 return None
-            rows = table[table["kind"] == kind]
-            if rows["av_id"].isna().any() or rows["other_id"].isna().any():
+            units = rule.units(table[table["kind"] == rule.kind])
+            if units is None:
                 return None
-            tables[side].append(
-                pd.DataFrame({"pair": pair, "av": rows["av_id"].to_numpy(dtype=object),
-                              "other": rows["other_id"].to_numpy(dtype=object),
-                              "hit": rows["collision_s"].notna().to_numpy()})
-            )  # fmt: skip
+            tables[side].append(units.assign(pair=pair))
     if not tables["a"]:
         return None
-    result = pair_outcomes(pd.concat(tables["a"]), pd.concat(tables["b"]), ["pair", "av", "other"], "hit")
+    result = pair_outcomes(pd.concat(tables["a"]), pd.concat(tables["b"]), ["pair", "av", "unit"], "hit")
     return result.n, result.b, result.c
 
 
@@ -286,13 +324,15 @@ def _detectable(paired: Difference, pairs: tuple[int, int, int] | None, differin
 
 class _PairedCell(NamedTuple):
     """One row of a paired comparison: the bootstrap difference, the independent interval (None
-    without trials on a side), the encounter pairs (units, b, c) if they pair, the exact paired
-    interval (None without discordant pairs) and the detectable difference."""
+    without trials on a side), the event pairs (units, b, c) if they pair, the exact paired
+    interval (None without discordant pairs), the valid paired interval (None without pairs) and
+    the detectable difference."""
 
     paired: Difference
     independent: Difference | None
     pairs: tuple[int, int, int] | None
     exact: Difference | None
+    bounds: Difference | None
     detectable: float
 
 
@@ -366,10 +406,11 @@ def _paired_comparisons(
                 if ta.sum() > 0 and tb.sum() > 0
                 else None
             )
-            pairs = _encounter_pairs(part, tables, c.pairs) if c.pairs and tables is not None else None
+            pairs = _event_pairs(part, tables, c.pairs) if c.pairs and tables is not None else None
             exact = (
                 mcnemar_difference(pairs[1], pairs[2], pairs[0]) if pairs and pairs[1] + pairs[2] else None
             )
+            bounds = paired_difference_bounds(pairs[1], pairs[2], pairs[0]) if pairs else None
             detectable = _detectable(paired, pairs, int(np.sum((ea != eb) | (ta != tb))))
             rows.append(
                 {
@@ -388,13 +429,14 @@ def _paired_comparisons(
                     if exact
                     else ("no discordant pair" if pairs else "n/a"),
                     "McNemar p": f"{mcnemar_exact(pairs[1], pairs[2]):.2f}" if pairs else "n/a",
+                    "valid 95 % (pp)": _span(bounds, 2),
                     "detectable (pp)": f"{100.0 * detectable:.2f}" if math.isfinite(detectable) else "n/a",
                 }
             )
             if combo is None:
-                pooled = _PairedCell(paired, independent, pairs, exact, detectable)
+                pooled = _PairedCell(paired, independent, pairs, exact, bounds, detectable)
         assert pooled is not None
-        paired, independent, pairs, exact, detectable = pooled
+        paired, independent, pairs, exact, bounds, detectable = pooled
         if independent is None:  # no trials on one side: nothing to compare
             blocks.append(
                 Para(f"No paired comparison of `{c.a}` and `{c.b}` on {c.trials}: none in one of them.")
@@ -407,24 +449,42 @@ def _paired_comparisons(
             f" within each {_group_text(group_cols)})"
         )
         text += f", {_span(independent)} were the two independent"
-        if pairs is not None and exact is None:
+        if pairs is not None and bounds is not None:
+            assert c.pairs is not None
+            if exact is None:
+                text += f"; paired by {c.pairs.unit} ({pairs[0]} {c.trials_noun}), none {c.verb} under one strategy only"
+            else:
+                text += (
+                    f"; paired by {c.pairs.unit} ({pairs[0]} {c.trials_noun}), {pairs[1]} {c.verb} only with"
+                    f" `{c.a}` and {pairs[2]} only with `{c.b}`: a difference of {_pp(exact.difference, 2)} points"
+                    f" {_span(exact, 2)} (exact, conditional on the discordant pairs; McNemar p ="
+                    f" {mcnemar_exact(pairs[1], pairs[2]):.2f})"
+                )
+            width = bounds.high - bounds.low
             text += (
-                f"; paired by planned pedestrian and AV ({pairs[0]} encounters), none collided under one strategy"
-                " only; not resolved: no discordant pair"
+                f"; valid whatever the discordance, {_span(bounds, 2)} ({100.0 * width:.2f} points wide;"
+                " Bonferroni over the two discordant shares' exact intervals)"
             )
-        elif pairs is not None and exact is not None:
-            text += (
-                f"; paired by planned pedestrian and AV ({pairs[0]} encounters), {pairs[1]} collided only with"
-                f" `{c.a}` and {pairs[2]} only with `{c.b}`: a difference of {_pp(exact.difference, 2)} points"
-                f" {_span(exact, 2)} (exact, conditional on the discordant pairs; McNemar p ="
-                f" {mcnemar_exact(pairs[1], pairs[2]):.2f})"
-            )
-            resolved = exact.low > 0.0 or exact.high < 0.0
-            text += f"; {'resolved' if resolved else 'not resolved'}: the exact paired interval {'excludes' if resolved else 'contains'} 0"
+            resolved = exact is not None and (exact.low > 0.0 or exact.high < 0.0)
+            if resolved:
+                text += "; resolved: the exact paired interval excludes 0"
+            else:
+                text += (
+                    "; not resolved: no discordant pair"
+                    if exact is None
+                    else "; not resolved: the exact paired interval contains 0"
+                )
+                text += (
+                    f"; bounded: the valid interval is at most {100.0 * TARGET_WIDTH:.1f} points wide"
+                    if width <= TARGET_WIDTH
+                    else f"; not bounded: the valid interval is wider than {100.0 * TARGET_WIDTH:.1f} points"
+                )
         elif c.pairs:
             # The runs' outcomes pair up, but not here: the bootstrap over runs alone cannot decide
             # (the two rates have different denominators).
-            text += "; not decided: the encounter pairing needs every matched run's event table"
+            text += f"; not decided: the pairing by {c.pairs.unit} needs every matched run's event table"
+            if c.pairs is EPISODE_PAIRS:
+                text += " with its episodes' conflict flags (written since issue 15)"
         else:
             resolved = paired.low > 0.0 or paired.high < 0.0
             text += f"; {'resolved' if resolved else 'not resolved'}: the paired interval {'excludes' if resolved else 'contains'} 0"

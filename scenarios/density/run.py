@@ -51,7 +51,7 @@ EVENT_COLUMNS: tuple[str, ...] = (
     "kind", "av_id", "other_id", "t_s", "min_ttc_s", "min_gap_m", "collision_s", "impact_speed_mps",
     "own_detection_s", "v2v_first_s", "sumo_collision", "vehicle_id", "role", "speed_mps", "moving",
     "peak_decel_mps2", "peak_jerk_mps3", "hard_braking_s", "brake_steps", "released_s",
-    "follower_min_gap_m", "follower_min_ttc_s", "follower_max_drac_mps2", "samples",
+    "follower_min_gap_m", "follower_min_ttc_s", "follower_max_drac_mps2", "samples", "rear_end_conflict",
 )  # fmt: skip
 
 

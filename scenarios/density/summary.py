@@ -52,7 +52,8 @@ def summary_row(
 
 def recheck_row(config: RunConfig, series: pd.DataFrame, row: dict[str, Any]) -> list[str]:
     """The columns of a density run's row that its event table does not give again (the counts,
-    rates and extremes of encounters, contacts, braking AVs and braking episodes)."""
+    rates and extremes of encounters, contacts, braking AVs and braking episodes; the rear-end
+    conflicts from the followers' TTC and DRAC at the run's thresholds)."""
     kind = series["kind"] if "kind" in series else pd.Series(dtype=str)
     encounters = series[kind == "encounter"]
     contacts = series[kind == "contact"]
@@ -67,6 +68,19 @@ def recheck_row(config: RunConfig, series: pd.DataFrame, row: dict[str, Any]) ->
         return float(getattr(values, how)()) if len(values) else math.nan
 
     n = len(encounters)
+    episodes = series[kind == "episode"]
+    followed = episodes[episodes["samples"].astype(float) > 0] if len(episodes) else episodes
+    rear = config.density
+    conflicted = (
+        (followed["follower_min_ttc_s"].astype(float) <= rear.rear_ttc_s)
+        | (followed["follower_max_drac_mps2"].astype(float) > rear.rear_drac_mps2)
+        if len(followed)
+        else pd.Series(dtype=bool)
+    )
+    # The episode rows' own flag (series written since issue 15) must say the same per episode.
+    flag_agrees = "rear_end_conflict" not in followed or bool(
+        (followed["rear_end_conflict"].astype(bool) == conflicted).all()
+    )
     expected = {
         "encounters": n,
         "collisions": len(collided),
@@ -77,6 +91,8 @@ def recheck_row(config: RunConfig, series: pd.DataFrame, row: dict[str, Any]) ->
         "braking_avs": len(avs),
         "peak_decel_max_mps2": extreme(avs, "peak_decel_mps2", "max"),
         "brake_episodes": int((kind == "episode").sum()),
+        "followed_episodes": len(followed),
+        "rear_end_conflicts": int(conflicted.sum()) if flag_agrees else -1,
         "human_ped_contacts": int((contacts["av_id"].fillna("") == "").sum()) if len(contacts) else 0,
     }
     return [name for name, value in expected.items() if not same(value, row.get(name))]
