@@ -36,6 +36,8 @@ TARGET_LIBSUMO_OVER_TRACI = 5.0
 TARGET_CONTROLLER_OVER_SUMO = 2.0
 TARGET_SCALING_200_TO_1000 = 6.0
 TARGET_SWEEP_WALL_S = 10.0
+STEP_S = RunConfig().run.step_length_s
+"""The crowded road's step (the runs' default, 0.02 s, the paper's control period)."""
 
 
 @dataclass(frozen=True)
@@ -195,8 +197,8 @@ def bench_scaling(
         last = None
         for rep in range(repetitions):
             progress(f"scaling {count} vehicles {rep + 1}/{repetitions}")
-            bare = run_crowd(spec, steps=steps, controller=False)
-            full = run_crowd(spec, steps=steps)
+            bare = run_crowd(spec, steps=steps, controller=False, step_length_s=STEP_S)
+            full = run_crowd(spec, steps=steps, step_length_s=STEP_S)
             sumo_ms.append(1e3 * statistics.median(bare.sumo_step_s))
             loop_ms.append(1e3 * statistics.median(full.loop_step_s))
             inside_ms.append(1e3 * statistics.median(full.sumo_step_s))
@@ -239,6 +241,8 @@ def bench_scaling(
                     ),
                 },
                 "vehicles_read_per_step": statistics.mean(last.vehicles_read),
+                # What users compare across co-simulators: simulated seconds per wall second.
+                "sim_s_per_wall_s": STEP_S / (1e-3 * statistics.median(loop_ms)),
                 "detections_per_step": last.detections / steps,
                 "messages_per_step": last.messages_delivered / steps,
                 "brake_decisions_per_step": last.brake_decisions / steps,
@@ -345,9 +349,43 @@ def bench_density(
                     "rest_of_loop_ms": statistics.median(beside_ms),
                 },
                 "vehicles_read_per_step": statistics.mean(read),
+                "sim_s_per_wall_s": config.run.step_length_s / (1e-3 * statistics.median(loop_ms)),
             }
         )
     return rows
+
+
+def profile_density(vehicles: int, crossings: int, steps: int) -> dict[str, float]:
+    """Where a density co-simulation step goes (ms per step over the measured steps' run, warm-up
+    and tail included, one run): SUMO's step (with its context subscriptions), reading the
+    snapshot, sensing, V2V send and receive, the AVs' decisions, the run's measures, and the rest.
+    """
+    from scenarios.density.metrics import DensityMetrics
+    from scenarios.density.run import run_density
+    from v2v_controller.channel import V2VChannel
+    from v2v_controller.controller import AVController
+    from v2v_controller.sensing import SensorSet
+
+    config = density_bench_config(vehicles, crossings, steps)
+    parts: dict[str, float] = collections.defaultdict(float)
+    targets = [
+        (SumoSession, "step", "SUMO step (with its context subscriptions)"),
+        (SumoSession, "snapshot", "read state (subscriptions -> snapshot)"),
+        (SensorSet, "observe", "sensing (sight lines, trackers)"),
+        (V2VChannel, "broadcast_many", "V2V send"),
+        (V2VChannel, "deliver", "V2V receive"),
+        (AVController, "decide", "AV decisions (TTC, pressure, brake)"),
+        (DensityMetrics, "observe", "the run's measures (TTCs, footprint gaps)"),
+    ]
+    totals: list[tuple[float, float, int, int]] = []
+    with _timed(parts, targets):
+        run_density(config, timer=_collect(totals))
+    n = len(totals)
+    row = {label: 1e3 * parts[label] / n for _, _, label in targets}
+    whole = 1e3 * sum(t[1] for t in totals) / n
+    row["rest of the loop"] = whole - sum(row.values())
+    row["whole loop"] = whole
+    return row
 
 
 def bench_sweep(speeds: str | None, progress: Callable[[str], None]) -> dict[str, Any]:
@@ -373,6 +411,10 @@ def run_bench(plan: BenchPlan, progress: Callable[[str], None]) -> dict[str, Any
     paper["profile_us_per_step"] = profile_paper(1 if plan == BenchPlan.quick() else 3)
     scaling = bench_scaling(plan.scaling_vehicles, plan.scaling_steps, plan.scaling_repetitions, progress)
     density = bench_density(plan.density_sizes, plan.density_steps, plan.density_repetitions, progress)
+    if density:
+        largest = max(plan.density_sizes)
+        progress(f"density profile, {largest[0]} vehicles")
+        density[-1]["profile_ms_per_step"] = profile_density(*largest, plan.density_steps)
     sweep = bench_sweep(plan.sweep_speeds, progress)
     result: dict[str, Any] = {"paper": paper, "scaling": scaling, "density": density, **sweep}
     by_count = {row["vehicles"]: row for row in scaling}
@@ -475,6 +517,24 @@ def format_table(result: dict[str, Any]) -> str:
                 f"  1000 vehicles, {row['crossings']} crossings: controller/SUMO {ratio:.2f}"
                 f" (target <= {TARGET_CONTROLLER_OVER_SUMO:g}: {verdict(ok)})"
             )
+    for row in result.get("density", []):
+        if "profile_ms_per_step" in row:
+            lines.append(
+                f"  where a density step goes at {row['max_vehicles']} vehicles (ms/step, one profiled run):"
+            )
+            lines += [f"    {label:50s} {value:7.2f}" for label, value in row["profile_ms_per_step"].items()]
+    sims = [
+        (f"crowded road {row['vehicles']} vehicles", row["sim_s_per_wall_s"])
+        for row in result["scaling"] if "sim_s_per_wall_s" in row
+    ] + [
+        (f"density {row['max_vehicles']} vehicles", row["sim_s_per_wall_s"])
+        for row in result.get("density", []) if "sim_s_per_wall_s" in row
+    ]  # fmt: skip
+    if sims:
+        lines.append(
+            "simulated seconds per wall second (Artery users report 0.05-0.33 at 100 vehicles): "
+            + ", ".join(f"{what} {value:.2f}" for what, value in sims)
+        )
     if "density_growth_200_to_1000" in result:
         growth = result["density_growth_200_to_1000"]
         lines.append(

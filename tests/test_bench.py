@@ -22,8 +22,15 @@ def test_bench_quick_writes_every_documented_field(tmp_path, capsys) -> None:
     assert result["scaling"] and {"vehicles", "sumo_ms_per_step", "controller_ms_per_step"} <= set(
         result["scaling"][0]
     )
+    assert all(row["sim_s_per_wall_s"] > 0 for row in result["scaling"] + result["density"])
+    profile = result["density"][-1]["profile_ms_per_step"]
+    assert profile["whole loop"] > 0 and profile["SUMO step (with its context subscriptions)"] > 0
+    parts = sum(value for label, value in profile.items() if label != "whole loop")
+    assert parts == pytest.approx(profile["whole loop"])  # the rest is what the named parts leave
     assert result["sweep_paper_wall_s"] > 0 and result["sweep_paper_runs"] == 2
-    assert "co-simulation, TraCI" in capsys.readouterr().out
+    shown = capsys.readouterr().out
+    assert "co-simulation, TraCI" in shown and "where a density step goes" in shown
+    assert "simulated seconds per wall second" in shown
 
 
 def test_crowded_road_senses_sends_and_brakes() -> None:
