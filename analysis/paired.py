@@ -20,6 +20,7 @@ is estimated far more tightly than two independent rates allow.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -141,20 +142,25 @@ def minimum_detectable_difference(interval: Difference) -> float:
     return (Z_95 + Z_80) * standard_error
 
 
+@functools.lru_cache(maxsize=8)
+def _log_factorials(n: int) -> np.ndarray:
+    """log k! for k = 0..n."""
+    return np.concatenate([[0.0], np.cumsum(np.log(np.arange(1, n + 1, dtype=float)))])
+
+
 def _binomial_cdf(k: int, n: int, p: float) -> float:
     """P(X <= k) for X ~ Binomial(n, p), its terms summed in log space (math.comb(n, i) overflows
-    a float from n ~ 1,030 at i = n / 2)."""
+    a float from n ~ 1,030 at i = n / 2), vectorised over the terms."""
     if k < 0:
         return 0.0
     if k >= n or p <= 0.0:
         return 1.0
     if p >= 1.0:
         return 0.0
-    log_p, log_q, log_n = math.log(p), math.log1p(-p), math.lgamma(n + 1)
-    return min(1.0, sum(
-        math.exp(log_n - math.lgamma(i + 1) - math.lgamma(n - i + 1) + i * log_p + (n - i) * log_q)
-        for i in range(k + 1)
-    ))  # fmt: skip
+    log_f = _log_factorials(n)
+    i = np.arange(k + 1)
+    terms = log_f[n] - log_f[i] - log_f[n - i] + i * math.log(p) + (n - i) * math.log1p(-p)
+    return min(1.0, float(np.exp(terms).sum()))
 
 
 def clopper_pearson(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -203,9 +209,11 @@ def pilot_discordance(b: int, c: int, n: int) -> tuple[float, float]:
 
 
 def pairs_for_width(p_b: float, p_c: float, width: float, *, max_pairs: int = 10_000_000) -> int:
-    """The fewest pairs n at which `paired_difference_bounds` at the expected counts (n p_b, n p_c,
-    rounded) is at most `width` wide; the width falls with n, found by doubling then bisection.
-    `max_pairs` if even that many do not suffice."""
+    """The fewest pairs n from which on `paired_difference_bounds` at the expected counts (n p_b,
+    n p_c, rounded) is at most `width` wide for every larger n too. The width falls with n but
+    jumps up where a rounded count steps up (e.g. 0 -> 1 discordant pair), so after a bisection
+    the count steps above the candidate are checked, and the search resumes past any that is too
+    wide. `max_pairs` if even that many do not suffice."""
     if not (0.0 <= p_b <= 1.0 and 0.0 <= p_c <= 1.0 and p_b + p_c <= 1.0) or not width > 0.0:
         raise ValueError(f"pairs_for_width: need shares in [0, 1] and width > 0, got {p_b}, {p_c}, {width}")
 
@@ -213,19 +221,45 @@ def pairs_for_width(p_b: float, p_c: float, width: float, *, max_pairs: int = 10
         d = paired_difference_bounds(round(n * p_b), round(n * p_c), n)
         return d.high - d.low > width
 
-    high = 16
-    while wide(high):
-        if high >= max_pairs:
-            return max_pairs
-        high = min(2 * high, max_pairs)
-    low = high // 2
-    while high - low > 1:
-        mid = (low + high) // 2
-        if wide(mid):
-            low = mid
-        else:
-            high = mid
-    return high
+    def first_narrow_after(low: int) -> int:
+        """The first n > low that is not too wide, given `low` is (bisection on the falling width)."""
+        high = max(2 * low, 16)
+        while wide(high):
+            if high >= max_pairs:
+                return max_pairs
+            low, high = high, min(2 * high, max_pairs)
+        while high - low > 1:
+            mid = (low + high) // 2
+            if wide(mid):
+                low = mid
+            else:
+                high = mid
+        return high
+
+    def steps_above(n: int, limit: int) -> list[int]:
+        """Where a rounded count steps up in (n, limit], at most 64 of them (the jumps that matter
+        are at small counts; past them a step changes the width by little)."""
+        found: set[int] = set()
+        for share in (p_b, p_c):
+            if share <= 0.0:
+                continue
+            k = round(n * share)
+            while len(found) < 128:
+                step = math.ceil((k + 0.5) / share)
+                if step > limit:
+                    break
+                if step > n:
+                    found.add(step)
+                k += 1
+        return sorted(found)[:64]
+
+    n = 16 if not wide(16) else first_narrow_after(16)
+    while n < max_pairs:
+        too_wide = [m for m in steps_above(n, 2 * n) if wide(m)]
+        if not too_wide:
+            return n
+        n = first_narrow_after(too_wide[-1])
+    return max_pairs
 
 
 def mcnemar_difference(b: int, c: int, n: int) -> Difference:

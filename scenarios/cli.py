@@ -287,6 +287,19 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     )
     report.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
 
+    size = commands.add_parser(
+        "size",
+        help="from a pilot density sweep: the replications its paired comparisons need to be bounded",
+        epilog="example: v2v-sim size results/density_power --width-pp 0.5",
+    )
+    size.add_argument("dir", type=Path, help="the pilot sweep's output folder (summary.csv, runs/)")
+    size.add_argument(
+        "--width-pp",
+        type=_number("--width-pp"),
+        default=0.5,
+        help="the widest valid 95 %% interval of a paired difference to accept (percentage points)",
+    )
+
     show = commands.add_parser(
         "config",
         help="print the resolved configuration as TOML (that --config reads back unchanged)",
@@ -569,6 +582,23 @@ def _report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _size(args: argparse.Namespace) -> int:
+    from scenarios.density.sizing import format_sizes, plan_sizes
+
+    if not (0.0 < args.width_pp < 100.0):
+        raise ConfigError("--width-pp", str(args.width_pp), "must be in (0, 100) percentage points")
+    if not (args.dir / "summary.csv").is_file():
+        raise ConfigError("dir", str(args.dir), "holds no summary.csv")
+    try:
+        rows = plan_sizes(args.dir, args.width_pp / 100.0)
+    except ValueError as error:
+        raise ConfigError("dir", str(args.dir), str(error)) from None
+    if not rows:
+        raise ConfigError("dir", str(args.dir), "has no paired comparison (two strategies on shared seeds)")
+    print(format_sizes(rows, args.width_pp / 100.0))
+    return EXIT_OK
+
+
 def _config_show(args: argparse.Namespace) -> int:
     config = _config_from(args)
     print(f"# v2v-sim {_version()}: run id {config.run_id()}")
@@ -652,7 +682,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_OK
     handlers = {
-        "run": _run, "sweep": _sweep, "report": _report, "bench": _bench, "animate": _animate,
+        "run": _run, "sweep": _sweep, "report": _report, "bench": _bench, "animate": _animate, "size": _size,
         "config": _config_show, "export": _export,
     }  # fmt: skip
     previous = signal.getsignal(signal.SIGTERM)

@@ -198,9 +198,9 @@ def test_valid_paired_bounds_cover_a_planted_difference() -> None:
 
 
 def test_pilot_sizing_to_a_width() -> None:
-    """Jeffreys planning values (x + 1/2) / (n + 1); the fewest pairs whose bounds at the expected
-    counts are at most the width: with no discordance at all, 1 - 0.0125^(1/n) <= 0.25 points
-    needs n >= ln 0.0125 / ln 0.9975 = 1750.7, so 1,751."""
+    """Jeffreys planning values (x + 1/2) / (n + 1); the fewest pairs from which on the bounds at the
+    expected counts are at most the width: with no discordance at all, 1 - 0.0125^(1/n) <= 0.25
+    points needs n >= ln 0.0125 / ln 0.9975 = 1750.7, so 1,751."""
     from analysis.paired import paired_difference_bounds, pairs_for_width, pilot_discordance
 
     assert pilot_discordance(1, 0, 1169) == pytest.approx((1.5 / 1170, 0.5 / 1170))
@@ -214,3 +214,10 @@ def test_pilot_sizing_to_a_width() -> None:
     assert at.high - at.low <= 0.005 < before.high - before.low
     with pytest.raises(ValueError):
         pairs_for_width(0.5, 0.6, 0.005)
+    # 1 + the largest n whose width is over 0.5 points, by a brute-force scan of n = 16..20,000 with
+    # scipy.stats.beta's quantiles (computed apart). The width is not monotone: at p = 0.5 / 2001 it
+    # is within the bar at n = 1,751 (0 expected pairs) but not from 2,001 (1 pair) to 2,544.
+    assert pairs_for_width(0.5 / 2001, 0.5 / 2001, 0.005) == 2545
+    assert pairs_for_width(0.5 / 421, 0.5 / 421, 0.005) == 4929
+    assert pairs_for_width(1.5 / 1170, 1.5 / 1170, 0.005) == 5270
+    assert pairs_for_width(1.5 / 1170, 0.5 / 1170, 0.005) == 3870

@@ -545,10 +545,8 @@ def test_braking_episodes_pair_by_av_and_order_for_the_rear_end_question(tmp_pat
     assert "not resolved: the exact paired interval contains 0; not bounded" in rear
 
 
-def test_a_difference_is_bounded_when_the_valid_interval_is_narrow(tmp_path) -> None:
-    """Planted: 20 seeds, 100 encounters a run, no collision under either strategy: 2,000 pairs
-    and no discordant one; the valid interval is +-(1 - 0.0125^(1/2000)) = +-0.219 points, within
-    the 0.5-point bar: bounded, though not resolved."""
+def _no_discordance_sweep(tmp_path: Path) -> Path:
+    """Planted: 20 seeds, 100 encounters a run, no collision under either strategy."""
     folder = tmp_path / "bounded"
     (folder / "runs").mkdir(parents=True)
     rows = []
@@ -565,6 +563,13 @@ def test_a_difference_is_bounded_when_the_valid_interval_is_narrow(tmp_path) -> 
             rows.append(row)
     write_summary(folder, rows)
     _manifest(folder, "b", {"scene.av_speed_mph": [30], "run.strategy": ["no_v2v", "v2v"]}, 20)
+    return folder
+
+
+def test_a_difference_is_bounded_when_the_valid_interval_is_narrow(tmp_path) -> None:
+    """2,000 pairs and no discordant one: the valid interval is +-(1 - 0.0125^(1/2000)) = +-0.219
+    points, within the 0.5-point bar: bounded, though not resolved."""
+    folder = _no_discordance_sweep(tmp_path)
     write_findings(folder)
     (paired,) = [h for h in _headlines(folder) if "paired on" in h and "collisions" in h]
     assert (
@@ -572,3 +577,22 @@ def test_a_difference_is_bounded_when_the_valid_interval_is_narrow(tmp_path) -> 
         " [-0.22, +0.22] (0.44 points wide; Bonferroni over the two discordant shares' exact intervals);"
         " not resolved: no discordant pair; bounded: the valid interval is at most 0.5 points wide"
     ) in paired
+
+
+def test_a_pilot_sizes_the_replications(tmp_path, capsys) -> None:
+    """The planted pilot as a pilot: 2,000 pairs, none discordant, so Jeffreys planning shares
+    0.5 / 2001 each; from 2,545 pairs on the valid interval stays within 0.5 points (a brute-force
+    scan with scipy's beta quantiles, apart), at 100 pairs a seed: 26 replications."""
+    from scenarios.cli import main
+    from scenarios.density.sizing import plan_sizes
+
+    folder = _no_discordance_sweep(tmp_path)
+    (row,) = [r for r in plan_sizes(folder) if r.cell == "all"]
+    assert (row.seeds, row.pairs, row.b, row.c, row.pairs_needed, row.replications_needed) == (
+        20, 2000, 0, 0, 2545, 26,
+    )  # fmt: skip
+    assert main(["size", str(folder)]) == 0
+    assert "2545" in capsys.readouterr().out
+    assert main(["size", str(tmp_path / "nowhere")]) == 2
+    assert main(["size", str(folder), "--width-pp", "0"]) == 2
+    assert "--width-pp" in capsys.readouterr().err

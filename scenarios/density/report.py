@@ -248,7 +248,7 @@ PAIRED_BOOTSTRAP_SEED = 0
 """The paired bootstrap's generator seed: the same runs give the same report."""
 
 
-def _matched_runs(sweep: SweepData, ok: pd.DataFrame, a: str, b: str) -> pd.DataFrame | None:
+def matched_runs(sweep: SweepData, ok: pd.DataFrame, a: str, b: str) -> pd.DataFrame | None:
     """Runs of `a` and `b` that share every grid value but the strategy, and the seed: one row per
     pair, columns suffixed _a and _b; None if a strategy has two runs at one grid point and seed
     (the pairing would be ambiguous)."""
@@ -259,7 +259,7 @@ def _matched_runs(sweep: SweepData, ok: pd.DataFrame, a: str, b: str) -> pd.Data
     return left.merge(right, on=keys, suffixes=("_a", "_b"))
 
 
-def _run_tables(
+def run_tables(
     sweep: SweepData, run_ids: Sequence[str], known: dict[str, pd.DataFrame] | None = None
 ) -> dict[str, pd.DataFrame] | None:
     """The event tables of these runs (runs/<run_id>.parquet; those in `known` are not read again),
@@ -276,7 +276,7 @@ def _run_tables(
     return tables
 
 
-def _event_pairs(
+def event_pairs(
     matched: pd.DataFrame, events: dict[str, pd.DataFrame], rule: PairRule
 ) -> tuple[int, int, int] | None:
     """(units, b, c) of the event rows paired by `rule` over the matched runs: b had the event
@@ -362,7 +362,7 @@ def _paired_comparisons(
     for c in COMPARISONS:
         if c.a not in by or c.b not in by:
             continue
-        matched = _matched_runs(sweep, ok, c.a, c.b)
+        matched = matched_runs(sweep, ok, c.a, c.b)
         if matched is None or matched.empty:
             if matched is None:
                 blocks.append(
@@ -372,9 +372,7 @@ def _paired_comparisons(
                 )
             continue
         tables = (
-            _run_tables(sweep, [*matched["run_id_a"], *matched["run_id_b"]], known=events)
-            if c.pairs
-            else None
+            run_tables(sweep, [*matched["run_id_a"], *matched["run_id_b"]], known=events) if c.pairs else None
         )
         rows = []
         pooled: _PairedCell | None = None
@@ -406,7 +404,7 @@ def _paired_comparisons(
                 if ta.sum() > 0 and tb.sum() > 0
                 else None
             )
-            pairs = _event_pairs(part, tables, c.pairs) if c.pairs and tables is not None else None
+            pairs = event_pairs(part, tables, c.pairs) if c.pairs and tables is not None else None
             exact = (
                 mcnemar_difference(pairs[1], pairs[2], pairs[0]) if pairs and pairs[1] + pairs[2] else None
             )
@@ -555,7 +553,7 @@ def _strategy_table(table: pd.DataFrame) -> pd.DataFrame:
 
 def _event_tables(sweep: SweepData) -> dict[str, pd.DataFrame] | None:
     """Every finished run's event table (runs/<run_id>.parquet), read once; None if one is missing."""
-    return _run_tables(sweep, list(finished_runs(sweep.summary)["run_id"]))
+    return run_tables(sweep, list(finished_runs(sweep.summary)["run_id"]))
 
 
 def _hard_share(sweep: SweepData, events: dict[str, pd.DataFrame] | None, strategies: Sequence[str]) -> str:

@@ -1,0 +1,104 @@
+"""How many replications a density sweep needs for its paired comparisons to be conclusive, from
+a pilot (issue 15): `v2v-sim size PILOT_DIR`.
+
+For each declared comparison with paired events (report.COMPARISONS), in each cell of the pilot's
+grid (every grid value but the strategy) and pooled: the pilot's pairs and discordant pairs, the
+Jeffreys planning values of the two discordant shares (analysis.paired.pilot_discordance), the
+pairs at which the valid paired interval at the expected counts is at most `width` wide
+(pairs_for_width), and so the replications: pairs needed / pairs per matched seed, rounded up.
+A difference that turns out resolved (its exact interval excluding 0) needs no more; the plan
+is for bounding it, which is what a pilot without discordance has to assume.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import NamedTuple
+
+import pandas as pd
+
+from analysis.paired import pairs_for_width, pilot_discordance
+from analysis.report import SweepData, find_sweeps, finished_runs, value_text
+from scenarios.density.report import (
+    COMPARISONS,
+    TARGET_WIDTH,
+    event_pairs,
+    matched_runs,
+    run_tables,
+)
+
+
+class SizeRow(NamedTuple):
+    """One comparison in one cell of the pilot (cell "all": the pilot pooled)."""
+
+    comparison: str
+    cell: str
+    seeds: int
+    pairs: int
+    b: int
+    c: int
+    pairs_needed: int
+    replications_needed: int
+
+
+def _cells(sweep: SweepData, matched: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    keys = [k for k in sweep.grid if k != "strategy" and k in matched]
+    if "speed_mph" in matched and matched["speed_mph"].nunique() > 1 and "speed_mph" not in keys:
+        keys.append("speed_mph")
+    cells = []
+    if keys:
+        for values, part in matched.groupby(keys, sort=True):
+            values = values if isinstance(values, tuple) else (values,)
+            label = ", ".join(f"{k}={value_text(v)}" for k, v in zip(keys, values, strict=True))
+            cells.append((label, part))
+    cells.append(("all", matched))
+    return cells
+
+
+def plan_sizes(folder: Path, width: float = TARGET_WIDTH) -> list[SizeRow]:
+    """Every paired comparison of the density sweep in `folder`, per cell and pooled."""
+    sweeps = [s for s in find_sweeps(folder) if s.folder == folder]
+    if not sweeps:
+        raise ValueError(f"{folder} holds no sweep (summary.csv)")
+    sweep = sweeps[0]
+    ok = finished_runs(sweep.summary)
+    rows = []
+    for c in COMPARISONS:
+        if c.pairs is None:
+            continue
+        matched = matched_runs(sweep, ok, c.a, c.b)
+        if matched is None or matched.empty:
+            continue
+        tables = run_tables(sweep, [*matched["run_id_a"], *matched["run_id_b"]])
+        if tables is None:
+            raise ValueError(f"{folder}: a matched run's event table (runs/<run_id>.parquet) is missing")
+        for label, part in _cells(sweep, matched):
+            pairs = event_pairs(part, tables, c.pairs)
+            if pairs is None:
+                continue
+            n, b, d = pairs
+            p_b, p_c = pilot_discordance(b, d, n)
+            needed = pairs_for_width(p_b, p_c, width)
+            seeds = int(part["seed"].nunique())  # replications: every cell has the same seeds
+            per_seed = n / seeds if seeds else math.nan
+            replications = math.ceil(needed / per_seed) if per_seed > 0 else 0
+            what = f"{c.a} - {c.b}: {c.events} / {c.trials}"
+            rows.append(SizeRow(what, label, seeds, n, b, d, needed, replications))
+    return rows
+
+
+def format_sizes(rows: list[SizeRow], width: float) -> str:
+    """The plan as a plain-text table."""
+    lines = [
+        f"replications for a valid paired 95 % interval at most {100.0 * width:.2f} points wide"
+        " (at the pilot's discordance, Jeffreys planning values):",
+        f"  {'comparison':52s} {'cell':24s} {'seeds':>5s} {'pairs':>6s} {'b/c':>7s} {'pairs needed':>12s}"
+        f" {'replications':>12s}",
+    ]
+    for r in rows:
+        lines.append(
+            f"  {r.comparison:52s} {r.cell:24s} {r.seeds:5d} {r.pairs:6d} {f'{r.b}/{r.c}':>7s}"
+            f" {r.pairs_needed:12d} {r.replications_needed:12d}"
+        )
+    return "\n".join(lines)
