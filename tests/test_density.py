@@ -250,6 +250,27 @@ def test_small_density_run_detects_brakes_and_measures(small_run) -> None:
     assert (events["kind"] == "encounter").sum() == row["encounters"]
 
 
+def test_episode_conflict_flags_recheck_against_the_followers_ttc_and_drac(small_run) -> None:
+    """Each followed episode's rear_end_conflict flag is its follower's TTC <= 1.5 s or DRAC >
+    3.35 m/s^2 (recomputed here from the row's own columns); the recheck agrees with the stored
+    row, and names rear_end_conflicts once a flag is flipped."""
+    from scenarios.density.summary import recheck_row
+
+    events = small_run.series
+    episodes = events[events["kind"] == "episode"]
+    followed = episodes[episodes["samples"] > 0]
+    expected = (followed["follower_min_ttc_s"] <= 1.5) | (followed["follower_max_drac_mps2"] > 3.35)
+    assert (followed["rear_end_conflict"].astype(bool) == expected).all()
+    assert not episodes[episodes["samples"] == 0]["rear_end_conflict"].astype(bool).any()
+    assert int(expected.sum()) == small_run.summary["rear_end_conflicts"]
+    assert len(followed) == small_run.summary["followed_episodes"]
+    assert recheck_row(_config(), events, small_run.summary) == []
+    flipped = events.copy()
+    first = followed.index[0]
+    flipped.loc[first, "rear_end_conflict"] = not bool(flipped.loc[first, "rear_end_conflict"])
+    assert "rear_end_conflicts" in recheck_row(_config(), flipped, small_run.summary)
+
+
 def test_density_run_repeats_exactly_and_the_cull_is_exact(small_run) -> None:
     # The fixture recorded trajectories (every vehicle read every step); the culled run and the
     # unculled one without trajectories give the same results.
