@@ -199,6 +199,65 @@ def paired_difference_bounds(b: int, c: int, n: int) -> Difference:
     return Difference((b - c) / n, low_b - high_c, high_b - low_c)
 
 
+@functools.lru_cache(maxsize=4096)
+def _mcnemar_critical(d: int, alpha: float) -> int:
+    """The largest k with mcnemar_exact(k, d - k) < alpha (-1 if none): with d discordant pairs the
+    exact test rejects for b <= k or b >= d - k (it is symmetric)."""
+    k = -1
+    while k + 1 <= d // 2 and mcnemar_exact(k + 1, d - k - 1) < alpha:
+        k += 1
+    return k
+
+
+def mcnemar_power(p_b: float, p_c: float, n: int, alpha: float = 0.05) -> float:
+    """The probability that the exact two-sided McNemar test (`mcnemar_exact`) rejects at `alpha`
+    over n pairs whose two discordant shares are p_b and p_c: the discordant count D is
+    Binomial(n, p_b + p_c) and, given D, b is Binomial(D, p_b / (p_b + p_c)); summed exactly over
+    D up to its mean + 12 standard deviations."""
+    share = p_b + p_c
+    if n <= 0 or share <= 0.0 or share > 1.0:
+        return 0.0
+    theta = p_b / share
+    log_f = _log_factorials(n)
+    log_s = math.log(share)
+    log_r = math.log1p(-share) if share < 1.0 else -math.inf
+    power = 0.0
+    # D beyond its mean + 12 standard deviations (+ 12) carries under 1e-15 of the probability.
+    last = min(n, math.ceil(n * share + 12.0 * math.sqrt(n * share * (1.0 - share)) + 12.0))
+    for d in range(last + 1):
+        log_w = log_f[n] - log_f[d] - log_f[n - d] + d * log_s + ((n - d) * log_r if n > d else 0.0)
+        weight = math.exp(log_w)
+        k = _mcnemar_critical(d, alpha)
+        if k < 0 or weight == 0.0:
+            continue
+        low_tail = _binomial_cdf(k, d, theta)  # b <= k
+        high_tail = 1.0 - _binomial_cdf(d - k - 1, d, theta)  # b >= d - k
+        power += weight * (low_tail + high_tail)
+    return min(1.0, power)
+
+
+def pairs_for_power(p_b: float, p_c: float, power: float = 0.8, *, max_pairs: int = 10_000_000) -> int:
+    """The fewest pairs at which the exact McNemar test rejects with probability `power` (the
+    difference would be resolved), found by doubling then bisection (the power rises with n, save
+    small ripples from the test's discreteness); `max_pairs` if never (equal shares: no difference
+    to find)."""
+    if p_b == p_c or not (0.0 < power < 1.0):
+        return max_pairs
+    high = 16
+    while mcnemar_power(p_b, p_c, high) < power:
+        if high >= max_pairs:
+            return max_pairs
+        high = min(2 * high, max_pairs)
+    low = high // 2
+    while high - low > 1:
+        mid = (low + high) // 2
+        if mcnemar_power(p_b, p_c, mid) < power:
+            low = mid
+        else:
+            high = mid
+    return high
+
+
 def pilot_discordance(b: int, c: int, n: int) -> tuple[float, float]:
     """Planning values of the two discordant shares from a pilot's b and c of n pairs: (x + 1/2) /
     (n + 1), the Jeffreys prior's posterior mean, so a pilot that saw no discordant pair still plans

@@ -221,3 +221,25 @@ def test_pilot_sizing_to_a_width() -> None:
     assert pairs_for_width(0.5 / 421, 0.5 / 421, 0.005) == 4929
     assert pairs_for_width(1.5 / 1170, 1.5 / 1170, 0.005) == 5270
     assert pairs_for_width(1.5 / 1170, 0.5 / 1170, 0.005) == 3870
+
+
+def test_mcnemar_power_closed_form_and_simulation() -> None:
+    """All discordance one way (p_b = 0): the exact test rejects iff D >= 6 (2 x 2^-D < 0.05), so
+    the power is P(Binomial(n, p_c) >= 6), in closed form. Two-way (p_b = 0.1 %, p_c = 0.6 %,
+    2,000 pairs): a simulation of 4,000 sweeps through mcnemar_exact agrees within 2.5 points."""
+    from analysis.paired import mcnemar_exact, mcnemar_power, pairs_for_power
+
+    n, p = 1000, 0.005
+    closed = 1 - sum(math.comb(n, k) * p**k * (1 - p) ** (n - k) for k in range(6))
+    assert mcnemar_power(0.0, p, n) == pytest.approx(closed, abs=1e-12)
+    draws = np.random.default_rng(15).multinomial(2000, [0.001, 0.006, 0.993], size=4000)
+    simulated = np.mean([mcnemar_exact(int(b), int(c)) < 0.05 for b, c, _ in draws])
+    assert mcnemar_power(0.001, 0.006, 2000) == pytest.approx(simulated, abs=0.025)
+    assert mcnemar_power(0.003, 0.003, 500) < 0.05  # no difference: at most the test's size
+    # The fewest pairs for 80 %: one-way at 0.5 %, P(Binomial(n, 0.005) >= 6) first reaches 0.8 at
+    # the n the bisection finds (the power rises with n here: no ripple without a second share).
+    n80 = pairs_for_power(0.0, 0.005)
+    assert mcnemar_power(0.0, 0.005, n80) >= 0.8 > mcnemar_power(0.0, 0.005, n80 - 1)
+    tail = 1 - sum(math.comb(n80, k) * 0.005**k * 0.995 ** (n80 - k) for k in range(6))
+    assert tail >= 0.8
+    assert pairs_for_power(0.002, 0.002) == 10_000_000  # equal shares: nothing to resolve

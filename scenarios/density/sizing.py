@@ -5,9 +5,9 @@ For each declared comparison with paired events (report.COMPARISONS), in each ce
 grid (every grid value but the strategy) and pooled: the pilot's pairs and discordant pairs, the
 Jeffreys planning values of the two discordant shares (analysis.paired.pilot_discordance), the
 pairs at which the valid paired interval at the expected counts is at most `width` wide
-(pairs_for_width), and so the replications: pairs needed / pairs per matched seed, rounded up.
-A difference that turns out resolved (its exact interval excluding 0) needs no more; the plan
-is for bounding it, which is what a pilot without discordance has to assume.
+(pairs_for_width), the pairs at which the exact McNemar test resolves a difference of the
+pilot's size with 80 % power (pairs_for_power), and so the replications: the fewer of the two
+(the comparison is then resolved or bounded) over the pairs per seed, rounded up.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import pandas as pd
 
-from analysis.paired import pairs_for_width, pilot_discordance
+from analysis.paired import pairs_for_power, pairs_for_width, pilot_discordance
 from analysis.report import SweepData, find_sweeps, finished_runs, value_text
 from scenarios.density.report import (
     COMPARISONS,
@@ -27,6 +27,9 @@ from scenarios.density.report import (
     matched_runs,
     run_tables,
 )
+
+POWER = 0.8
+"""The planned chance that the exact McNemar test resolves a difference the size the pilot saw."""
 
 
 class SizeRow(NamedTuple):
@@ -39,6 +42,7 @@ class SizeRow(NamedTuple):
     b: int
     c: int
     pairs_needed: int
+    pairs_for_power: int
     replications_needed: int
 
 
@@ -80,25 +84,29 @@ def plan_sizes(folder: Path, width: float = TARGET_WIDTH) -> list[SizeRow]:
             n, b, d = pairs
             p_b, p_c = pilot_discordance(b, d, n)
             needed = pairs_for_width(p_b, p_c, width)
+            powered = pairs_for_power(p_b, p_c, POWER)
             seeds = int(part["seed"].nunique())  # replications: every cell has the same seeds
             per_seed = n / seeds if seeds else math.nan
-            replications = math.ceil(needed / per_seed) if per_seed > 0 else 0
+            replications = math.ceil(min(needed, powered) / per_seed) if per_seed > 0 else 0
             what = f"{c.a} - {c.b}: {c.events} / {c.trials}"
-            rows.append(SizeRow(what, label, seeds, n, b, d, needed, replications))
+            rows.append(SizeRow(what, label, seeds, n, b, d, needed, powered, replications))
     return rows
 
 
 def format_sizes(rows: list[SizeRow], width: float) -> str:
-    """The plan as a plain-text table."""
+    """The plan as a plain-text table, and the replications that serve every cell."""
     lines = [
-        f"replications for a valid paired 95 % interval at most {100.0 * width:.2f} points wide"
-        " (at the pilot's discordance, Jeffreys planning values):",
-        f"  {'comparison':52s} {'cell':24s} {'seeds':>5s} {'pairs':>6s} {'b/c':>7s} {'pairs needed':>12s}"
-        f" {'replications':>12s}",
+        f"pairs for a valid paired 95 % interval at most {100.0 * width:.2f} points wide, and for"
+        f" {100.0 * POWER:.0f} % power of the exact McNemar test (5 %, two-sided), at the pilot's"
+        " discordance (Jeffreys planning values); replications: the fewer of the two, per pilot seed",
+        f"  {'comparison':60s} {'cell':20s} {'seeds':>5s} {'pairs':>6s} {'b/c':>7s} {'bound':>9s}"
+        f" {'power':>9s} {'replications':>12s}",
     ]
     for r in rows:
         lines.append(
-            f"  {r.comparison:52s} {r.cell:24s} {r.seeds:5d} {r.pairs:6d} {f'{r.b}/{r.c}':>7s}"
-            f" {r.pairs_needed:12d} {r.replications_needed:12d}"
+            f"  {r.comparison:60s} {r.cell:20s} {r.seeds:5d} {r.pairs:6d} {f'{r.b}/{r.c}':>7s}"
+            f" {r.pairs_needed:9d} {r.pairs_for_power:9d} {r.replications_needed:12d}"
         )
+    cells = [r.replications_needed for r in rows if r.cell != "all"] or [r.replications_needed for r in rows]
+    lines.append(f"replications for every cell and comparison: {max(cells)}")
     return "\n".join(lines)
