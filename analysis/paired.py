@@ -199,14 +199,19 @@ def paired_difference_bounds(b: int, c: int, n: int) -> Difference:
     return Difference((b - c) / n, low_b - high_c, high_b - low_c)
 
 
-@functools.lru_cache(maxsize=4096)
+@functools.lru_cache(maxsize=65536)
 def _mcnemar_critical(d: int, alpha: float) -> int:
     """The largest k with mcnemar_exact(k, d - k) < alpha (-1 if none): with d discordant pairs the
-    exact test rejects for b <= k or b >= d - k (it is symmetric)."""
-    k = -1
-    while k + 1 <= d // 2 and mcnemar_exact(k + 1, d - k - 1) < alpha:
-        k += 1
-    return k
+    exact test rejects for b <= k or b >= d - k (it is symmetric). The p-value rises with k up to
+    d / 2, so a bisection finds it."""
+    low, high = -1, d // 2 + 1  # p(low) < alpha (or none); p(high) >= alpha (or past the middle)
+    while high - low > 1:
+        mid = (low + high) // 2
+        if mcnemar_exact(mid, d - mid) < alpha:
+            low = mid
+        else:
+            high = mid
+    return low
 
 
 def mcnemar_power(p_b: float, p_c: float, n: int, alpha: float = 0.05) -> float:
@@ -296,21 +301,26 @@ def pairs_for_width(p_b: float, p_c: float, width: float, *, max_pairs: int = 10
         return high
 
     def steps_above(n: int, limit: int) -> list[int]:
-        """Where a rounded count steps up in (n, limit], at most 64 of them (the jumps that matter
-        are at small counts; past them a step changes the width by little)."""
+        """Where a rounded count steps up in (n, limit], at most 64 steps of each share (the jumps
+        that matter are at small counts; past them a step changes the width by little). A step is
+        found with the same `round` as `wide` (halves round to even; a product may land just
+        under a half)."""
         found: set[int] = set()
         for share in (p_b, p_c):
             if share <= 0.0:
                 continue
             k = round(n * share)
-            while len(found) < 128:
-                step = math.ceil((k + 0.5) / share)
+            for _ in range(64):
+                step = max(n + 1, math.ceil((k + 0.5) / share))
+                while round(step * share) <= k:
+                    step += 1
+                while step - 1 > n and round((step - 1) * share) > k:
+                    step -= 1
                 if step > limit:
                     break
-                if step > n:
-                    found.add(step)
-                k += 1
-        return sorted(found)[:64]
+                found.add(step)
+                k = round(step * share)
+        return sorted(found)
 
     n = 16 if not wide(16) else first_narrow_after(16)
     while n < max_pairs:

@@ -221,6 +221,9 @@ def test_pilot_sizing_to_a_width() -> None:
     assert pairs_for_width(0.5 / 421, 0.5 / 421, 0.005) == 4929
     assert pairs_for_width(1.5 / 1170, 1.5 / 1170, 0.005) == 5270
     assert pairs_for_width(1.5 / 1170, 0.5 / 1170, 0.005) == 3870
+    # A reviewer's finds: round() takes halves to even (10050 x 0.01 rounds to 100, so the count
+    # steps at 10,051, not 10,050), and each share's steps are checked, not a shared 128.
+    assert pairs_for_width(0.01, 0.0, 0.005) == 10057
 
 
 def test_mcnemar_power_closed_form_and_simulation() -> None:

@@ -273,9 +273,9 @@ def test_encounters_pair_by_planned_pedestrian_and_av_for_mcnemar(tmp_path) -> N
     # [0.0521, 0.5098]: [0.0007 - 0.5098, 0.3059 - 0.0521] = [-50.91, +25.38] points.
     assert paired.endswith(
         "; paired by planned pedestrian and AV (18 encounters), 1 collided only with `v2v` and 4 only with"
-        " `no_v2v`: a difference of -16.67 points [-27.50, +12.02] (exact, conditional on the discordant pairs;"
-        " McNemar p = 0.38); valid whatever the discordance, [-50.91, +25.38] (76.29 points wide; Bonferroni"
-        " over the two discordant shares' exact intervals); not resolved: the exact paired interval contains 0;"
+        " `no_v2v`: a difference of -16.67 points per paired unit, [-27.50, +12.02] conditional on the discordant"
+        " pairs (exact McNemar p = 0.375); valid whatever the discordance, [-50.91, +25.38] (76.29 points wide;"
+        " Bonferroni over the two discordant shares' exact intervals); not resolved: McNemar p >= 0.05;"
         " not bounded: the valid interval is wider than 0.5 points; the smallest difference this"
         " size detects (80 % power, 5 % two-sided) is 62.87 points."
     )
@@ -497,9 +497,9 @@ def test_a_swept_traffic_key_gets_its_paired_comparison(tmp_path) -> None:
     assert "(bootstrap over the matched runs, within each flow (veh/h/lane))" in paired
     assert (
         "paired by planned pedestrian and AV (18 encounters), 0 collided only with `v2v` and 2 only with"
-        " `no_v2v`: a difference of -11.11 points [-11.11, +7.60] (exact, conditional on the discordant pairs;"
-        " McNemar p = 0.50); valid whatever the discordance, [-38.09, +20.66] (58.75 points wide; Bonferroni"
-        " over the two discordant shares' exact intervals); not resolved: the exact paired interval contains 0"
+        " `no_v2v`: a difference of -11.11 points per paired unit, [-11.11, +7.60] conditional on the discordant"
+        " pairs (exact McNemar p = 0.500); valid whatever the discordance, [-38.09, +20.66] (58.75 points wide;"
+        " Bonferroni over the two discordant shares' exact intervals); not resolved: McNemar p >= 0.05"
         in paired
     )
 
@@ -538,11 +538,11 @@ def test_braking_episodes_pair_by_av_and_order_for_the_rear_end_question(tmp_pat
     # Valid bounds (scipy's beta quantiles, apart): 2/8 at 97.5 % is [0.0221, 0.6942], 1/8 is
     # [0.0016, 0.5755]: [0.0221 - 0.5755, 0.6942 - 0.0016] = [-55.34, +69.26] points.
     assert (
-        "; paired by braking AV and its followed episode (8 followed episodes), 2 had a rear-end conflict only"
+        "; paired by braking AV and its k-th braking episode (8 followed episodes), 2 had a rear-end conflict only"
         " with `v2v` and 1 only with `v2v_full_brake`: a difference of +12.50 points"
     ) in rear
-    assert "McNemar p = 1.00); valid whatever the discordance, [-55.34, +69.26]" in rear
-    assert "not resolved: the exact paired interval contains 0; not bounded" in rear
+    assert "McNemar p = 1.000); valid whatever the discordance, [-55.34, +69.26]" in rear
+    assert "not resolved: McNemar p >= 0.05; not bounded" in rear
 
 
 def _no_discordance_sweep(tmp_path: Path) -> Path:

@@ -62,8 +62,9 @@ FULL_DECEL_MPS2 = 9.0
 
 class PairRule(NamedTuple):
     """How one kind of event row pairs up between two strategies' runs of one seed: `unit` names
-    a row's matched unit in the text; `units(rows)` gives its key columns "av" and "unit" and the
-    boolean "hit", or None if the rows cannot pair (a row naming no AV or other party, or tables
+    a row's matched unit in the text; `units(rows)` gives its key columns "av" and "unit", the
+    boolean "hit" and optionally "trial" (units that are trials on neither side are dropped), or
+    None if the rows cannot pair (a row naming no AV or other party, or tables
     written before the column the hit is read from)."""
 
     kind: str
@@ -80,19 +81,25 @@ def _encounter_units(rows: pd.DataFrame) -> pd.DataFrame | None:
 
 
 def _episode_units(rows: pd.DataFrame) -> pd.DataFrame | None:
-    """A braking AV's followed episodes in order: its k-th under one strategy pairs with its k-th
-    under the other (the two strategies see the same pedestrians at the same times; the follower
-    may differ once the braking differs, so it is not part of the key)."""
+    """A braking AV's episodes in order: its k-th under one strategy pairs with its k-th under the
+    other (the two strategies see the same pedestrians at the same times; the follower may differ
+    once the braking differs, so it is not part of the key). Every episode keeps its place in the
+    order, followed or not, so one followed on one side only does not shift the rest; a unit is a
+    trial if it was followed on either side (`trial`)."""
     if "rear_end_conflict" not in rows or rows["av_id"].isna().any():
         return None
-    followed = rows[rows["samples"].astype(float) > 0].sort_values("t_s", kind="stable")
-    return pd.DataFrame({"av": followed["av_id"].to_numpy(dtype=object),
-                         "unit": followed.groupby("av_id").cumcount().to_numpy(),
-                         "hit": followed["rear_end_conflict"].astype(bool).to_numpy()})  # fmt: skip
+    ordered = rows.sort_values("t_s", kind="stable")
+    return pd.DataFrame({"av": ordered["av_id"].to_numpy(dtype=object),
+                         "unit": ordered.groupby("av_id").cumcount().to_numpy(),
+                         "hit": ordered["rear_end_conflict"].astype(bool).to_numpy(),
+                         "trial": (ordered["samples"].astype(float) > 0).to_numpy()})  # fmt: skip
 
 
 ENCOUNTER_PAIRS = PairRule("encounter", "planned pedestrian and AV", _encounter_units)
-EPISODE_PAIRS = PairRule("episode", "braking AV and its followed episode", _episode_units)
+EPISODE_PAIRS = PairRule("episode", "braking AV and its k-th braking episode", _episode_units)
+
+ALPHA = 0.05
+"""The exact McNemar test's level: a paired difference is resolved when p < ALPHA."""
 
 TARGET_WIDTH = 0.005
 """A difference is bounded when its valid 95 % interval is at most this wide (0.5 percentage
@@ -294,7 +301,12 @@ def event_pairs(
             tables[side].append(units.assign(pair=pair))
     if not tables["a"]:
         return None
-    result = pair_outcomes(pd.concat(tables["a"]), pd.concat(tables["b"]), ["pair", "av", "unit"], "hit")
+    keys = ["pair", "av", "unit"]
+    left, right = pd.concat(tables["a"]), pd.concat(tables["b"])
+    if "trial" in left:  # units that are trials on neither side are no units
+        trials = pd.concat([left.loc[left["trial"], keys], right.loc[right["trial"], keys]]).drop_duplicates()
+        left, right = left.merge(trials, on=keys), right.merge(trials, on=keys)
+    result = pair_outcomes(left, right, keys, "hit")
     return result.n, result.b, result.c
 
 
@@ -423,10 +435,10 @@ def _paired_comparisons(
                     "paired bootstrap 95 % (pp)": _span(paired),
                     "independent 95 % (pp)": _span(independent),
                     "discordant pairs": f"{pairs[1]} / {pairs[2]} of {pairs[0]}" if pairs else "n/a",
-                    "exact paired 95 % (pp)": _span(exact, 2)
+                    "conditional exact 95 % (pp)": _span(exact, 2)
                     if exact
                     else ("no discordant pair" if pairs else "n/a"),
-                    "McNemar p": f"{mcnemar_exact(pairs[1], pairs[2]):.2f}" if pairs else "n/a",
+                    "McNemar p": f"{mcnemar_exact(pairs[1], pairs[2]):.3f}" if pairs else "n/a",
                     "valid 95 % (pp)": _span(bounds, 2),
                     "detectable (pp)": f"{100.0 * detectable:.2f}" if math.isfinite(detectable) else "n/a",
                 }
@@ -449,28 +461,30 @@ def _paired_comparisons(
         text += f", {_span(independent)} were the two independent"
         if pairs is not None and bounds is not None:
             assert c.pairs is not None
+            p_value = mcnemar_exact(pairs[1], pairs[2])
             if exact is None:
                 text += f"; paired by {c.pairs.unit} ({pairs[0]} {c.trials_noun}), none {c.verb} under one strategy only"
             else:
                 text += (
                     f"; paired by {c.pairs.unit} ({pairs[0]} {c.trials_noun}), {pairs[1]} {c.verb} only with"
                     f" `{c.a}` and {pairs[2]} only with `{c.b}`: a difference of {_pp(exact.difference, 2)} points"
-                    f" {_span(exact, 2)} (exact, conditional on the discordant pairs; McNemar p ="
-                    f" {mcnemar_exact(pairs[1], pairs[2]):.2f})"
+                    f" per paired unit, {_span(exact, 2)} conditional on the discordant pairs (exact McNemar p ="
+                    f" {p_value:.3f})"
                 )
             width = bounds.high - bounds.low
             text += (
                 f"; valid whatever the discordance, {_span(bounds, 2)} ({100.0 * width:.2f} points wide;"
                 " Bonferroni over the two discordant shares' exact intervals)"
             )
-            resolved = exact is not None and (exact.low > 0.0 or exact.high < 0.0)
-            if resolved:
-                text += "; resolved: the exact paired interval excludes 0"
+            # The test decides (the conditional interval excludes 0 exactly when p < 0.05, but it is
+            # no 95 % interval of the difference: it ignores that the discordant count varies).
+            if exact is not None and p_value < ALPHA:
+                text += f"; resolved: McNemar p < {ALPHA:g}"
             else:
                 text += (
                     "; not resolved: no discordant pair"
                     if exact is None
-                    else "; not resolved: the exact paired interval contains 0"
+                    else f"; not resolved: McNemar p >= {ALPHA:g}"
                 )
                 text += (
                     f"; bounded: the valid interval is at most {100.0 * TARGET_WIDTH:.1f} points wide"

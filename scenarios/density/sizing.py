@@ -7,7 +7,11 @@ Jeffreys planning values of the two discordant shares (analysis.paired.pilot_dis
 pairs at which the valid paired interval at the expected counts is at most `width` wide
 (pairs_for_width), the pairs at which the exact McNemar test resolves a difference of the
 pilot's size with 80 % power (pairs_for_power), and so the replications: the fewer of the two
-(the comparison is then resolved or bounded) over the pairs per seed, rounded up.
+over the pairs per seed, rounded up. A plan, not a promise: the width is met at the expected
+counts (an independent enumeration put the chance of a conclusive result at the planned size at
+0.65-0.80), and the power assumes the true difference is the pilot's, which a pilot of a few
+discordant pairs knows poorly. The design re-planned from its own first seeds (an internal pilot)
+uses their effect as well as their discordance; its tests are computed as for a fixed size.
 """
 
 from __future__ import annotations
@@ -79,12 +83,12 @@ def plan_sizes(folder: Path, width: float = TARGET_WIDTH) -> list[SizeRow]:
             raise ValueError(f"{folder}: a matched run's event table (runs/<run_id>.parquet) is missing")
         for label, part in _cells(sweep, matched):
             pairs = event_pairs(part, tables, c.pairs)
-            if pairs is None:
+            if pairs is None or pairs[0] == 0:  # no unit to plan from
                 continue
             n, b, d = pairs
             p_b, p_c = pilot_discordance(b, d, n)
             needed = pairs_for_width(p_b, p_c, width)
-            powered = pairs_for_power(p_b, p_c, POWER)
+            powered = pairs_for_power(p_b, p_c, POWER, max_pairs=needed)  # past `needed` the bound serves
             seeds = int(part["seed"].nunique())  # replications: every cell has the same seeds
             per_seed = n / seeds if seeds else math.nan
             replications = math.ceil(min(needed, powered) / per_seed) if per_seed > 0 else 0
@@ -98,7 +102,7 @@ def format_sizes(rows: list[SizeRow], width: float) -> str:
     lines = [
         f"pairs for a valid paired 95 % interval at most {100.0 * width:.2f} points wide, and for"
         f" {100.0 * POWER:.0f} % power of the exact McNemar test (5 %, two-sided), at the pilot's"
-        " discordance (Jeffreys planning values); replications: the fewer of the two, per pilot seed",
+        " discordance (Jeffreys planning values); replications: the fewer of the two over the pairs per seed",
         f"  {'comparison':60s} {'cell':20s} {'seeds':>5s} {'pairs':>6s} {'b/c':>7s} {'bound':>9s}"
         f" {'power':>9s} {'replications':>12s}",
     ]
