@@ -12,6 +12,8 @@ is estimated far more tightly than two independent rates allow.
 - `paired_difference_bounds`: the same difference with an interval valid unconditionally
   (Bonferroni over the two discordant shares' exact intervals), which says whether the difference
   is bounded; `pilot_discordance` and `pairs_for_width` size a sweep from a pilot to a width.
+- `sign_flip_p`: a run-level test of the same difference that allows for units within a run
+  being alike.
 - `newcombe_interval`: the interval of the same difference if the two were independent (Newcombe's
   hybrid score method from Wilson intervals), for comparison.
 - `minimum_detectable_difference`: the smallest true difference a test at this size detects with
@@ -261,6 +263,27 @@ def pairs_for_power(p_b: float, p_c: float, power: float = 0.8, *, max_pairs: in
         else:
             high = mid
     return high
+
+
+def sign_flip_p(differences: np.ndarray, rng: np.random.Generator, *, resamples: int = 100_000) -> float:
+    """Two-sided p-value of the sum of per-cluster differences (e.g. per matched run, its units
+    discordant one way minus the other) under random sign flips: if the two strategies are
+    exchangeable within every cluster, each cluster's difference is as likely negated. Units in a
+    cluster may be alike (the same traffic), which McNemar's test, counting units as independent,
+    does not allow for. Exact over all 2^k sign patterns of the k non-zero differences for k <= 16,
+    else `resamples` random patterns ((hits + 1) / (resamples + 1)). 1 with no non-zero one."""
+    values = np.asarray(differences, dtype=float)
+    values = values[values != 0.0]
+    k = len(values)
+    if k == 0:
+        return 1.0
+    observed = abs(float(values.sum())) - 1e-9  # ties count as at least as extreme
+    if k <= 16:
+        signs = 1.0 - 2.0 * ((np.arange(2**k)[:, None] >> np.arange(k)[None, :]) & 1)
+        return float(np.mean(np.abs(signs @ values) >= observed))
+    flips = rng.choice(np.array([-1.0, 1.0]), size=(resamples, k))
+    hits = int(np.sum(np.abs(flips @ values) >= observed))
+    return (hits + 1) / (resamples + 1)
 
 
 def pilot_discordance(b: int, c: int, n: int) -> tuple[float, float]:

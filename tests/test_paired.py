@@ -246,3 +246,21 @@ def test_mcnemar_power_closed_form_and_simulation() -> None:
     tail = 1 - sum(math.comb(n80, k) * 0.005**k * 0.995 ** (n80 - k) for k in range(6))
     assert tail >= 0.8
     assert pairs_for_power(0.002, 0.002) == 10_000_000  # equal shares: nothing to resolve
+
+
+def test_sign_flip_p_known_answers() -> None:
+    """k runs each one discordant pair the same way: the sum is k, and of the 2^k sign patterns
+    only the two all-alike reach |k|: p = 2 / 2^k (McNemar's exact p for k against 0). Sums of
+    odd many +-1 are odd, so |sum| >= 1 always: p = 1. Past 16 non-zero runs, Monte Carlo agrees
+    with the exact binomial tail."""
+    from analysis.paired import mcnemar_exact, sign_flip_p
+
+    rng = np.random.default_rng(0)
+    assert sign_flip_p(np.array([1, 1, 1, 1, 1, 1, 0, 0]), rng) == pytest.approx(2 / 64)
+    assert sign_flip_p(np.array([0, -1, -1, -1, -1, 1]), rng) == pytest.approx(12 / 32)  # = McNemar 1 vs 4
+    assert sign_flip_p(np.array([1, 1, -1]), rng) == 1.0
+    assert sign_flip_p(np.array([0, 0]), rng) == 1.0
+    # A run with 3 one way counts 3: [3, -1] flips to +-3 +-1, |sum| >= 2 in all four patterns.
+    assert sign_flip_p(np.array([3, -1]), rng) == 1.0
+    many = np.array([1] * 16 + [-1] * 4)  # 20 runs: Monte Carlo; the exact tail is McNemar's
+    assert sign_flip_p(many, rng) == pytest.approx(mcnemar_exact(16, 4), abs=0.004)

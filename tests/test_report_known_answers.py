@@ -271,11 +271,14 @@ def test_encounters_pair_by_planned_pedestrian_and_av_for_mcnemar(tmp_path) -> N
     # Detectable: k = 7.8489, 5 background pairs: (k + sqrt(k^2 + 20k)) / 2 / 18 = 62.87 points.
     # Valid bounds (scipy's beta quantiles, apart): 1/18 at 97.5 % is [0.0007, 0.3059], 4/18 is
     # [0.0521, 0.5098]: [0.0007 - 0.5098, 0.3059 - 0.0521] = [-50.91, +25.38] points.
+    # Sign flips over the runs: seeds 1-4 each -1, seed 5 +1 (seed 0 both collide): |sum| >= 3 in
+    # 12 of the 32 patterns, 0.375 (each run holds one discordant pair, so McNemar's p again).
     assert paired.endswith(
         "; paired by planned pedestrian and AV (18 encounters), 1 collided only with `v2v` and 4 only with"
         " `no_v2v`: a difference of -16.67 points per paired unit, [-27.50, +12.02] conditional on the discordant"
         " pairs (exact McNemar p = 0.375); valid whatever the discordance, [-50.91, +25.38] (76.29 points wide;"
-        " Bonferroni over the two discordant shares' exact intervals); not resolved: McNemar p >= 0.05;"
+        " Bonferroni over the two discordant shares' exact intervals); over the matched runs, a sign-flip test"
+        " gives p = 0.375; not resolved: McNemar p >= 0.05;"
         " not bounded: the valid interval is wider than 0.5 points; the smallest difference this"
         " size detects (80 % power, 5 % two-sided) is 62.87 points."
     )
@@ -499,8 +502,8 @@ def test_a_swept_traffic_key_gets_its_paired_comparison(tmp_path) -> None:
         "paired by planned pedestrian and AV (18 encounters), 0 collided only with `v2v` and 2 only with"
         " `no_v2v`: a difference of -11.11 points per paired unit, [-11.11, +7.60] conditional on the discordant"
         " pairs (exact McNemar p = 0.500); valid whatever the discordance, [-38.09, +20.66] (58.75 points wide;"
-        " Bonferroni over the two discordant shares' exact intervals); not resolved: McNemar p >= 0.05"
-        in paired
+        " Bonferroni over the two discordant shares' exact intervals); over the matched runs, a sign-flip test"
+        " gives p = 0.500; not resolved: McNemar p >= 0.05" in paired
     )
 
 
@@ -543,6 +546,8 @@ def test_braking_episodes_pair_by_av_and_order_for_the_rear_end_question(tmp_pat
     ) in rear
     assert "McNemar p = 1.000); valid whatever the discordance, [-55.34, +69.26]" in rear
     assert "not resolved: McNemar p >= 0.05; not bounded" in rear
+    # Over the runs: seeds 1, 2 each +1, seed 3 -1: an odd sum of three +-1, |sum| >= 1 always.
+    assert "a sign-flip test gives p = 1.000" in rear
 
 
 def _no_discordance_sweep(tmp_path: Path) -> Path:

@@ -24,6 +24,7 @@ from analysis.paired import (
     pair_outcomes,
     paired_bootstrap_difference,
     paired_difference_bounds,
+    sign_flip_p,
 )
 from analysis.report import (
     NAMES,
@@ -283,12 +284,19 @@ def run_tables(
     return tables
 
 
-def event_pairs(
-    matched: pd.DataFrame, events: dict[str, pd.DataFrame], rule: PairRule
-) -> tuple[int, int, int] | None:
-    """(units, b, c) of the event rows paired by `rule` over the matched runs: b had the event
-    under the first strategy only, c under the second only; None if a run's table is missing or its
-    rows cannot pair."""
+class EventPairs(NamedTuple):
+    """Paired units over matched runs: n in all, b with the event under the first strategy only,
+    c under the second only, and per matched run (in `matched` order) its b minus its c."""
+
+    n: int
+    b: int
+    c: int
+    per_run: np.ndarray
+
+
+def event_pairs(matched: pd.DataFrame, events: dict[str, pd.DataFrame], rule: PairRule) -> EventPairs | None:
+    """The event rows paired by `rule` over the matched runs; None if a run's table is missing or
+    its rows cannot pair."""
     tables: dict[str, list[pd.DataFrame]] = {"a": [], "b": []}
     for pair, row in enumerate(matched.itertuples()):
         for side in ("a", "b"):
@@ -307,7 +315,20 @@ def event_pairs(
         trials = pd.concat([left.loc[left["trial"], keys], right.loc[right["trial"], keys]]).drop_duplicates()
         left, right = left.merge(trials, on=keys), right.merge(trials, on=keys)
     result = pair_outcomes(left, right, keys, "hit")
-    return result.n, result.b, result.c
+    merged = (
+        left.groupby(keys)["hit"].any().to_frame("a")
+        .join(right.groupby(keys)["hit"].any().to_frame("b"), how="outer")
+        .fillna(False).astype(bool)
+    )  # fmt: skip
+    one_way = (merged["a"] & ~merged["b"]).astype(int) - (~merged["a"] & merged["b"]).astype(int)
+    per_run = one_way.groupby(level="pair").sum().reindex(range(len(matched)), fill_value=0).to_numpy()
+    return EventPairs(result.n, result.b, result.c, per_run)
+
+
+def _flip_p(pairs: EventPairs) -> float:
+    """The run-level sign-flip p of the paired units' one-way differences (seeded: the same runs
+    give the same report)."""
+    return sign_flip_p(pairs.per_run, np.random.default_rng(PAIRED_BOOTSTRAP_SEED))
 
 
 def _pp(value: float, digits: int = 1) -> str:
@@ -323,7 +344,7 @@ MIN_DIFFERING_RUNS = 5
 differ between the strategies: its spread rests on them alone."""
 
 
-def _detectable(paired: Difference, pairs: tuple[int, int, int] | None, differing_runs: int) -> float:
+def _detectable(paired: Difference, pairs: EventPairs | None, differing_runs: int) -> float:
     """The smallest difference this size detects: from the discordance of the paired units if
     there are any, else from the bootstrap interval (NaN if fewer than MIN_DIFFERING_RUNS matched
     runs differ: too little variation to say)."""
@@ -342,7 +363,7 @@ class _PairedCell(NamedTuple):
 
     paired: Difference
     independent: Difference | None
-    pairs: tuple[int, int, int] | None
+    pairs: EventPairs | None
     exact: Difference | None
     bounds: Difference | None
     detectable: float
@@ -439,6 +460,7 @@ def _paired_comparisons(
                     if exact
                     else ("no discordant pair" if pairs else "n/a"),
                     "McNemar p": f"{mcnemar_exact(pairs[1], pairs[2]):.3f}" if pairs else "n/a",
+                    "run sign-flip p": f"{_flip_p(pairs):.3f}" if pairs else "n/a",
                     "valid 95 % (pp)": _span(bounds, 2),
                     "detectable (pp)": f"{100.0 * detectable:.2f}" if math.isfinite(detectable) else "n/a",
                 }
@@ -478,14 +500,18 @@ def _paired_comparisons(
             )
             # The test decides (the conditional interval excludes 0 exactly when p < 0.05, but it is
             # no 95 % interval of the difference: it ignores that the discordant count varies).
-            if exact is not None and p_value < ALPHA:
-                text += f"; resolved: McNemar p < {ALPHA:g}"
+            flip = _flip_p(pairs)
+            if exact is not None:
+                text += f"; over the matched runs, a sign-flip test gives p = {flip:.3f}"
+            if exact is not None and p_value < ALPHA and flip < ALPHA:
+                text += f"; resolved: both p < {ALPHA:g}"
             else:
-                text += (
-                    "; not resolved: no discordant pair"
-                    if exact is None
-                    else f"; not resolved: McNemar p >= {ALPHA:g}"
-                )
+                if exact is None:
+                    text += "; not resolved: no discordant pair"
+                elif p_value < ALPHA:
+                    text += f"; not resolved: McNemar p < {ALPHA:g}, but not over the runs (their units may be alike)"
+                else:
+                    text += f"; not resolved: McNemar p >= {ALPHA:g}"
                 text += (
                     f"; bounded: the valid interval is at most {100.0 * TARGET_WIDTH:.1f} points wide"
                     if width <= TARGET_WIDTH

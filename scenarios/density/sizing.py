@@ -85,7 +85,7 @@ def plan_sizes(folder: Path, width: float = TARGET_WIDTH) -> list[SizeRow]:
             pairs = event_pairs(part, tables, c.pairs)
             if pairs is None or pairs[0] == 0:  # no unit to plan from
                 continue
-            n, b, d = pairs
+            n, b, d = pairs.n, pairs.b, pairs.c
             p_b, p_c = pilot_discordance(b, d, n)
             needed = pairs_for_width(p_b, p_c, width)
             powered = pairs_for_power(p_b, p_c, POWER, max_pairs=needed)  # past `needed` the bound serves
