@@ -277,7 +277,7 @@ def test_encounters_pair_by_planned_pedestrian_and_av_for_mcnemar(tmp_path) -> N
         "; paired by planned pedestrian and AV (18 encounters), 1 collided only with `v2v` and 4 only with"
         " `no_v2v`: a difference of -16.67 points per paired unit, [-27.50, +12.02] conditional on the discordant"
         " pairs (exact McNemar p = 0.375); valid whatever the discordance, [-50.91, +25.38] (76.29 points wide;"
-        " Bonferroni over the two discordant shares' exact intervals); over the matched runs, a sign-flip test"
+        " Bonferroni over the two discordant shares' exact intervals); over the seeds, a sign-flip test"
         " gives p = 0.375; not resolved: McNemar p >= 0.05;"
         " not bounded: the valid interval is wider than 0.5 points; the smallest difference this"
         " size detects (80 % power, 5 % two-sided) is 62.87 points."
@@ -502,8 +502,8 @@ def test_a_swept_traffic_key_gets_its_paired_comparison(tmp_path) -> None:
         "paired by planned pedestrian and AV (18 encounters), 0 collided only with `v2v` and 2 only with"
         " `no_v2v`: a difference of -11.11 points per paired unit, [-11.11, +7.60] conditional on the discordant"
         " pairs (exact McNemar p = 0.500); valid whatever the discordance, [-38.09, +20.66] (58.75 points wide;"
-        " Bonferroni over the two discordant shares' exact intervals); over the matched runs, a sign-flip test"
-        " gives p = 0.500; not resolved: McNemar p >= 0.05" in paired
+        " Bonferroni over the two discordant shares' exact intervals); over the seeds, a sign-flip test"
+        " gives p = 0.500; pooled over cells that share their seeds, only the seed-level test holds" in paired
     )
 
 
@@ -601,3 +601,31 @@ def test_a_pilot_sizes_the_replications(tmp_path, capsys) -> None:
     assert main(["size", str(tmp_path / "nowhere")]) == 2
     assert main(["size", str(folder), "--width-pp", "0"]) == 2
     assert "--width-pp" in capsys.readouterr().err
+
+
+def test_cells_that_share_seeds_are_not_counted_twice(tmp_path) -> None:
+    """Planted: two flows x 4 seeds, the same outcome in both cells (as `no_v2v` is alike at any
+    penetration): no_v2v collides on (a1, p1) in every run, v2v never. Pooled, McNemar counts 0 / 8
+    discordant (p = 2 / 2^8 = 0.0078), but the 8 are 4 seeds twice: summed per seed the sign-flip
+    test has 4 clusters of -2, p = 2 / 2^4 = 0.125. Not resolved."""
+    folder = tmp_path / "shared"
+    (folder / "runs").mkdir(parents=True)
+    rows = []
+    for flow in (200.0, 1800.0):
+        for seed in range(4):
+            for strategy in ("no_v2v", "v2v"):
+                hit = strategy == "no_v2v"
+                table = _three_encounters({("a1", "p1")} if hit else set())
+                row = _density_row(30.0, strategy, seed, int(hit), 3, flow_veh_per_h_per_lane=flow)
+                row["run_id"] = f"density_{flow:g}_{strategy}_{seed}"
+                table.to_parquet(folder / "runs" / f"{row['run_id']}.parquet")
+                rows.append(row)
+    write_summary(folder, rows)
+    grid = {"density.flow_veh_per_h_per_lane": [200, 1800], "run.strategy": ["no_v2v", "v2v"]}
+    _manifest(folder, "s", grid, 4)
+    write_findings(folder)
+    (paired,) = [h for h in _headlines(folder) if "paired on" in h]
+    assert "0 collided only with `v2v` and 8 only with `no_v2v`" in paired
+    assert "(exact McNemar p = 0.008)" in paired
+    assert "over the seeds, a sign-flip test gives p = 0.125" in paired
+    assert paired.split("; the smallest")[0].endswith("as independent): not resolved")

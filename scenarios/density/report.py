@@ -325,10 +325,12 @@ def event_pairs(matched: pd.DataFrame, events: dict[str, pd.DataFrame], rule: Pa
     return EventPairs(result.n, result.b, result.c, per_run)
 
 
-def _flip_p(pairs: EventPairs) -> float:
-    """The run-level sign-flip p of the paired units' one-way differences (seeded: the same runs
-    give the same report)."""
-    return sign_flip_p(pairs.per_run, np.random.default_rng(PAIRED_BOOTSTRAP_SEED))
+def _flip_p(pairs: EventPairs, seeds: pd.Series) -> float:
+    """The sign-flip p of the paired units' one-way differences summed per seed (`seeds`: the
+    matched runs' seeds, in order): a seed is the independent unit, its runs in several grid cells
+    share its traffic. Seeded: the same runs give the same report."""
+    per_seed = pd.Series(pairs.per_run).groupby(seeds.to_numpy()).sum().to_numpy()
+    return sign_flip_p(per_seed, np.random.default_rng(PAIRED_BOOTSTRAP_SEED))
 
 
 def _pp(value: float, digits: int = 1) -> str:
@@ -460,7 +462,7 @@ def _paired_comparisons(
                     if exact
                     else ("no discordant pair" if pairs else "n/a"),
                     "McNemar p": f"{mcnemar_exact(pairs[1], pairs[2]):.3f}" if pairs else "n/a",
-                    "run sign-flip p": f"{_flip_p(pairs):.3f}" if pairs else "n/a",
+                    "seed sign-flip p": f"{_flip_p(pairs, part['seed']):.3f}" if pairs else "n/a",
                     "valid 95 % (pp)": _span(bounds, 2),
                     "detectable (pp)": f"{100.0 * detectable:.2f}" if math.isfinite(detectable) else "n/a",
                 }
@@ -500,16 +502,24 @@ def _paired_comparisons(
             )
             # The test decides (the conditional interval excludes 0 exactly when p < 0.05, but it is
             # no 95 % interval of the difference: it ignores that the discordant count varies).
-            flip = _flip_p(pairs)
+            flip = _flip_p(pairs, matched["seed"])
             if exact is not None:
-                text += f"; over the matched runs, a sign-flip test gives p = {flip:.3f}"
-            if exact is not None and p_value < ALPHA and flip < ALPHA:
+                text += f"; over the seeds, a sign-flip test gives p = {flip:.3f}"
+            if matched["seed"].duplicated().any():
+                # Pooled over grid cells that share their seeds (and so their traffic): McNemar's test
+                # and the valid interval count the cells' units as independent, which they are not.
+                text += (
+                    "; pooled over cells that share their seeds, only the seed-level test holds (McNemar's p and"
+                    " the valid interval count the cells' alike units as independent):"
+                    + (" resolved" if exact is not None and flip < ALPHA else " not resolved")
+                )
+            elif exact is not None and p_value < ALPHA and flip < ALPHA:
                 text += f"; resolved: both p < {ALPHA:g}"
             else:
                 if exact is None:
                     text += "; not resolved: no discordant pair"
                 elif p_value < ALPHA:
-                    text += f"; not resolved: McNemar p < {ALPHA:g}, but not over the runs (their units may be alike)"
+                    text += f"; not resolved: McNemar p < {ALPHA:g}, but not over the seeds (their units may be alike)"
                 else:
                     text += f"; not resolved: McNemar p >= {ALPHA:g}"
                 text += (
