@@ -333,6 +333,11 @@ def _flip_p(pairs: EventPairs, seeds: pd.Series) -> float:
     return sign_flip_p(per_seed, np.random.default_rng(PAIRED_BOOTSTRAP_SEED))
 
 
+def _p_text(p: float, equals: str = "") -> str:
+    """A p-value to 3 decimals, "< 0.001" below that (`equals` goes before a stated value)."""
+    return "< 0.001" if p < 0.0005 else f"{equals}{p:.3f}"
+
+
 def _pp(value: float, digits: int = 1) -> str:
     return f"{100.0 * value:+.{digits}f}" if math.isfinite(value) else "n/a"
 
@@ -461,8 +466,8 @@ def _paired_comparisons(
                     "conditional exact 95 % (pp)": _span(exact, 2)
                     if exact
                     else ("no discordant pair" if pairs else "n/a"),
-                    "McNemar p": f"{mcnemar_exact(pairs[1], pairs[2]):.3f}" if pairs else "n/a",
-                    "seed sign-flip p": f"{_flip_p(pairs, part['seed']):.3f}" if pairs else "n/a",
+                    "McNemar p": _p_text(mcnemar_exact(pairs[1], pairs[2])) if pairs else "n/a",
+                    "seed sign-flip p": _p_text(_flip_p(pairs, part["seed"])) if pairs else "n/a",
                     "valid 95 % (pp)": _span(bounds, 2),
                     "detectable (pp)": f"{100.0 * detectable:.2f}" if math.isfinite(detectable) else "n/a",
                 }
@@ -492,8 +497,8 @@ def _paired_comparisons(
                 text += (
                     f"; paired by {c.pairs.unit} ({pairs[0]} {c.trials_noun}), {pairs[1]} {c.verb} only with"
                     f" `{c.a}` and {pairs[2]} only with `{c.b}`: a difference of {_pp(exact.difference, 2)} points"
-                    f" per paired unit, {_span(exact, 2)} conditional on the discordant pairs (exact McNemar p ="
-                    f" {p_value:.3f})"
+                    f" per paired unit, {_span(exact, 2)} conditional on the discordant pairs (exact McNemar p"
+                    f" {_p_text(p_value, '= ')})"
                 )
             width = bounds.high - bounds.low
             text += (
@@ -504,7 +509,7 @@ def _paired_comparisons(
             # no 95 % interval of the difference: it ignores that the discordant count varies).
             flip = _flip_p(pairs, matched["seed"])
             if exact is not None:
-                text += f"; over the seeds, a sign-flip test gives p = {flip:.3f}"
+                text += f"; over the seeds, a sign-flip test gives p {_p_text(flip, '= ')}"
             if matched["seed"].duplicated().any():
                 # Pooled over grid cells that share their seeds (and so their traffic): McNemar's test
                 # and the valid interval count the cells' units as independent, which they are not.
