@@ -60,7 +60,8 @@ def _cells(sweep: SweepData, matched: pd.DataFrame) -> list[tuple[str, pd.DataFr
             values = values if isinstance(values, tuple) else (values,)
             label = ", ".join(f"{k}={value_text(v)}" for k, v in zip(keys, values, strict=True))
             cells.append((label, part))
-    cells.append(("all", matched))
+    if len(cells) <= 1:  # pooled over cells that share seeds, units would count twice: no plan
+        cells = [("all", matched)]
     return cells
 
 
