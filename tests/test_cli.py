@@ -207,3 +207,19 @@ def test_every_commands_help_has_its_description_defaults_and_an_example(capsys)
         assert "example: v2v-sim " + command in text, command
         usage_end = text.index("\n\n")
         assert text[usage_end:].strip().split("\n")[0], f"{command}: no description"
+
+
+def test_size_plans_from_a_pilot_and_refuses_bad_input(tmp_path, capsys) -> None:
+    """`v2v-sim size` on the planted pilot of test_report_known_answers (2,000 pairs, none
+    discordant: 2,545 pairs, 26 replications); a missing folder or a width of 0 exits 2 with one
+    line naming the field."""
+    from test_report_known_answers import _no_discordance_sweep
+
+    folder = _no_discordance_sweep(tmp_path)
+    assert main(["size", str(folder)]) == 0
+    out = capsys.readouterr().out
+    assert "2545" in out and "replications for every cell and comparison: 26" in out
+    assert main(["size", str(tmp_path / "nowhere")]) == 2
+    assert main(["size", str(folder), "--width-pp", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "--width-pp" in err and "Traceback" not in err

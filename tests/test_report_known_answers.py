@@ -584,11 +584,11 @@ def test_a_difference_is_bounded_when_the_valid_interval_is_narrow(tmp_path) -> 
     ) in paired
 
 
-def test_a_pilot_sizes_the_replications(tmp_path, capsys) -> None:
+def test_a_pilot_sizes_the_replications(tmp_path) -> None:
     """The planted pilot as a pilot: 2,000 pairs, none discordant, so Jeffreys planning shares
     0.5 / 2001 each; from 2,545 pairs on the valid interval stays within 0.5 points (a brute-force
-    scan with scipy's beta quantiles, apart), at 100 pairs a seed: 26 replications."""
-    from scenarios.cli import main
+    scan with scipy's beta quantiles, apart), at 100 pairs a seed: 26 replications. (The command
+    `v2v-sim size` on it: tests/test_cli.py.)"""
     from scenarios.density.sizing import plan_sizes
 
     folder = _no_discordance_sweep(tmp_path)
@@ -596,11 +596,6 @@ def test_a_pilot_sizes_the_replications(tmp_path, capsys) -> None:
     assert (row.seeds, row.pairs, row.b, row.c, row.pairs_needed, row.replications_needed) == (
         20, 2000, 0, 0, 2545, 26,
     )  # fmt: skip
-    assert main(["size", str(folder)]) == 0
-    assert "2545" in capsys.readouterr().out
-    assert main(["size", str(tmp_path / "nowhere")]) == 2
-    assert main(["size", str(folder), "--width-pp", "0"]) == 2
-    assert "--width-pp" in capsys.readouterr().err
 
 
 def test_cells_that_share_seeds_are_not_counted_twice(tmp_path) -> None:
