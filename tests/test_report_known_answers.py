@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections.abc import Callable
 from pathlib import Path
 
 import pandas as pd
@@ -471,26 +472,37 @@ def test_a_range_whose_ends_round_alike_is_one_value() -> None:
     assert span_text(111.2, 118.4, 0, " bar") == "111-118 bar"
 
 
-def test_a_swept_traffic_key_gets_its_paired_comparison(tmp_path) -> None:
-    """Planted: flow 200 and 1800 veh/h/lane x no_v2v, v2v x 3 seeds at 30 mph, each run the same
-    3 encounters; no_v2v collides on (a1, p1) in two of the 1800 runs, v2v never: discordant 0 / 2
-    of 18 pairs, McNemar p = 2 x 0.5^2 = 0.50; exact: Clopper-Pearson 0/2 is [0, 0.8419], so
-    2/18 x (2t - 1) gives [-11.11, +7.60] points around -11.11."""
-    folder = tmp_path / "flow"
+def _flow_sweep(folder: Path, name: str, seeds: int, hit: Callable[[float, int, str], bool]) -> Path:
+    """Planted: flow 200 and 1800 veh/h/lane x no_v2v, v2v x `seeds` at 30 mph, each run the same
+    3 encounters (_three_encounters), colliding on (a1, p1) where hit(flow, seed, strategy)."""
     (folder / "runs").mkdir(parents=True)
     rows = []
     for flow in (200.0, 1800.0):
-        for seed in range(3):
+        for seed in range(seeds):
             for strategy in ("no_v2v", "v2v"):
-                hit = strategy == "no_v2v" and flow == 1800.0 and seed < 2
-                table = _three_encounters({("a1", "p1")} if hit else set())
-                row = _density_row(30.0, strategy, seed, int(hit), 3, flow_veh_per_h_per_lane=flow)
+                collided = hit(flow, seed, strategy)
+                table = _three_encounters({("a1", "p1")} if collided else set())
+                row = _density_row(30.0, strategy, seed, int(collided), 3, flow_veh_per_h_per_lane=flow)
                 row["run_id"] = f"density_{flow:g}_{strategy}_{seed}"
                 table.to_parquet(folder / "runs" / f"{row['run_id']}.parquet")
                 rows.append(row)
     write_summary(folder, rows)
     grid = {"density.flow_veh_per_h_per_lane": [200, 1800], "run.strategy": ["no_v2v", "v2v"]}
-    _manifest(folder, "f", grid, 3)
+    _manifest(folder, name, grid, seeds)
+    return folder
+
+
+def test_a_swept_traffic_key_gets_its_paired_comparison(tmp_path) -> None:
+    """Planted: flow 200 and 1800 veh/h/lane x no_v2v, v2v x 3 seeds at 30 mph, each run the same
+    3 encounters; no_v2v collides on (a1, p1) in two of the 1800 runs, v2v never: discordant 0 / 2
+    of 18 pairs, McNemar p = 2 x 0.5^2 = 0.50; exact: Clopper-Pearson 0/2 is [0, 0.8419], so
+    2/18 x (2t - 1) gives [-11.11, +7.60] points around -11.11."""
+    folder = _flow_sweep(
+        tmp_path / "flow",
+        "f",
+        3,
+        lambda flow, seed, strategy: strategy == "no_v2v" and flow == 1800.0 and seed < 2,
+    )
     write_findings(folder)
     (paired,) = [h for h in _headlines(folder) if "paired on" in h]
     assert paired.startswith(
@@ -603,21 +615,7 @@ def test_cells_that_share_seeds_are_not_counted_twice(tmp_path) -> None:
     penetration): no_v2v collides on (a1, p1) in every run, v2v never. Pooled, McNemar counts 0 / 8
     discordant (p = 2 / 2^8 = 0.0078), but the 8 are 4 seeds twice: summed per seed the sign-flip
     test has 4 clusters of -2, p = 2 / 2^4 = 0.125. Not resolved."""
-    folder = tmp_path / "shared"
-    (folder / "runs").mkdir(parents=True)
-    rows = []
-    for flow in (200.0, 1800.0):
-        for seed in range(4):
-            for strategy in ("no_v2v", "v2v"):
-                hit = strategy == "no_v2v"
-                table = _three_encounters({("a1", "p1")} if hit else set())
-                row = _density_row(30.0, strategy, seed, int(hit), 3, flow_veh_per_h_per_lane=flow)
-                row["run_id"] = f"density_{flow:g}_{strategy}_{seed}"
-                table.to_parquet(folder / "runs" / f"{row['run_id']}.parquet")
-                rows.append(row)
-    write_summary(folder, rows)
-    grid = {"density.flow_veh_per_h_per_lane": [200, 1800], "run.strategy": ["no_v2v", "v2v"]}
-    _manifest(folder, "s", grid, 4)
+    folder = _flow_sweep(tmp_path / "shared", "s", 4, lambda flow, seed, strategy: strategy == "no_v2v")
     write_findings(folder)
     (paired,) = [h for h in _headlines(folder) if "paired on" in h]
     assert "0 collided only with `v2v` and 8 only with `no_v2v`" in paired
