@@ -45,23 +45,37 @@ class Pairs(NamedTuple):
     neither: int
 
 
-def pair_outcomes(a: pd.DataFrame, b: pd.DataFrame, keys: list[str], event: str) -> Pairs:
-    """Pair the units of two strategies' tables on `keys` (an outer join: a unit missing from one
-    side had no event there); `event` is a boolean column."""
-    if a.empty and b.empty:
-        return Pairs(0, 0, 0, 0, 0)
+def paired_units(a: pd.DataFrame, b: pd.DataFrame, keys: list[str], event: str) -> pd.DataFrame:
+    """The units of two strategies' tables on `keys`, one row each (an outer join: a unit missing
+    from one side had no event there): the keys and booleans "a" and "b", whether each side had
+    the event (`event`, a boolean column; a unit's rows on one side count if any has it)."""
     left = a[[*keys, event]].groupby(keys, as_index=False)[event].any()
     right = b[[*keys, event]].groupby(keys, as_index=False)[event].any()
     both = left.merge(right, on=keys, how="outer", suffixes=("_a", "_b"))
-    ea = both[f"{event}_a"].fillna(False).astype(bool).to_numpy()
-    eb = both[f"{event}_b"].fillna(False).astype(bool).to_numpy()
+    return pd.DataFrame({
+        **{key: both[key] for key in keys},
+        "a": both[f"{event}_a"].fillna(False).astype(bool),
+        "b": both[f"{event}_b"].fillna(False).astype(bool),
+    })  # fmt: skip
+
+
+def count_pairs(units: pd.DataFrame) -> Pairs:
+    """The counts of `paired_units`' rows."""
+    ea, eb = units["a"].to_numpy(dtype=bool), units["b"].to_numpy(dtype=bool)
     return Pairs(
-        n=len(both),
+        n=len(units),
         b=int((ea & ~eb).sum()),
         c=int((~ea & eb).sum()),
         both=int((ea & eb).sum()),
         neither=int((~ea & ~eb).sum()),
     )
+
+
+def pair_outcomes(a: pd.DataFrame, b: pd.DataFrame, keys: list[str], event: str) -> Pairs:
+    """Pair the units of two strategies' tables on `keys` (`paired_units`) and count them."""
+    if a.empty and b.empty:
+        return Pairs(0, 0, 0, 0, 0)
+    return count_pairs(paired_units(a, b, keys, event))
 
 
 def mcnemar_exact(b: int, c: int) -> float:

@@ -16,14 +16,15 @@ from analysis.aggregate import aggregate, clustered_rate_ci, mean_ci
 from analysis.io import series_path
 from analysis.paired import (
     Difference,
+    count_pairs,
     mcnemar_detectable_difference,
     mcnemar_difference,
     mcnemar_exact,
     minimum_detectable_difference,
     newcombe_interval,
-    pair_outcomes,
     paired_bootstrap_difference,
     paired_difference_bounds,
+    paired_units,
     sign_flip_p,
 )
 from analysis.report import (
@@ -294,9 +295,12 @@ class EventPairs(NamedTuple):
     per_run: np.ndarray
 
 
-def event_pairs(matched: pd.DataFrame, events: dict[str, pd.DataFrame], rule: PairRule) -> EventPairs | None:
-    """The event rows paired by `rule` over the matched runs; None if a run's table is missing or
-    its rows cannot pair."""
+def paired_event_units(
+    matched: pd.DataFrame, events: dict[str, pd.DataFrame], rule: PairRule
+) -> pd.DataFrame | None:
+    """The units of the event rows paired by `rule` over the matched runs (`paired_units`, with
+    "pair" the matched run's position in `matched`); None if a run's table is missing or its rows
+    cannot pair. Read once; `event_pairs` counts any subset of the matched runs from it."""
     tables: dict[str, list[pd.DataFrame]] = {"a": [], "b": []}
     for pair, row in enumerate(matched.itertuples()):
         for side in ("a", "b"):
@@ -314,15 +318,17 @@ def event_pairs(matched: pd.DataFrame, events: dict[str, pd.DataFrame], rule: Pa
     if "trial" in left:  # units that are trials on neither side are no units
         trials = pd.concat([left.loc[left["trial"], keys], right.loc[right["trial"], keys]]).drop_duplicates()
         left, right = left.merge(trials, on=keys), right.merge(trials, on=keys)
-    result = pair_outcomes(left, right, keys, "hit")
-    merged = (
-        left.groupby(keys)["hit"].any().to_frame("a")
-        .join(right.groupby(keys)["hit"].any().to_frame("b"), how="outer")
-        .fillna(False).astype(bool)
-    )  # fmt: skip
-    one_way = (merged["a"] & ~merged["b"]).astype(int) - (~merged["a"] & merged["b"]).astype(int)
-    per_run = one_way.groupby(level="pair").sum().reindex(range(len(matched)), fill_value=0).to_numpy()
-    return EventPairs(result.n, result.b, result.c, per_run)
+    return paired_units(left, right, keys, "hit")
+
+
+def event_pairs(units: pd.DataFrame, positions: Sequence[int]) -> EventPairs:
+    """The paired units of the matched runs at `positions` (of `paired_event_units`), counted, and
+    each run's b minus c in `positions` order."""
+    part = units[units["pair"].isin(positions)]
+    counts = count_pairs(part)
+    one_way = part["a"].astype(int) - part["b"].astype(int)  # +1 a only, -1 b only, 0 alike
+    per_run = one_way.groupby(part["pair"]).sum().reindex(list(positions), fill_value=0).to_numpy()
+    return EventPairs(counts.n, counts.b, counts.c, per_run)
 
 
 def _flip_p(pairs: EventPairs, seeds: pd.Series) -> float:
@@ -414,6 +420,7 @@ def _paired_comparisons(
         tables = (
             run_tables(sweep, [*matched["run_id_a"], *matched["run_id_b"]], known=events) if c.pairs else None
         )
+        units = paired_event_units(matched, tables, c.pairs) if c.pairs and tables is not None else None
         rows = []
         pooled: _PairedCell | None = None
         group_cols = [g for g in groups if g in matched]
@@ -444,7 +451,8 @@ def _paired_comparisons(
                 if ta.sum() > 0 and tb.sum() > 0
                 else None
             )
-            pairs = event_pairs(part, tables, c.pairs) if c.pairs and tables is not None else None
+            positions = np.flatnonzero(matched.index.isin(part.index))
+            pairs = event_pairs(units, positions) if units is not None else None
             exact = (
                 mcnemar_difference(pairs[1], pairs[2], pairs[0]) if pairs and pairs[1] + pairs[2] else None
             )

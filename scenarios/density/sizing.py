@@ -20,6 +20,7 @@ import math
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
 import pandas as pd
 
 from analysis.paired import pairs_for_power, pairs_for_width, pilot_discordance
@@ -29,6 +30,7 @@ from scenarios.density.report import (
     TARGET_WIDTH,
     event_pairs,
     matched_runs,
+    paired_event_units,
     run_tables,
 )
 
@@ -82,9 +84,12 @@ def plan_sizes(folder: Path, width: float = TARGET_WIDTH) -> list[SizeRow]:
         tables = run_tables(sweep, [*matched["run_id_a"], *matched["run_id_b"]])
         if tables is None:
             raise ValueError(f"{folder}: a matched run's event table (runs/<run_id>.parquet) is missing")
+        units = paired_event_units(matched, tables, c.pairs)
+        if units is None:
+            continue
         for label, part in _cells(sweep, matched):
-            pairs = event_pairs(part, tables, c.pairs)
-            if pairs is None or pairs[0] == 0:  # no unit to plan from
+            pairs = event_pairs(units, np.flatnonzero(matched.index.isin(part.index)))
+            if pairs.n == 0:  # no unit to plan from
                 continue
             n, b, d = pairs.n, pairs.b, pairs.c
             p_b, p_c = pilot_discordance(b, d, n)
