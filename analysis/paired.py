@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -164,19 +165,23 @@ def _log_factorials(n: int) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.log(np.arange(1, n + 1, dtype=float)))])
 
 
+def _binomial_pmf(k: int, n: int, p: float) -> np.ndarray:
+    """P(X = i) for i = 0..k (k <= n), X ~ Binomial(n, p), 0 < p < 1, from log terms (math.comb(n, i)
+    overflows a float from n ~ 1,030 at i = n / 2)."""
+    log_f = _log_factorials(n)
+    i = np.arange(k + 1)
+    return np.exp(log_f[n] - log_f[i] - log_f[n - i] + i * math.log(p) + (n - i) * math.log1p(-p))
+
+
 def _binomial_cdf(k: int, n: int, p: float) -> float:
-    """P(X <= k) for X ~ Binomial(n, p), its terms summed in log space (math.comb(n, i) overflows
-    a float from n ~ 1,030 at i = n / 2), vectorised over the terms."""
+    """P(X <= k) for X ~ Binomial(n, p): the probabilities of 0..k summed."""
     if k < 0:
         return 0.0
     if k >= n or p <= 0.0:
         return 1.0
     if p >= 1.0:
         return 0.0
-    log_f = _log_factorials(n)
-    i = np.arange(k + 1)
-    terms = log_f[n] - log_f[i] - log_f[n - i] + i * math.log(p) + (n - i) * math.log1p(-p)
-    return min(1.0, float(np.exp(terms).sum()))
+    return min(1.0, float(_binomial_pmf(k, n, p).sum()))
 
 
 def clopper_pearson(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -239,15 +244,11 @@ def mcnemar_power(p_b: float, p_c: float, n: int, alpha: float = 0.05) -> float:
     if n <= 0 or share <= 0.0 or share > 1.0:
         return 0.0
     theta = p_b / share
-    log_f = _log_factorials(n)
-    log_s = math.log(share)
-    log_r = math.log1p(-share) if share < 1.0 else -math.inf
     power = 0.0
     # D beyond its mean + 12 standard deviations (+ 12) carries under 1e-15 of the probability.
     last = min(n, math.ceil(n * share + 12.0 * math.sqrt(n * share * (1.0 - share)) + 12.0))
-    for d in range(last + 1):
-        log_w = log_f[n] - log_f[d] - log_f[n - d] + d * log_s + ((n - d) * log_r if n > d else 0.0)
-        weight = math.exp(log_w)
+    weights = _binomial_pmf(last, n, share) if share < 1.0 else np.eye(1, n + 1, n)[0]
+    for d, weight in enumerate(weights.tolist()):
         k = _mcnemar_critical(d, alpha)
         if k < 0 or weight == 0.0:
             continue
@@ -257,6 +258,23 @@ def mcnemar_power(p_b: float, p_c: float, n: int, alpha: float = 0.05) -> float:
     return min(1.0, power)
 
 
+def _first_after(low: int, ok: Callable[[int], bool], max_pairs: int) -> int:
+    """The first n > `low` with ok(n), `low` known not ok (or 0), ok taken to hold from some n on:
+    doubling from max(2 low, 16), then bisection; `max_pairs` if not even there."""
+    high = max(2 * low, 16)
+    while not ok(high):
+        if high >= max_pairs:
+            return max_pairs
+        low, high = high, min(2 * high, max_pairs)
+    while high - low > 1:
+        mid = (low + high) // 2
+        if ok(mid):
+            high = mid
+        else:
+            low = mid
+    return high
+
+
 def pairs_for_power(p_b: float, p_c: float, power: float = 0.8, *, max_pairs: int = 10_000_000) -> int:
     """The fewest pairs at which the exact McNemar test rejects with probability `power` (the
     difference would be resolved), found by doubling then bisection (the power rises with n, save
@@ -264,19 +282,7 @@ def pairs_for_power(p_b: float, p_c: float, power: float = 0.8, *, max_pairs: in
     to find)."""
     if p_b == p_c or not (0.0 < power < 1.0):
         return max_pairs
-    high = 16
-    while mcnemar_power(p_b, p_c, high) < power:
-        if high >= max_pairs:
-            return max_pairs
-        high = min(2 * high, max_pairs)
-    low = high // 2
-    while high - low > 1:
-        mid = (low + high) // 2
-        if mcnemar_power(p_b, p_c, mid) < power:
-            low = mid
-        else:
-            high = mid
-    return high
+    return _first_after(8, lambda n: mcnemar_power(p_b, p_c, n) >= power, max_pairs)
 
 
 def sign_flip_p(differences: np.ndarray, rng: np.random.Generator, *, resamples: int = 100_000) -> float:
@@ -323,19 +329,7 @@ def pairs_for_width(p_b: float, p_c: float, width: float, *, max_pairs: int = 10
         return d.high - d.low > width
 
     def first_narrow_after(low: int) -> int:
-        """The first n > low that is not too wide, given `low` is (bisection on the falling width)."""
-        high = max(2 * low, 16)
-        while wide(high):
-            if high >= max_pairs:
-                return max_pairs
-            low, high = high, min(2 * high, max_pairs)
-        while high - low > 1:
-            mid = (low + high) // 2
-            if wide(mid):
-                low = mid
-            else:
-                high = mid
-        return high
+        return _first_after(low, lambda n: not wide(n), max_pairs)
 
     def steps_above(n: int, limit: int) -> list[int]:
         """Where a rounded count steps up in (n, limit], at most 64 steps of each share (the jumps
