@@ -414,7 +414,8 @@ def run_bench(plan: BenchPlan, progress: Callable[[str], None]) -> dict[str, Any
     if density:
         largest = max(plan.density_sizes)
         progress(f"density profile, {largest[0]} vehicles")
-        density[-1]["profile_ms_per_step"] = profile_density(*largest, plan.density_steps)
+        (row,) = [r for r in density if (r["vehicles_target"], r["crossings"]) == largest]
+        row["profile_ms_per_step"] = profile_density(*largest, plan.density_steps)
     sweep = bench_sweep(plan.sweep_speeds, progress)
     result: dict[str, Any] = {"paper": paper, "scaling": scaling, "density": density, **sweep}
     by_count = {row["vehicles"]: row for row in scaling}

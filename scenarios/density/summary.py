@@ -90,9 +90,12 @@ def recheck_row(config: RunConfig, series: pd.DataFrame, row: dict[str, Any]) ->
         "impact_speed_max_mps": extreme(collided, "impact_speed_mps", "max"),
         "braking_avs": len(avs),
         "peak_decel_max_mps2": extreme(avs, "peak_decel_mps2", "max"),
-        "brake_episodes": int((kind == "episode").sum()),
+        "brake_episodes": len(episodes),
         "followed_episodes": len(followed),
-        "rear_end_conflicts": int(conflicted.sum()) if flag_agrees else -1,
+        "rear_end_conflicts": int(conflicted.sum()),
         "human_ped_contacts": int((contacts["av_id"].fillna("") == "").sum()) if len(contacts) else 0,
     }
-    return [name for name, value in expected.items() if not same(value, row.get(name))]
+    wrong = [name for name, value in expected.items() if not same(value, row.get(name))]
+    if not flag_agrees and "rear_end_conflicts" not in wrong:
+        wrong.append("rear_end_conflicts")  # the count may agree while a flag does not
+    return wrong
