@@ -453,7 +453,7 @@ def test_the_worst_case_search_picks_the_least_warning_among_placements_that_str
     write_findings(folder)
     assert _headlines(folder) == [
         "worst, `no_v2v`, paper scene, worst case of 2 placements searched per speed (those where an unbraked AV's front strikes: 1-2): the least own warning is 30 mph 1.60 s (no collision); 60 mph 1.20 s (a collision at 9.5 m/s); collisions at 60 mph.",
-        "worst, `v2v`, paper scene, in each speed's worst placement: no collision at any speed; first valid TTC 4.00-4.00 s, lead over the AV's own sensor 2.40-2.80 s.",
+        "worst, `v2v`, paper scene, in each speed's worst placement: no collision at any speed; first valid TTC 4.00 s, lead over the AV's own sensor 2.40-2.80 s.",
     ]
     text = (folder / "report.md").read_text()
     assert (

@@ -438,8 +438,8 @@ def worst_case_section(sweep: SweepData, figures: Path) -> Section:
             if v2v_hits.empty
             else f"collisions at {speeds_text(v2v_hits['speed_mph'].tolist())} mph"
         )
-        + f"; first valid TTC {worst['first_ttc_s'].min():.2f}-{worst['first_ttc_s'].max():.2f} s, lead over the"
-        f" AV's own sensor {worst['lead_s'].min():.2f}-{worst['lead_s'].max():.2f} s.",
+        + f"; first valid TTC {span_text(worst['first_ttc_s'].min(), worst['first_ttc_s'].max())}, lead over the"
+        f" AV's own sensor {span_text(worst['lead_s'].min(), worst['lead_s'].max())}.",
     ]
     table = pd.DataFrame(
         {
