@@ -228,6 +228,7 @@ def bench_scaling(
                 "controller_ms_per_step": controller,
                 "controller_over_sumo": statistics.median(ratios),
                 "controller_over_sumo_min_max": [min(ratios), max(ratios)],
+                "cosim_loop_ms_per_step": statistics.median(loop_ms),
                 "best_of_repetitions": {
                     "sumo_ms_per_step": min(sumo_ms),
                     "cosim_loop_ms_per_step": min(loop_ms),
@@ -344,6 +345,7 @@ def bench_density(
                 "controller_ms_per_step": statistics.median(added),
                 "controller_over_sumo": statistics.median(ratios),
                 "controller_over_sumo_min_max": [min(ratios), max(ratios)],
+                "cosim_loop_ms_per_step": statistics.median(loop_ms),
                 "split_within_cosim": {
                     "sumo_step_ms": statistics.median(inside_ms),
                     "rest_of_loop_ms": statistics.median(beside_ms),

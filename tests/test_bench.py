@@ -22,7 +22,9 @@ def test_bench_quick_writes_every_documented_field(tmp_path, capsys) -> None:
     assert result["scaling"] and {"vehicles", "sumo_ms_per_step", "controller_ms_per_step"} <= set(
         result["scaling"][0]
     )
-    assert all(row["sim_s_per_wall_s"] > 0 for row in result["scaling"] + result["density"])
+    # Simulated seconds per wall second: one 0.02 s step (the paper's) over the loop's median step.
+    for row in result["scaling"] + result["density"]:
+        assert row["sim_s_per_wall_s"] == pytest.approx(0.02 / (1e-3 * row["cosim_loop_ms_per_step"]))
     profile = result["density"][-1]["profile_ms_per_step"]
     assert profile["whole loop"] > 0 and profile["SUMO step (with its context subscriptions)"] > 0
     parts = sum(value for label, value in profile.items() if label != "whole loop")
