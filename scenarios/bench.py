@@ -358,9 +358,16 @@ def bench_density(
 
 
 def profile_density(vehicles: int, crossings: int, steps: int) -> dict[str, float]:
-    """Where a density co-simulation step goes (ms per step over the measured steps' run, warm-up
-    and tail included, one run): SUMO's step (with its context subscriptions), reading the
-    snapshot, sensing, V2V send and receive, the AVs' decisions, the run's measures, and the rest.
+    """Where a density co-simulation step goes in the bench's scene (density_bench_config), as
+    profile_density_run."""
+    return profile_density_run(density_bench_config(vehicles, crossings, steps))
+
+
+def profile_density_run(config: RunConfig) -> dict[str, float]:
+    """Where a step of one density run goes (ms per step over the whole run, warm-up included):
+    SUMO's step (with its context subscriptions), reading the snapshot, sensing, V2V send and
+    receive, the AVs' decisions, the run's measures, and the rest. For a sweep's run: one of
+    `resolve_sweep("density_power").configs()` (scenarios.sweep_spec).
     """
     from scenarios.density.metrics import DensityMetrics
     from scenarios.density.run import run_density
@@ -368,7 +375,6 @@ def profile_density(vehicles: int, crossings: int, steps: int) -> dict[str, floa
     from v2v_controller.controller import AVController
     from v2v_controller.sensing import SensorSet
 
-    config = density_bench_config(vehicles, crossings, steps)
     parts: dict[str, float] = collections.defaultdict(float)
     targets = [
         (SumoSession, "step", "SUMO step (with its context subscriptions)"),
