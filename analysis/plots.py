@@ -277,7 +277,13 @@ def rate_lines(
     axes.set_xlabel(x_label)
     axes.set_ylabel(y_label)
     axes.set_title(title)
-    axes.set_ylim(-0.03, 1.03 if table[f"{rate}_high"].max() > 0.5 else None)
+    # A 0-1 scale for large rates; rare ones (a few per cent) get a scale of their own, so a 1 %
+    # rate is not drawn against a margin three times its size. The margin below 0 keeps the
+    # tolerance markers (at rate 0) visible.
+    shown = [column for column in (rate, f"{rate}_high") if column in table]
+    highest = float(np.nanmax(table[shown].to_numpy(dtype=float), initial=0.0))
+    top = 1.03 if highest > 0.5 else max(1.1 * highest, 0.01)
+    axes.set_ylim(-0.03 * min(top, 1.0), top)
     axes.grid(alpha=0.3)
     axes.legend(fontsize=8, ncol=2 if len(values) > 6 else 1, loc="best")
     return _save(figure, path)
