@@ -290,13 +290,16 @@ def sign_flip_p(differences: np.ndarray, rng: np.random.Generator, *, resamples:
     discordant one way minus the other) under random sign flips: if the two strategies are
     exchangeable within every cluster, each cluster's difference is as likely negated. Units in a
     cluster may be alike (the same traffic), which McNemar's test, counting units as independent,
-    does not allow for. Exact over all 2^k sign patterns of the k non-zero differences for k <= 16,
-    else `resamples` random patterns ((hits + 1) / (resamples + 1)). 1 with no non-zero one."""
+    does not allow for. Exact for whole-number differences (counts: the sum's distribution by
+    convolution, one cluster at a time) and for k <= 16 non-zero ones (all 2^k sign patterns);
+    otherwise `resamples` random patterns ((hits + 1) / (resamples + 1)). 1 with no non-zero one."""
     values = np.asarray(differences, dtype=float)
     values = values[values != 0.0]
     k = len(values)
     if k == 0:
         return 1.0
+    if np.all(values == np.round(values)):
+        return _sign_flip_p_counts(values.astype(np.int64))
     observed = abs(float(values.sum())) - 1e-9  # ties count as at least as extreme
     if k <= 16:
         signs = 1.0 - 2.0 * ((np.arange(2**k)[:, None] >> np.arange(k)[None, :]) & 1)
@@ -304,6 +307,24 @@ def sign_flip_p(differences: np.ndarray, rng: np.random.Generator, *, resamples:
     flips = rng.choice(np.array([-1.0, 1.0]), size=(resamples, k))
     hits = int(np.sum(np.abs(flips @ values) >= observed))
     return (hits + 1) / (resamples + 1)
+
+
+def _sign_flip_p_counts(differences: np.ndarray) -> float:
+    """sign_flip_p of non-zero whole-number differences: the distribution of the sum of +-|d|,
+    each sign with probability 1/2, built by convolution over the sum's range, then the share of
+    sign patterns whose |sum| is at least the observed one."""
+    sizes = np.abs(differences).tolist()
+    total = int(sum(sizes))
+    probability = np.zeros(2 * total + 1)
+    probability[total] = 1.0  # index total + s holds P(sum = s)
+    for size in sizes:
+        shifted = np.zeros_like(probability)
+        shifted[size:] += 0.5 * probability[:-size]
+        shifted[:-size] += 0.5 * probability[size:]
+        probability = shifted
+    observed = abs(int(differences.sum()))
+    extreme = np.abs(np.arange(-total, total + 1)) >= observed
+    return float(min(1.0, probability[extreme].sum()))
 
 
 def pilot_discordance(b: int, c: int, n: int) -> tuple[float, float]:

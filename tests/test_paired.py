@@ -251,8 +251,9 @@ def test_mcnemar_power_closed_form_and_simulation() -> None:
 def test_sign_flip_p_known_answers() -> None:
     """k runs each one discordant pair the same way: the sum is k, and of the 2^k sign patterns
     only the two all-alike reach |k|: p = 2 / 2^k (McNemar's exact p for k against 0). Sums of
-    odd many +-1 are odd, so |sum| >= 1 always: p = 1. Past 16 non-zero runs, Monte Carlo agrees
-    with the exact binomial tail."""
+    odd many +-1 are odd, so |sum| >= 1 always: p = 1. Past 16 non-zero runs, counts are still
+    exact (by convolution): +-1 differences give McNemar's binomial tail, and mixed sizes what
+    the test enumerates itself over all 2^18 sign patterns. Fractions past 16 are Monte Carlo."""
     from analysis.paired import mcnemar_exact, sign_flip_p
 
     rng = np.random.default_rng(0)
@@ -262,5 +263,12 @@ def test_sign_flip_p_known_answers() -> None:
     assert sign_flip_p(np.array([0, 0]), rng) == 1.0
     # A run with 3 one way counts 3: [3, -1] flips to +-3 +-1, |sum| >= 2 in all four patterns.
     assert sign_flip_p(np.array([3, -1]), rng) == 1.0
-    many = np.array([1] * 16 + [-1] * 4)  # 20 runs: Monte Carlo; the exact tail is McNemar's
-    assert sign_flip_p(many, rng) == pytest.approx(mcnemar_exact(16, 4), abs=0.004)
+    many = np.array([1] * 16 + [-1] * 4)  # 20 runs, each one pair: the exact tail is McNemar's
+    assert sign_flip_p(many, rng) == pytest.approx(mcnemar_exact(16, 4), rel=1e-12)
+    sizes = np.array([3, -1, 2, 2, -4, 1, 1, 5, -2, 1, 3, 1, -1, 2, 1, 1, 2, -3])  # 18 runs, sum 14
+    patterns = 1 - 2 * ((np.arange(2**18)[:, None] >> np.arange(18)[None, :]) & 1)
+    enumerated = np.mean(np.abs(patterns @ np.abs(sizes)) >= abs(int(sizes.sum())))
+    assert sign_flip_p(sizes, rng) == pytest.approx(enumerated, rel=1e-12)
+    fractions = np.array([1.5] * 14 + [-0.5] * 4)  # 18 non-whole: Monte Carlo near the enumeration
+    exact = np.mean(np.abs(patterns @ np.abs(fractions)) >= abs(float(fractions.sum())) - 1e-9)
+    assert sign_flip_p(fractions, rng) == pytest.approx(exact, abs=0.004)
