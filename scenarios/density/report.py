@@ -321,9 +321,10 @@ def paired_event_units(
     return paired_units(left, right, keys, "hit")
 
 
-def event_pairs(units: pd.DataFrame, positions: Sequence[int]) -> EventPairs:
-    """The paired units of the matched runs at `positions` (of `paired_event_units`), counted, and
-    each run's b minus c in `positions` order."""
+def event_pairs(units: pd.DataFrame, matched: pd.DataFrame, runs: pd.DataFrame) -> EventPairs:
+    """The paired units (of `paired_event_units` over `matched`) of the matched runs `runs`, rows
+    of `matched`, counted, and each run's b minus c in `runs`' order."""
+    positions = np.flatnonzero(matched.index.isin(runs.index))
     part = units[units["pair"].isin(positions)]
     counts = count_pairs(part)
     one_way = part["a"].astype(int) - part["b"].astype(int)  # +1 a only, -1 b only, 0 alike
@@ -362,7 +363,7 @@ def _detectable(paired: Difference, pairs: EventPairs | None, differing_runs: in
     there are any, else from the bootstrap interval (NaN if fewer than MIN_DIFFERING_RUNS matched
     runs differ: too little variation to say)."""
     if pairs is not None:
-        return mcnemar_detectable_difference(pairs[1], pairs[2], pairs[0])
+        return mcnemar_detectable_difference(pairs.b, pairs.c, pairs.n)
     if differing_runs < MIN_DIFFERING_RUNS:
         return math.nan
     return minimum_detectable_difference(paired)
@@ -451,12 +452,9 @@ def _paired_comparisons(
                 if ta.sum() > 0 and tb.sum() > 0
                 else None
             )
-            positions = np.flatnonzero(matched.index.isin(part.index))
-            pairs = event_pairs(units, positions) if units is not None else None
-            exact = (
-                mcnemar_difference(pairs[1], pairs[2], pairs[0]) if pairs and pairs[1] + pairs[2] else None
-            )
-            bounds = paired_difference_bounds(pairs[1], pairs[2], pairs[0]) if pairs else None
+            pairs = event_pairs(units, matched, part) if units is not None else None
+            exact = mcnemar_difference(pairs.b, pairs.c, pairs.n) if pairs and pairs.b + pairs.c else None
+            bounds = paired_difference_bounds(pairs.b, pairs.c, pairs.n) if pairs else None
             detectable = _detectable(paired, pairs, int(np.sum((ea != eb) | (ta != tb))))
             rows.append(
                 {
@@ -470,11 +468,11 @@ def _paired_comparisons(
                     "rate difference (pp)": _pp(paired.difference),
                     "paired bootstrap 95 % (pp)": _span(paired),
                     "independent 95 % (pp)": _span(independent),
-                    "discordant pairs": f"{pairs[1]} / {pairs[2]} of {pairs[0]}" if pairs else "n/a",
+                    "discordant pairs": f"{pairs.b} / {pairs.c} of {pairs.n}" if pairs else "n/a",
                     "conditional exact 95 % (pp)": _span(exact, 2)
                     if exact
                     else ("no discordant pair" if pairs else "n/a"),
-                    "McNemar p": _p_text(mcnemar_exact(pairs[1], pairs[2])) if pairs else "n/a",
+                    "McNemar p": _p_text(mcnemar_exact(pairs.b, pairs.c)) if pairs else "n/a",
                     "seed sign-flip p": _p_text(_flip_p(pairs, part["seed"])) if pairs else "n/a",
                     "valid 95 % (pp)": _span(bounds, 2),
                     "detectable (pp)": f"{100.0 * detectable:.2f}" if math.isfinite(detectable) else "n/a",
@@ -498,13 +496,13 @@ def _paired_comparisons(
         text += f", {_span(independent)} were the two independent"
         if pairs is not None and bounds is not None:
             assert c.pairs is not None
-            p_value = mcnemar_exact(pairs[1], pairs[2])
+            p_value = mcnemar_exact(pairs.b, pairs.c)
             if exact is None:
-                text += f"; paired by {c.pairs.unit} ({pairs[0]} {c.trials_noun}), none {c.verb} under one strategy only"
+                text += f"; paired by {c.pairs.unit} ({pairs.n} {c.trials_noun}), none {c.verb} under one strategy only"
             else:
                 text += (
-                    f"; paired by {c.pairs.unit} ({pairs[0]} {c.trials_noun}), {pairs[1]} {c.verb} only with"
-                    f" `{c.a}` and {pairs[2]} only with `{c.b}`: a difference of {_pp(exact.difference, 2)} points"
+                    f"; paired by {c.pairs.unit} ({pairs.n} {c.trials_noun}), {pairs.b} {c.verb} only with"
+                    f" `{c.a}` and {pairs.c} only with `{c.b}`: a difference of {_pp(exact.difference, 2)} points"
                     f" per paired unit, {_span(exact, 2)} conditional on the discordant pairs (exact McNemar p"
                     f" {_p_text(p_value, '= ')})"
                 )

@@ -20,7 +20,6 @@ import math
 from pathlib import Path
 from typing import NamedTuple
 
-import numpy as np
 import pandas as pd
 
 from analysis.paired import pairs_for_power, pairs_for_width, pilot_discordance
@@ -88,7 +87,7 @@ def plan_sizes(folder: Path, width: float = TARGET_WIDTH) -> list[SizeRow]:
         if units is None:
             continue
         for label, part in _cells(sweep, matched):
-            pairs = event_pairs(units, np.flatnonzero(matched.index.isin(part.index)))
+            pairs = event_pairs(units, matched, part)
             if pairs.n == 0:  # no unit to plan from
                 continue
             n, b, d = pairs.n, pairs.b, pairs.c
