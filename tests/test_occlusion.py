@@ -13,7 +13,6 @@ from v2v_controller.geometry import (
     box_corners,
     boxes_overlap,
     segment_hits_box,
-    segments_hit_boxes_pairwise,
 )
 from v2v_controller.sensor import PedestrianSensor, SensorConfig, visible_share
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
@@ -220,28 +219,15 @@ UNIT_BOX = (np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]]), np.array([1.0]), np.
         pytest.param((0.0, -5.0), (0.0, 5.0), True, id="vertical-through"),
     ],
 )
-def test_segment_box_test_scalar_and_pairwise(start, end, expected) -> None:
+def test_segment_box_test(start, end, expected) -> None:
     assert segment_hits_box(*start, *end, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0) is expected
-    got = segments_hit_boxes_pairwise(np.array([start]), np.array([end]), *UNIT_BOX)
-    assert got.shape == (1,)
-    assert bool(got[0]) is expected
 
 
-def test_pairwise_segment_test_rotated_boxes_and_empty_input() -> None:
-    starts = np.zeros((3, 2))
-    ends = np.array([[10.0, 0.0], [0.0, 10.0], [-10.0, 0.0]])
-    centres = np.array([[5.0, 0.0], [0.0, 5.0], [0.0, 5.0]])
-    axes = np.array([[1.0, 0.0], [math.sqrt(0.5), math.sqrt(0.5)], [math.sqrt(0.5), math.sqrt(0.5)]])
-    half = np.array([0.5, 0.5, 0.5])
-    assert segments_hit_boxes_pairwise(starts, ends, centres, axes, half, half).tolist() == [
-        True,
-        True,
-        False,
-    ]
-    empty = segments_hit_boxes_pairwise(
-        np.empty((0, 2)), np.empty((0, 2)), np.empty((0, 2)), np.empty((0, 2)), np.empty(0), np.empty(0)
-    )
-    assert empty.shape == (0,)
+def test_segment_box_test_rotated_boxes() -> None:
+    diagonal = math.sqrt(0.5)
+    assert segment_hits_box(0.0, 0.0, 10.0, 0.0, 5.0, 0.0, 1.0, 0.0, 0.5, 0.5)
+    assert segment_hits_box(0.0, 0.0, 0.0, 10.0, 0.0, 5.0, diagonal, diagonal, 0.5, 0.5)
+    assert not segment_hits_box(0.0, 0.0, -10.0, 0.0, 0.0, 5.0, diagonal, diagonal, 0.5, 0.5)
 
 
 def _square(cx: float, cy: float, half: float = 0.5, angle_deg: float = 0.0) -> np.ndarray:

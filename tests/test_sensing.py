@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scenes import random_scene
 
 from v2v_controller.collision import footprint_clearance_m, footprint_clearance_many_m
-from v2v_controller.geometry import segment_hits_box, segments_hit_boxes_pairwise
-from v2v_controller.sensing import SensorSuite, visible_shares_batch
-from v2v_controller.sensor import PedestrianSensor, SensorConfig, visible_share
+from v2v_controller.kernels import compiled_visible_counts, visible_counts
+from v2v_controller.sensing import SensorSuite, fleet_arrays, ped_arrays, visible_shares_batch
+from v2v_controller.sensor import PedestrianSensor, SensorConfig, cos_half_fov, visible_share
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 
 
@@ -42,24 +47,74 @@ def test_suite_detects_what_separate_sensors_detect() -> None:
     assert sum(len(d) for d in together.values()) > 0
 
 
-def test_pairwise_segment_test_equals_the_scalar_one() -> None:
-    rng = np.random.default_rng(5)
-    count = 4000
-    starts, ends = rng.uniform(-10, 10, (count, 2)), rng.uniform(-10, 10, (count, 2))
-    centres = rng.uniform(-5, 5, (count, 2))
-    angles = rng.uniform(0, 2 * np.pi, count)
-    axes = np.stack([np.cos(angles), np.sin(angles)], axis=1)
-    half_l, half_w = rng.uniform(0.5, 3, count), rng.uniform(0.3, 1.2, count)
-    got = segments_hit_boxes_pairwise(starts, ends, centres, axes, half_l, half_w)
-    want = [
-        segment_hits_box(
-            *starts[i].tolist(), *ends[i].tolist(), *centres[i].tolist(), *axes[i].tolist(),
-            half_l[i], half_w[i],
-        )
-        for i in range(count)
-    ]  # fmt: skip
-    np.testing.assert_array_equal(got, want)
-    assert 0.1 < got.mean() < 0.9
+def _kernel_arguments(snapshot: WorldSnapshot, config: SensorConfig) -> tuple[object, ...]:
+    fleet = fleet_arrays(snapshot.vehicles, config)
+    peds = ped_arrays(snapshot.pedestrians, config.outline_points)
+    rows = [(o, p) for o in range(len(snapshot.vehicles)) for p in range(len(snapshot.pedestrians))]
+    mount = config.mount_height_m
+    return (
+        fleet.origin, fleet.view, fleet.centre, fleet.unit, fleet.length, fleet.width, fleet.reach,
+        fleet.height, peds.outline, peds.centre, peds.reach, peds.height,
+        np.array([o for o, _ in rows], dtype=np.int64), np.array([p for _, p in rows], dtype=np.int64),
+        config.range_m, cos_half_fov(config), 0.0 if mount is None else mount, mount is not None,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("mount_height_m", [None, 1.3])
+def test_compiled_kernel_equals_the_same_python_uncompiled(mount_height_m: float | None) -> None:
+    """numba compiles kernels.visible_counts without reordering a floating-point operation: the
+    compiled counts equal the plain-Python function's, pair for pair."""
+    for seed in range(3):
+        snapshot = random_scene(seed, vehicles=40, peds=3)
+        config = SensorConfig(range_m=120.0, fov_deg=120.0, mount_height_m=mount_height_m)
+        arguments = _kernel_arguments(snapshot, config)
+        compiled = compiled_visible_counts()(*arguments)
+        np.testing.assert_array_equal(compiled, visible_counts(*arguments))  # type: ignore[arg-type]
+        assert 0 < np.count_nonzero(compiled) < len(compiled)
+
+
+def test_batch_equals_the_per_pair_path_on_axis_aligned_sight_lines() -> None:
+    """Sight lines parallel to a box's sides (the clipping's parallel branch), lines grazing a
+    corner and a box edge exactly on the line: the compiled pass decides as the Python one."""
+    cars = tuple(
+        VehicleState(f"v{i}", x, y, 90.0, 10.0, 0.0, 4.0, 2.0)
+        for i, (x, y) in enumerate([(0.0, 0.0), (20.0, 0.0), (20.0, 1.0), (20.0, 2.261), (30.0, -3.0)])
+    )
+    peds = (
+        PedestrianState("p0", 40.0, 0.0, 0.0, 1.2, 0.0, 0.215, 0.478),
+        PedestrianState("p1", 40.0, 1.0, 0.0, 1.2, 90.0, 0.215, 0.478),
+        PedestrianState("p2", 25.0, 5.0, 0.0, 1.2, 0.0, 0.215, 0.478),
+    )
+    config = SensorConfig(range_m=100.0, fov_deg=180.0)
+    rows = [(o, p) for o in range(len(cars)) for p in range(len(peds))]
+    batch = visible_shares_batch(
+        cars, np.array([o for o, _ in rows]), np.array([p for _, p in rows]), peds, config
+    )
+    reference = [visible_share(cars[o], peds[p], cars, config) for o, p in rows]
+    np.testing.assert_array_equal(batch, reference)
+    assert batch[0] == 0.0  # the car at x = 20 hides p0 from the car behind it on the same line
+
+
+def test_compiled_kernel_is_cached_on_disk_for_the_next_process(tmp_path: Path) -> None:
+    """The first process compiles and writes the cache; the next loads it and compiles nothing."""
+    script = (
+        "import numpy as np\n"
+        "from v2v_controller.kernels import compiled_visible_counts\n"
+        "kernel = compiled_visible_counts()\n"
+        "f, i = np.zeros((1, 2)), np.zeros(0, dtype=np.int64)\n"
+        "kernel(f, f, f, f, np.ones(1), np.ones(1), np.ones(1), np.ones(1), np.zeros((1, 8, 2)),\n"
+        "       f, np.ones(1), np.ones(1), i, i, 150.0, 0.7, 0.0, False)\n"
+        "print(sum(kernel.stats.cache_hits.values()), sum(kernel.stats.cache_misses.values()))\n"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    runs = [
+        subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+        for _ in range(2)
+    ]
+    first, second = (tuple(map(int, run.stdout.split())) for run in runs)
+    assert first == (0, 1)  # compiled, and written
+    assert any(tmp_path.rglob("*.nbi"))
+    assert second == (1, 0)  # loaded, nothing compiled
 
 
 def test_vectorised_footprint_clearance_equals_the_scalar_one() -> None:

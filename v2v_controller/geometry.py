@@ -115,8 +115,8 @@ def segment_hits_box(
     half_length: float,
     half_width: float,
 ) -> bool:
-    """Whether the segment (sx, sy)-(ex, ey) crosses or touches one rectangle: the scalar twin of
-    `segments_hit_boxes_pairwise` (the same Liang-Barsky clipping, same tolerance).
+    """Whether the segment (sx, sy)-(ex, ey) crosses or touches one rectangle (Liang-Barsky
+    clipping, `segment_box_span`; the compiled twin is in kernels.visible_counts).
     """
     return segment_box_span(sx, sy, ex, ey, cx, cy, ax, ay, half_length, half_width) is not None
 
@@ -171,49 +171,6 @@ def segment_box_span(
         if t_low > t_high:
             return None
     return t_low, t_high
-
-
-def segments_hit_boxes_pairwise(
-    starts: FloatArray,
-    ends: FloatArray,
-    centres: FloatArray,
-    axes: FloatArray,
-    half_lengths: FloatArray,
-    half_widths: FloatArray,
-) -> BoolArray:
-    """Whether segment i crosses (or touches) rectangle i, for every i (all arrays of length M):
-    `segment_hits_box` elementwise, the same Liang-Barsky clipping.
-    """
-    return segment_box_spans_pairwise(starts, ends, centres, axes, half_lengths, half_widths)[0]
-
-
-def segment_box_spans_pairwise(
-    starts: FloatArray,
-    ends: FloatArray,
-    centres: FloatArray,
-    axes: FloatArray,
-    half_lengths: FloatArray,
-    half_widths: FloatArray,
-) -> tuple[BoolArray, FloatArray, FloatArray]:
-    """`segment_box_span` elementwise: (hit, t_low, t_high); the spans mean something where hit."""
-    rel = starts - centres
-    direction = ends - starts
-    p_u = rel[:, 0] * axes[:, 0] + rel[:, 1] * axes[:, 1]
-    p_v = -rel[:, 0] * axes[:, 1] + rel[:, 1] * axes[:, 0]
-    d_u = direction[:, 0] * axes[:, 0] + direction[:, 1] * axes[:, 1]
-    d_v = -direction[:, 0] * axes[:, 1] + direction[:, 1] * axes[:, 0]
-    t_low = np.zeros(len(starts))
-    t_high = np.ones(len(starts))
-    inside = np.ones(len(starts), dtype=bool)
-    for p, d, half in ((p_u, d_u, half_lengths), (p_v, d_v, half_widths)):
-        parallel = np.abs(d) < _EPS
-        inside &= ~(parallel & (np.abs(p) > half))
-        safe = np.where(parallel, 1.0, d)
-        t1 = (-half - p) / safe
-        t2 = (half - p) / safe
-        t_low = np.maximum(t_low, np.where(parallel, -np.inf, np.minimum(t1, t2)))
-        t_high = np.minimum(t_high, np.where(parallel, np.inf, np.maximum(t1, t2)))
-    return np.asarray(inside & (t_low <= t_high)), t_low, t_high
 
 
 def _project(corners: FloatArray, axis: FloatArray) -> tuple[float, float]:

@@ -2,10 +2,10 @@
 
 Which sensor can see which pedestrian is decided in bulk: a pair is tested only if the pedestrian
 is within range of the sensor, and a sight line is tested only against occluders that come near it.
-Few pairs go through the pure-Python path (`sensor.visible_mask`); many go through one vectorised
-numpy pass (`visible_shares_batch`). Both compute the same test with the same floating-point
-operations (sqrt of a sum of squares, not hypot, whose last bit differs between math and numpy), so
-they agree bit for bit; a test holds them equal.
+Few pairs go through the pure-Python path (`sensor.visible_mask`); many go through one compiled
+loop nest (`visible_shares_batch`, `kernels.visible_counts`). Both compute the same test with the
+same floating-point operations (sqrt of a sum of squares, not hypot, whose last bit differs between
+implementations), so they agree bit for bit; tests hold them equal.
 
 Either way, every detection comes out of `PedestrianSensor.update`, which applies the configured
 misses and errors (sensor.detection_probability, position_sigma_m, velocity_sigma_mps): the suite
@@ -21,7 +21,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from v2v_controller.geometry import BoolArray, FloatArray, IntArray, segment_box_spans_pairwise
+from v2v_controller.geometry import FloatArray, IntArray
+from v2v_controller.kernels import compiled_visible_counts
 from v2v_controller.sensor import (
     Detection,
     PedestrianSensor,
@@ -35,8 +36,10 @@ from v2v_controller.sensor import (
 )
 from v2v_controller.world import TIME_EPS_S, PedestrianState, VehicleState, WorldSnapshot, heading_unit
 
-# Above this many (sensor, pedestrian) pairs in one step, the numpy pass is cheaper than Python.
-BATCH_MIN_PAIRS = 8
+# From this many (sensor, pedestrian) pairs in one unit's update, the compiled pass (with its
+# arrays to build) is cheaper than Python's per-pair test; a lone pair stays in Python. Measured on a
+# density_power run: 1, 2 and 4 within noise of each other, 8 about 5 % slower (docs/performance.md).
+BATCH_MIN_PAIRS = 2
 
 
 class FleetArrays(NamedTuple):
@@ -103,85 +106,60 @@ def visible_shares_batch(
     pedestrians: tuple[PedestrianState, ...],
     config: SensorConfig,
     fleet: FleetArrays | None = None,
+    outlines: PedArrays | None = None,
 ) -> FloatArray:
     """Visible share of pedestrian `ped_rows[i]` for observer `vehicles[observer_rows[i]]`, for all i.
 
     Every vehicle in `vehicles` may occlude (the observer itself excepted). Same test as
-    `sensor.visible_mask`, vectorised over every sight line and every occluder near it. `fleet`:
-    the vehicles' arrays if the caller has them already.
+    `sensor.visible_mask`, in one compiled loop nest (`kernels.visible_counts`). `fleet`, `outlines`:
+    the vehicles' and pedestrians' arrays if the caller has them already.
     """
-    pairs = len(observer_rows)
-    count = config.outline_points
-    if pairs == 0:
+    if len(observer_rows) == 0:
         return np.zeros(0)
     fleet = fleet if fleet is not None else fleet_arrays(vehicles, config)
-    unit, centre, length, width, reach, origin = fleet[:6]
-    ped_height = np.array([ped.height_m for ped in pedestrians], dtype=float)
-    ped_of_ray = np.repeat(ped_rows, count)
-    outline = np.array([ped_outline(ped, count) for ped in pedestrians])  # (P, K, 2)
-    ped_centre = np.array([(ped.x_m, ped.y_m) for ped in pedestrians])
-    ped_reach = np.array([ped_radius_m(ped) for ped in pedestrians])
+    outlines = outlines if outlines is not None else ped_arrays(pedestrians, config.outline_points)
+    mount_h_m = config.mount_height_m
+    seen = compiled_visible_counts()(
+        fleet.origin,
+        fleet.view,
+        fleet.centre,
+        fleet.unit,
+        fleet.length,
+        fleet.width,
+        fleet.reach,
+        fleet.height,
+        outlines.outline,
+        outlines.centre,
+        outlines.reach,
+        outlines.height,
+        np.asarray(observer_rows, dtype=np.int64),
+        np.asarray(ped_rows, dtype=np.int64),
+        float(config.range_m),
+        cos_half_fov(config),
+        0.0 if mount_h_m is None else float(mount_h_m),
+        mount_h_m is not None,
+    )
+    return np.asarray(seen / config.outline_points)
 
-    # Sight lines: K per pair, in range and field of view.
-    starts = np.repeat(origin[observer_rows], count, axis=0)  # (N*K, 2)
-    ends = outline[ped_rows].reshape(-1, 2)
-    offsets = ends - starts
-    distance = np.sqrt(offsets[:, 0] * offsets[:, 0] + offsets[:, 1] * offsets[:, 1])
-    heading = np.repeat(fleet.view[observer_rows], count, axis=0)
-    cosine = (offsets[:, 0] * heading[:, 0] + offsets[:, 1] * heading[:, 1]) / np.maximum(distance, 1e-9)
-    in_view = (distance <= config.range_m) & (cosine >= cos_half_fov(config))
 
-    # Occluder candidates per pair: every vehicle whose circle comes within the pedestrian's circle
-    # of the sight line to the pedestrian's centre (the exact cull of visible_mask), found per
-    # pedestrian among the vehicles near it.
-    ray_index: list[IntArray] = []
-    box_index: list[IntArray] = []
-    for p in np.unique(ped_rows):
-        pair_ids = np.flatnonzero(ped_rows == p)
-        near = np.flatnonzero(
-            np.hypot(centre[:, 0] - ped_centre[p, 0], centre[:, 1] - ped_centre[p, 1])
-            <= config.range_m + reach + 2.0 * ped_reach[p] + 1e-6  # a superset: no twin to agree with
-        )
-        if near.size == 0:
-            continue
-        obs = observer_rows[pair_ids]
-        sx, sy = origin[obs, 0][:, None], origin[obs, 1][:, None]  # (n, 1)
-        dx, dy = ped_centre[p, 0] - sx, ped_centre[p, 1] - sy  # sight line to the centre, (n, 1)
-        rx, ry = centre[near, 0][None, :] - sx, centre[near, 1][None, :] - sy  # (n, m)
-        t = np.clip((rx * dx + ry * dy) / np.maximum(dx * dx + dy * dy, 1e-18), 0.0, 1.0)
-        gx, gy = rx - t * dx, ry - t * dy
-        close = np.sqrt(gx * gx + gy * gy) <= reach[near][None, :] + ped_reach[p]
-        close &= near[None, :] != obs[:, None]
-        pair_hit, box_hit = np.nonzero(close)
-        if pair_hit.size == 0:
-            continue
-        rays = (pair_ids[pair_hit] * count)[:, None] + np.arange(count)[None, :]  # (h, K)
-        ray_index.append(rays.ravel())
-        box_index.append(np.repeat(near[box_hit], count))
-    visible: BoolArray = in_view.copy()
-    if ray_index:
-        rays_flat = np.concatenate(ray_index)
-        boxes_flat = np.concatenate(box_index)
-        keep = in_view[rays_flat]
-        rays_flat, boxes_flat = rays_flat[keep], boxes_flat[keep]
-        hit, t_low, t_high = segment_box_spans_pairwise(
-            starts[rays_flat],
-            ends[rays_flat],
-            centre[boxes_flat],
-            unit[boxes_flat],
-            length[boxes_flat] / 2.0,
-            width[boxes_flat] / 2.0,
-        )
-        if config.mount_height_m is not None:
-            # Height-aware: blocked only where the line is at or below the box's top (either end
-            # of its span over the footprint); unknown heights block as in the 2-D model.
-            h0 = config.mount_height_m
-            rise = ped_height[ped_of_ray[rays_flat]] - h0
-            lowest = np.minimum(h0 + t_low * rise, h0 + t_high * rise)
-            box_h = fleet.height[boxes_flat]
-            hit &= np.isnan(box_h) | np.isnan(rise) | (lowest <= box_h)
-        visible[rays_flat[hit]] = False
-    return np.asarray(visible.reshape(pairs, count).mean(axis=1))
+class PedArrays(NamedTuple):
+    """Every pedestrian of a snapshot as arrays (row p = pedestrians[p]): outline points (P, K, 2),
+    centre (P, 2), the radius of the circle holding the body and the height (P,), in metres."""
+
+    outline: FloatArray
+    centre: FloatArray
+    reach: FloatArray
+    height: FloatArray
+
+
+def ped_arrays(pedestrians: tuple[PedestrianState, ...], count: int) -> PedArrays:
+    """The pedestrians as arrays, with `count` outline points each (sensor.ped_outline)."""
+    return PedArrays(
+        outline=np.array([ped_outline(ped, count) for ped in pedestrians], dtype=float).reshape(-1, count, 2),
+        centre=np.array([(ped.x_m, ped.y_m) for ped in pedestrians], dtype=float).reshape(-1, 2),
+        reach=np.array([ped_radius_m(ped) for ped in pedestrians], dtype=float),
+        height=np.array([ped.height_m for ped in pedestrians], dtype=float),
+    )
 
 
 class SensorSuite:
@@ -305,7 +283,10 @@ class SensorSuite:
             return shares
         if fleet is None:
             fleet = shared.arrays(config) if shared is not None else fleet_arrays(vehicles, config)
-        values = visible_shares_batch(vehicles, np.array(pair_obs), np.array(pair_ped), peds, config, fleet)
+        outlines = shared.pedestrians(peds, config) if shared is not None else None
+        values = visible_shares_batch(
+            vehicles, np.array(pair_obs), np.array(pair_ped), peds, config, fleet, outlines
+        )
         for row, p, value in zip(pair_obs, pair_ped, values.tolist(), strict=True):
             if value > 0.0:
                 shares.setdefault(row, {})[peds[p].ped_id] = value
@@ -313,11 +294,13 @@ class SensorSuite:
 
 
 class _SharedFleet:
-    """One snapshot's vehicle arrays, built at most once and shared by a vehicle set's units."""
+    """One snapshot's vehicle and pedestrian arrays, built at most once and shared by a vehicle
+    set's units."""
 
     def __init__(self, vehicles: tuple[VehicleState, ...]) -> None:
         self._vehicles = vehicles
         self._first: FleetArrays | None = None
+        self._peds: dict[int, PedArrays] = {}
 
     def arrays(self, config: SensorConfig) -> FleetArrays:
         """The arrays with `config`'s mount and view axis."""
@@ -325,6 +308,14 @@ class _SharedFleet:
             self._first = fleet_arrays(self._vehicles, config)
             return self._first
         return fleet_arrays(self._vehicles, config, like=self._first)
+
+    def pedestrians(self, pedestrians: tuple[PedestrianState, ...], config: SensorConfig) -> PedArrays:
+        """The snapshot's pedestrians as arrays, with `config`'s outline points (built once)."""
+        count = config.outline_points
+        arrays = self._peds.get(count)
+        if arrays is None:
+            arrays = self._peds[count] = ped_arrays(pedestrians, count)
+        return arrays
 
 
 class SensorSet:
