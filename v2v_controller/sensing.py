@@ -37,9 +37,10 @@ from v2v_controller.sensor import (
 from v2v_controller.world import TIME_EPS_S, PedestrianState, VehicleState, WorldSnapshot, heading_unit
 
 # From this many (sensor, pedestrian) pairs in one unit's update, the compiled pass (with its
-# arrays to build) is cheaper than Python's per-pair test; a lone pair stays in Python. Measured on a
-# density_power run: 1, 2 and 4 within noise of each other, 8 about 5 % slower (docs/performance.md).
-BATCH_MIN_PAIRS = 2
+# arrays to build) is cheaper than Python's per-pair test. Measured on a density_power run (~13-35
+# vehicles read, 2-13 pairs a call), medians of 3: 4.25 s a run from 2 pairs, 4.14 s from 3,
+# 4.40 s from 4, 4.77 s from 8. The paper scene's units test 2 pairs a step and stay in Python.
+BATCH_MIN_PAIRS = 3
 
 
 class FleetArrays(NamedTuple):
