@@ -363,3 +363,26 @@ def test_a_failed_density_run_keeps_its_identity_columns() -> None:
         900.0,
     )
     assert row["error"] == "RuntimeError: boom" and math.isnan(row["collisions"])
+
+
+def test_messages_do_not_depend_on_the_region_read_around_pedestrians() -> None:
+    # Two crossings: vehicles that saw a pedestrian at one leave the region read around the
+    # pedestrians and come back to it. Reading every vehicle (watch=False) must give the same run,
+    # messages included; before the fix the culled run re-sent detections from before a vehicle
+    # left (104,459 messages sent and 1,321 too old, against 101,990 and 0 reading every vehicle).
+    config = apply_overrides(
+        RunConfig(),
+        {
+            "run": {"scenario": "density", "seed": 23012616, "strategy": "v2v"},
+            "scene": {"av_speed_mph": 40.0},
+            "road": {"length_m": 1200.0, "crossing_x_m": 400.0, "extra_crossings_x_m": [800.0]},
+            "sensor": {"mount_height_m": 1.3, "velocity_settle_s": 0.0},
+            "ttc": {"av_radius_rule": "half_length"},
+            "density": {"duration_s": 60.0, "ped_rate_per_h": 240.0, "av_share": 0.2},
+        },
+    )
+    culled, unculled = run_density(config), run_density(config, watch=False)
+    assert json.dumps(culled.summary, sort_keys=True, default=str) == json.dumps(
+        unculled.summary, sort_keys=True, default=str
+    )
+    assert culled.summary["messages_too_old"] == 0 and culled.summary["messages_sent"] == 101_990

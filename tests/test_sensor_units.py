@@ -155,3 +155,18 @@ def test_units_share_the_occlusion_model() -> None:
         assert unit.extra_units == ()
     assert dataclasses.replace(config, extra_units=()).units()[0] == config.units()[0]
     assert math.isclose(config.longest_period_s, 0.02)
+
+
+def test_a_vehicle_that_leaves_the_snapshot_reports_that_it_holds_nothing() -> None:
+    """A vehicle tracking a pedestrian that leaves the snapshot (the region read around
+    pedestrians) says at once that it holds no detection; back, and seeing nothing, it is left out.
+    Before, it was left out at both steps, and the V2V sender kept its last report and sent
+    detections from before it left (a density run's messages then depended on the read region)."""
+    config = SensorConfig(detection_latency_s=0.0)
+    car = VehicleState("car", 0.0, 0.0, 90.0, 0.0, 0.0, 4.45, 1.77)
+    ped = PedestrianState("p", 20.0, 0.0, 0.0, 0.0, 0.0, 0.215, 0.478)
+    units = SensorSet(config, equipped=("car",))
+    seen = units.observe(WorldSnapshot(0.0, (car,), (ped,)))
+    assert [d.object_id for d in seen["car"]] == ["p"]
+    assert units.observe(WorldSnapshot(0.02, (), (ped,))) == {"car": []}  # away: nothing held
+    assert units.observe(WorldSnapshot(0.04, (car,), ())) == {}  # back, nothing in view

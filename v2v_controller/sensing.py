@@ -188,18 +188,23 @@ class SensorSuite:
         self, snapshot: WorldSnapshot, shared: _SharedFleet | None = None
     ) -> dict[str, list[Detection]]:
         """Update every due sensor: {vehicle id: confirmed detections} for those that updated with
-        something in view or being confirmed (a sensor left out detected nothing now nor before).
+        something in view or being confirmed, and an empty list for each vehicle that was tracking
+        and has left the snapshot (a sensor left out detected nothing now nor at its last report).
         `shared`: the snapshot's vehicle arrays, built once for all of a vehicle's units.
         """
         time_s = snapshot.time_s
         equipped = self._equipped
         sensors = self.sensors
+        result: dict[str, list[Detection]] = {}
         if self._tracking:
             # A vehicle that left the snapshot (the network, or the region read around pedestrians,
             # beyond the range of every one) would have seen nothing: it confirms afresh on return.
+            # It holds no detection now, and says so: whoever keeps its last report (the V2V sender
+            # in CoSimulation) would otherwise send what it saw before it left when it is back.
             present = {vehicle.vehicle_id for vehicle in snapshot.vehicles}
             for vehicle_id in self._tracking - present:
                 sensors[vehicle_id].forget()
+                result[vehicle_id] = []
         due_rows = []
         for row, vehicle in enumerate(snapshot.vehicles):
             vehicle_id = vehicle.vehicle_id
@@ -212,7 +217,6 @@ class SensorSuite:
                 due_rows.append(row)
         shares = self._shares(snapshot, due_rows, shared)
         peds = snapshot.pedestrians
-        result: dict[str, list[Detection]] = {}
         period_s = self.config.update_period_s
         for row in due_rows:
             vehicle_id = snapshot.vehicles[row].vehicle_id
