@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -11,7 +12,9 @@ import numpy as np
 import pytest
 from scenes import random_scene
 
+from v2v_controller import kernels
 from v2v_controller.collision import footprint_clearance_m, footprint_clearance_many_m
+from v2v_controller.geometry import PARALLEL_EPS
 from v2v_controller.kernels import compiled_visible_counts, visible_counts
 from v2v_controller.sensing import SensorSuite, fleet_arrays, ped_arrays, visible_shares_batch
 from v2v_controller.sensor import PedestrianSensor, SensorConfig, cos_half_fov, visible_share
@@ -57,6 +60,7 @@ def _kernel_arguments(snapshot: WorldSnapshot, config: SensorConfig) -> tuple[ob
         fleet.height, peds.outline, peds.centre, peds.reach, peds.height,
         np.array([o for o, _ in rows], dtype=np.int64), np.array([p for _, p in rows], dtype=np.int64),
         config.range_m, cos_half_fov(config), 0.0 if mount is None else mount, mount is not None,
+        PARALLEL_EPS,
     )  # fmt: skip
 
 
@@ -95,6 +99,30 @@ def test_batch_equals_the_per_pair_path_on_axis_aligned_sight_lines() -> None:
     assert batch[0] == 0.0  # the car at x = 20 hides p0 from the car behind it on the same line
 
 
+def test_the_occluder_pre_cull_keeps_the_tightest_occluder(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The kernel's per-pedestrian pre-cull only has to keep a superset of the exact cull; its
+    bound is tight: a point-size pedestrian exactly at range and an occluder whose corner just
+    reaches the sensor, its diagonal along the sight line, sits on it (a reviewer's case). The
+    shipped margin keeps the occluder; a slightly negative one would lose it."""
+    size = 2.0
+    reach = 0.5 * math.sqrt(2.0 * size * size)
+    config = SensorConfig(extra_units=(), range_m=40.0, fov_deg=360.0, outline_points=4)
+    ux, uy = math.sin(math.radians(45.0)), math.cos(math.radians(45.0))
+    centre_y = -(reach - 1e-9)
+    cars = (
+        VehicleState("o", 0.0, 0.0, 0.0, 1.0, 0.0, 4.0, 2.0),
+        VehicleState("x", ux * size / 2, centre_y + uy * size / 2, 45.0, 1.0, 0.0, size, size),
+    )
+    peds = (PedestrianState("p", 0.0, 40.0, 0.0, 0.0, 0.0, 0.0, 0.0),)
+    assert visible_share(cars[0], peds[0], cars, config) == 0.0  # blocked
+    rows = np.array([0])
+    assert visible_shares_batch(cars, rows, rows, peds, config).tolist() == [0.0]
+    arguments = _kernel_arguments(WorldSnapshot(0.0, cars, peds), config)
+    assert visible_counts(*arguments)[0] == 0  # type: ignore[arg-type]  # pair 0: "o" sees "p"
+    monkeypatch.setattr(kernels, "NEAR_MARGIN_M", -1e-7)  # the plain-Python function reads it live
+    assert visible_counts(*arguments)[0] == 4  # type: ignore[arg-type]
+
+
 def test_compiled_kernel_is_cached_on_disk_for_the_next_process(tmp_path: Path) -> None:
     """The first process compiles and writes the cache; the next loads it and compiles nothing."""
     script = (
@@ -103,7 +131,7 @@ def test_compiled_kernel_is_cached_on_disk_for_the_next_process(tmp_path: Path) 
         "kernel = compiled_visible_counts()\n"
         "f, i = np.zeros((1, 2)), np.zeros(0, dtype=np.int64)\n"
         "kernel(f, f, f, f, np.ones(1), np.ones(1), np.ones(1), np.ones(1), np.zeros((1, 8, 2)),\n"
-        "       f, np.ones(1), np.ones(1), i, i, 150.0, 0.7, 0.0, False)\n"
+        "       f, np.ones(1), np.ones(1), i, i, 150.0, 0.7, 0.0, False, 1e-12)\n"
         "print(sum(kernel.stats.cache_hits.values()), sum(kernel.stats.cache_misses.values()))\n"
     )
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}

@@ -16,7 +16,9 @@ FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.intp]
 
-_EPS = 1e-12
+PARALLEL_EPS = 1e-12
+"""A segment this close to parallel to a box side is treated as parallel (Liang-Barsky clipping)."""
+_EPS = PARALLEL_EPS
 
 
 def vehicle_box(vehicle: VehicleState) -> tuple[FloatArray, FloatArray, float, float]:

@@ -30,9 +30,6 @@ import numpy.typing as npt
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-PARALLEL_EPS = 1e-12
-"""A sight line this close to parallel to a box's side is treated as parallel (geometry._EPS)."""
-
 NEAR_MARGIN_M = 1e-6
 """Slack on the per-pedestrian occluder pre-cull, which only has to keep a superset."""
 
@@ -56,6 +53,7 @@ def visible_counts(
     cos_bound: float,
     mount_h_m: float,
     height_aware: bool,
+    parallel_eps: float,
 ) -> IntArray:
     """For each pair i, how many of pedestrian ped_rows[i]'s outline points the sensor of vehicle
     observer_rows[i] sees (`sensor.visible_mask`'s test, counted).
@@ -63,7 +61,9 @@ def visible_counts(
     Vehicles (V rows, as `sensing.FleetArrays`): sensor origin and view axis (V, 2), footprint
     centre and unit heading (V, 2), length, width, half-diagonal and height (V,), in metres.
     Pedestrians (P rows): outline points (P, K, 2), centre (P, 2), enclosing radius and height (P,).
-    `cos_bound`: sensor.cos_half_fov. `mount_h_m` is used only if `height_aware`.
+    `cos_bound`: sensor.cos_half_fov. `mount_h_m` is used only if `height_aware`. `parallel_eps`:
+    geometry.PARALLEL_EPS, passed in rather than read as a global (numba freezes a global into the
+    cached machine code, and the cache only notices edits to this file).
     Every vehicle but the observer may occlude.
     """
     pairs = observer_rows.shape[0]
@@ -147,7 +147,7 @@ def visible_counts(
                         q = p_u if slab == 0 else p_v
                         d = d_u if slab == 0 else d_v
                         half = half_l if slab == 0 else half_w
-                        if abs(d) < PARALLEL_EPS:
+                        if abs(d) < parallel_eps:
                             if abs(q) > half:
                                 crosses = False
                             continue

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from v2v_controller.geometry import FloatArray, IntArray
+from v2v_controller.geometry import PARALLEL_EPS, FloatArray, IntArray
 from v2v_controller.kernels import compiled_visible_counts
 from v2v_controller.sensor import (
     Detection,
@@ -139,6 +139,7 @@ def visible_shares_batch(
         cos_half_fov(config),
         0.0 if mount_h_m is None else float(mount_h_m),
         mount_h_m is not None,
+        PARALLEL_EPS,
     )
     return np.asarray(seen / config.outline_points)
 
