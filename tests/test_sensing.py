@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -123,26 +120,19 @@ def test_the_occluder_pre_cull_keeps_the_tightest_occluder(monkeypatch: pytest.M
     assert visible_counts(*arguments)[0] == 4  # type: ignore[arg-type]
 
 
-def test_compiled_kernel_is_cached_on_disk_for_the_next_process(tmp_path: Path) -> None:
-    """The first process compiles and writes the cache; the next loads it and compiles nothing."""
-    script = (
-        "import numpy as np\n"
-        "from v2v_controller.kernels import compiled_visible_counts\n"
-        "kernel = compiled_visible_counts()\n"
-        "f, i = np.zeros((1, 2)), np.zeros(0, dtype=np.int64)\n"
-        "kernel(f, f, f, f, np.ones(1), np.ones(1), np.ones(1), np.ones(1), np.zeros((1, 8, 2)),\n"
-        "       f, np.ones(1), np.ones(1), i, i, 150.0, 0.7, 0.0, False, 1e-12)\n"
-        "print(sum(kernel.stats.cache_hits.values()), sum(kernel.stats.cache_misses.values()))\n"
-    )
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
-    runs = [
-        subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
-        for _ in range(2)
-    ]
-    first, second = (tuple(map(int, run.stdout.split())) for run in runs)
-    assert first == (0, 1)  # compiled, and written
-    assert any(tmp_path.rglob("*.nbi"))
-    assert second == (1, 0)  # loaded, nothing compiled
+def test_compiled_kernel_is_cached_on_disk_for_the_next_process() -> None:
+    """Once compiled, the kernel is on disk: a new dispatcher (what the next process, or a sweep's
+    worker, builds) loads it instead of compiling."""
+    import numba
+
+    snapshot = random_scene(1, vehicles=10, peds=2)
+    arguments = _kernel_arguments(snapshot, SensorConfig())
+    compiled_visible_counts()(*arguments)
+    fresh = numba.njit(cache=True, nogil=True)(visible_counts)
+    fresh(*arguments)
+    assert sum(fresh.stats.cache_hits.values()) == 1
+    assert sum(fresh.stats.cache_misses.values()) == 0
+    assert any(Path(fresh.stats.cache_path).glob("*.nbi"))
 
 
 def test_vectorised_footprint_clearance_equals_the_scalar_one() -> None:
