@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from scenarios.interrupts import clear_stop, request_stop
 from v2v_controller.strategy import STRATEGIES
 from v2v_controller.validation import SEED_MAX, ConfigError
 
@@ -685,8 +686,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         "run": _run, "sweep": _sweep, "report": _report, "bench": _bench, "animate": _animate, "size": _size,
         "config": _config_show, "export": _export,
     }  # fmt: skip
-    previous = signal.getsignal(signal.SIGTERM)
+    previous = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
+    clear_stop()
     signal.signal(signal.SIGTERM, _on_sigterm)
+    signal.signal(signal.SIGINT, _on_sigint)
     try:
         return handlers[args.command](args)
     except ConfigError as error:
@@ -706,13 +709,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"v2v-sim: failed: {type(error).__name__}: {error}", file=sys.stderr)
         return EXIT_FAILED
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGTERM, previous[0])
+        signal.signal(signal.SIGINT, previous[1])
+        clear_stop()
 
 
 def _on_sigterm(signum: int, frame: Any) -> None:
-    # Raised in the main thread wherever it is; run_many ends its workers on the way out.
+    # Raised in the main thread wherever it is; run_many ends its workers on the way out. Also
+    # remembered, in case the exception is lost (sweep_engine.request_stop).
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    request_stop(Terminated)
     raise Terminated
+
+
+def _on_sigint(signum: int, frame: Any) -> None:
+    # Python's own Ctrl-C (KeyboardInterrupt), remembered as SIGTERM's is.
+    request_stop(KeyboardInterrupt)
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

@@ -38,6 +38,7 @@ from analysis.store import (
     write_record,
 )
 from scenarios.config import RunConfig, same_configuration
+from scenarios.interrupts import raise_if_stopped
 from v2v_controller.validation import ConfigError
 
 RUN_TIMEOUT_S = 3600.0
@@ -314,6 +315,7 @@ def run_many(
     attempts: dict[int, int] = collections.defaultdict(int)
 
     def settle(i: int, row: dict[str, Any]) -> None:
+        raise_if_stopped()  # its record is written; the store keeps it
         if row.get("error") and attempts[i] <= retries:
             queue.append(i)
         else:

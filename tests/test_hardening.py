@@ -22,6 +22,7 @@ from analysis.io import TEMP_MARK, atomic_write, read_summary
 from analysis.store import STORE_DIR, read_records, run_key
 from scenarios.cli import main
 from scenarios.config import RunConfig, SceneConfig, apply_overrides, load_config
+from scenarios.interrupts import clear_stop, request_stop
 from scenarios.paper.run import run_paper_scene
 from scenarios.sweep_engine import SweepProgress, run_many
 from scenarios.sweep_spec import parse_sweep
@@ -428,6 +429,20 @@ def test_a_signal_ends_the_workers_and_keeps_whole_records(tmp_path, signum, cod
         json.loads(record.read_text())  # every record whole
     # The next start finishes the rest.
     assert main(["sweep", "paper", "--jobs", "2", "--quiet", "--out", str(out)]) == 0
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_stop_whose_exception_was_lost_still_stops_the_sweep(tmp_path, jobs) -> None:
+    # The handler's KeyboardInterrupt can be cleared by C code that checks for signals; the request
+    # it left behind stops the sweep at the next finished run, which keeps its record.
+    request_stop(KeyboardInterrupt)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_many(_configs(), tmp_path / "o", jobs=jobs)
+    finally:
+        clear_stop()
+    assert 1 <= len(list((tmp_path / "o" / STORE_DIR).glob("*.json"))) <= jobs
+    assert len(run_many(_configs(), tmp_path / "o", jobs=jobs)) == 2  # resumed, nothing in the way
 
 
 def test_a_run_past_its_time_limit_is_recorded_as_failed(tmp_path) -> None:
