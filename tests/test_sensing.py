@@ -135,6 +135,29 @@ def test_compiled_kernel_is_cached_on_disk_for_the_next_process() -> None:
     assert any(Path(fresh.stats.cache_path).glob("*.nbi"))
 
 
+def test_without_a_place_for_the_cache_the_kernel_compiles_per_process(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A read-only install with nowhere to cache: numba refuses cache=True; the kernel still runs."""
+    import numba
+
+    real = numba.njit
+
+    def refusing(*args: object, **options: object) -> object:
+        if options.get("cache"):
+            raise RuntimeError("cannot cache function 'visible_counts': no locator available for file")
+        return real(*args, **options)
+
+    monkeypatch.setattr(numba, "njit", refusing)
+    compiled_visible_counts.cache_clear()
+    try:
+        snapshot = random_scene(2, vehicles=12, peds=2)
+        arguments = _kernel_arguments(snapshot, SensorConfig())
+        np.testing.assert_array_equal(compiled_visible_counts()(*arguments), visible_counts(*arguments))  # type: ignore[arg-type]
+    finally:
+        compiled_visible_counts.cache_clear()
+
+
 def test_vectorised_footprint_clearance_equals_the_scalar_one() -> None:
     rng = np.random.default_rng(9)
     count = 2000

@@ -184,5 +184,10 @@ def compiled_visible_counts() -> Callable[..., IntArray]:
     """`visible_counts` compiled by numba (compiled or loaded from the disk cache on first use)."""
     import numba  # here, not at import: importing numba costs ~0.3 s
 
-    compiled: Callable[..., IntArray] = numba.njit(cache=True, nogil=True)(visible_counts)
+    try:
+        compiled: Callable[..., IntArray] = numba.njit(cache=True, nogil=True)(visible_counts)
+    except RuntimeError:
+        # numba found nowhere to keep the cache ("no locator available": a read-only install
+        # without a writable home or NUMBA_CACHE_DIR): compile in each process instead (~1.2 s).
+        compiled = numba.njit(nogil=True)(visible_counts)
     return compiled
