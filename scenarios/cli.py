@@ -716,7 +716,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _on_sigterm(signum: int, frame: Any) -> None:
     # Raised in the main thread wherever it is; run_many ends its workers on the way out. Also
-    # remembered, in case the exception is lost (sweep_engine.request_stop).
+    # remembered, in case the exception is lost (scenarios.interrupts).
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     request_stop(Terminated)
     raise Terminated
