@@ -170,3 +170,38 @@ def test_a_vehicle_that_leaves_the_snapshot_reports_that_it_holds_nothing() -> N
     assert [d.object_id for d in seen["car"]] == ["p"]
     assert units.observe(WorldSnapshot(0.02, (), (ped,))) == {"car": []}  # away: nothing held
     assert units.observe(WorldSnapshot(0.04, (car,), ())) == {}  # back, nothing in view
+
+
+def test_a_sender_that_was_away_does_not_send_what_it_saw_before() -> None:
+    """The co-simulation broadcasts each sensing vehicle's latest report. A transmitter that sees a
+    pedestrian, leaves the snapshot (the region read around pedestrians) and comes back seeing
+    nothing sends nothing measured before it left (it used to re-send its old report every step)."""
+    from v2v_controller.braking import BrakingConfig
+    from v2v_controller.channel import ChannelConfig
+    from v2v_controller.controller import TTCConfig
+    from v2v_controller.cosim import ControllerSetup, CoSimulation
+    from v2v_controller.strategy import STRATEGIES
+
+    cosim = CoSimulation(
+        ControllerSetup(av_ids=("av",), sensor_ids=("tx",), transmitter_ids=None),
+        STRATEGIES["v2v"], SensorConfig(detection_latency_s=0.0), ChannelConfig(), BrakingConfig(),
+        TTCConfig(), 0.02, np.random.default_rng(0),
+    )  # fmt: skip
+    sent: list[tuple[float, float]] = []  # (send time, measurement time)
+    broadcast = cosim.channel.broadcast_many
+
+    def spy(sends: list, receivers: list, time_s: float) -> None:
+        sent.extend((time_s, d.measurement_time_s) for _, detections in sends for d in detections)
+        broadcast(sends, receivers, time_s)
+
+    cosim.channel.broadcast_many = spy  # type: ignore[method-assign]
+    av = VehicleState("av", -100.0, 0.0, 90.0, 10.0, 0.0, 4.45, 1.77)
+    ped = PedestrianState("p", 20.0, 0.0, 0.0, 0.0, 0.0, 0.215, 0.478)
+    seeing = VehicleState("tx", 0.0, 0.0, 90.0, 10.0, 0.0, 4.45, 1.77)
+    facing_away = seeing._replace(x_m=-60.0, heading_deg=270.0)  # back, out of every unit's view
+    steps = [(seeing,)] * 5 + [()] * 5 + [(facing_away,)] * 10
+    for k, vehicles in enumerate(steps):
+        cosim.step(WorldSnapshot(0.02 * k, (av, *vehicles), (ped,)))
+    left_s = 0.02 * 4
+    assert sent and max(t for t, _ in sent) <= left_s + 1e-9  # sent while it saw the pedestrian
+    assert all(measured <= sent_s for sent_s, measured in sent)
