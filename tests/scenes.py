@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from v2v_controller.sensing import visible_shares_batch
+from v2v_controller.sensor import SensorConfig, visible_share
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 
 
@@ -29,3 +31,19 @@ def random_scene(seed: int, vehicles: int, peds: int) -> WorldSnapshot:
         for k in range(peds)
     )  # fmt: skip
     return WorldSnapshot(time_s=1.0, vehicles=tuple(sorted(cars)), pedestrians=walkers)
+
+
+def every_pair(vehicles: int, peds: int) -> tuple[np.ndarray, np.ndarray]:
+    """Observer rows and pedestrian rows of every (vehicle, pedestrian) pair, vehicle by vehicle."""
+    return np.repeat(np.arange(vehicles), peds), np.tile(np.arange(peds), vehicles)
+
+
+def batch_and_reference(
+    vehicles: tuple[VehicleState, ...], peds: tuple[PedestrianState, ...], config: SensorConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every pair's visible share through the batched (compiled) pass and through the per-pair
+    Python reference (`visible_share`), in the same order."""
+    obs, ped = every_pair(len(vehicles), len(peds))
+    batch = visible_shares_batch(vehicles, obs, ped, peds, config)
+    reference = [visible_share(vehicles[o], peds[p], vehicles, config) for o, p in zip(obs, ped, strict=True)]
+    return batch, np.array(reference)

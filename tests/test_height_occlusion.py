@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from scenes import batch_and_reference, every_pair
 
 from v2v_controller.geometry import sight_line_blocked
 from v2v_controller.sensing import visible_shares_batch
@@ -73,14 +74,9 @@ def test_height_aware_batch_equals_the_per_pair_path(seed: int) -> None:
         for k in range(4)
     )  # fmt: skip
     config = SensorConfig(mount_height_m=1.9, fov_deg=120.0)
-    rows = [(o, p) for o in range(len(cars)) for p in range(len(peds))]
-    batch = visible_shares_batch(
-        cars, np.array([o for o, _ in rows]), np.array([p for _, p in rows]), peds, config
-    )
-    reference = [visible_share(cars[o], peds[p], cars, config) for o, p in rows]
+    batch, reference = batch_and_reference(cars, peds, config)
     np.testing.assert_array_equal(batch, reference)
     flat = SensorConfig(fov_deg=120.0)
-    flat_batch = visible_shares_batch(
-        cars, np.array([o for o, _ in rows]), np.array([p for _, p in rows]), peds, flat
-    )
+    obs, ped = every_pair(len(cars), len(peds))
+    flat_batch = visible_shares_batch(cars, obs, ped, peds, flat)
     assert (batch >= flat_batch).all()  # heights can only reveal, never hide

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scenes import random_scene
+from scenes import batch_and_reference, every_pair, random_scene
 
 from v2v_controller import kernels
 from v2v_controller.collision import footprint_clearance_m, footprint_clearance_many_m
@@ -22,15 +22,8 @@ from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 def test_batch_shares_equal_the_per_pair_reference(seed: int) -> None:
     snapshot = random_scene(seed, vehicles=60, peds=4)
     config = SensorConfig(range_m=120.0, fov_deg=120.0, mount_forward_m=-1.0 if seed % 2 else 0.0)
-    rows = [(o, p) for o in range(len(snapshot.vehicles)) for p in range(len(snapshot.pedestrians))]
-    obs = np.array([o for o, _ in rows])
-    ped = np.array([p for _, p in rows])
-    batch = visible_shares_batch(snapshot.vehicles, obs, ped, snapshot.pedestrians, config)
-    reference = [
-        visible_share(snapshot.vehicles[o], snapshot.pedestrians[p], snapshot.vehicles, config)
-        for o, p in rows
-    ]
-    np.testing.assert_array_equal(batch, np.array(reference))
+    batch, reference = batch_and_reference(snapshot.vehicles, snapshot.pedestrians, config)
+    np.testing.assert_array_equal(batch, reference)
     # The scenes are not trivial: some views are partly blocked, some clear, some empty.
     assert np.count_nonzero((batch > 0) & (batch < 1)) > 0
     assert np.count_nonzero(batch == 1.0) > 0 and np.count_nonzero(batch == 0.0) > 0
@@ -50,12 +43,12 @@ def test_suite_detects_what_separate_sensors_detect() -> None:
 def _kernel_arguments(snapshot: WorldSnapshot, config: SensorConfig) -> tuple[object, ...]:
     fleet = fleet_arrays(snapshot.vehicles, config)
     peds = ped_arrays(snapshot.pedestrians, config.outline_points)
-    rows = [(o, p) for o in range(len(snapshot.vehicles)) for p in range(len(snapshot.pedestrians))]
+    obs, ped = every_pair(len(snapshot.vehicles), len(snapshot.pedestrians))
     mount = config.mount_height_m
     return (
         fleet.origin, fleet.view, fleet.centre, fleet.unit, fleet.length, fleet.width, fleet.reach,
         fleet.height, peds.outline, peds.centre, peds.reach, peds.height,
-        np.array([o for o, _ in rows], dtype=np.int64), np.array([p for _, p in rows], dtype=np.int64),
+        obs.astype(np.int64), ped.astype(np.int64),
         config.range_m, cos_half_fov(config), 0.0 if mount is None else mount, mount is not None,
         PARALLEL_EPS,
     )  # fmt: skip
@@ -87,11 +80,7 @@ def test_batch_equals_the_per_pair_path_on_axis_aligned_sight_lines() -> None:
         PedestrianState("p2", 25.0, 5.0, 0.0, 1.2, 0.0, 0.215, 0.478),
     )
     config = SensorConfig(range_m=100.0, fov_deg=180.0)
-    rows = [(o, p) for o in range(len(cars)) for p in range(len(peds))]
-    batch = visible_shares_batch(
-        cars, np.array([o for o, _ in rows]), np.array([p for _, p in rows]), peds, config
-    )
-    reference = [visible_share(cars[o], peds[p], cars, config) for o, p in rows]
+    batch, reference = batch_and_reference(cars, peds, config)
     np.testing.assert_array_equal(batch, reference)
     assert batch[0] == 0.0  # the car at x = 20 hides p0 from the car behind it on the same line
 

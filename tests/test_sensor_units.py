@@ -8,12 +8,17 @@ import math
 
 import numpy as np
 import pytest
-from scenes import random_scene
+from scenes import batch_and_reference, random_scene
 
 from scenarios.config import RunConfig, apply_overrides
+from v2v_controller.braking import BrakingConfig
+from v2v_controller.channel import ChannelConfig
 from v2v_controller.collision import footprint_clearance_m
-from v2v_controller.sensing import SensorSet, visible_shares_batch
-from v2v_controller.sensor import NEAR_FIELD_UNITS, SensorConfig, SensorUnit, sensor_origin, visible_share
+from v2v_controller.controller import TTCConfig
+from v2v_controller.cosim import ControllerSetup, CoSimulation
+from v2v_controller.sensing import SensorSet
+from v2v_controller.sensor import NEAR_FIELD_UNITS, SensorConfig, SensorUnit, sensor_origin
+from v2v_controller.strategy import STRATEGIES
 from v2v_controller.validation import ConfigError
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 
@@ -23,14 +28,8 @@ def test_batch_shares_equal_the_per_pair_reference_for_every_mount(unit: SensorU
     config = SensorConfig(extra_units=(unit,)).units()[1]
     for seed in range(3):
         snapshot = random_scene(seed, vehicles=60, peds=4)
-        rows = [(o, p) for o in range(len(snapshot.vehicles)) for p in range(len(snapshot.pedestrians))]
-        obs, ped = np.array([o for o, _ in rows]), np.array([p for _, p in rows])
-        batch = visible_shares_batch(snapshot.vehicles, obs, ped, snapshot.pedestrians, config)
-        reference = [
-            visible_share(snapshot.vehicles[o], snapshot.pedestrians[p], snapshot.vehicles, config)
-            for o, p in rows
-        ]
-        np.testing.assert_array_equal(batch, np.array(reference))
+        batch, reference = batch_and_reference(snapshot.vehicles, snapshot.pedestrians, config)
+        np.testing.assert_array_equal(batch, reference)
 
 
 def test_side_mounts_sit_on_the_body_side_lines() -> None:
@@ -176,11 +175,6 @@ def test_a_sender_that_was_away_does_not_send_what_it_saw_before() -> None:
     """The co-simulation broadcasts each sensing vehicle's latest report. A transmitter that sees a
     pedestrian, leaves the snapshot (the region read around pedestrians) and comes back seeing
     nothing sends nothing measured before it left (it used to re-send its old report every step)."""
-    from v2v_controller.braking import BrakingConfig
-    from v2v_controller.channel import ChannelConfig
-    from v2v_controller.controller import TTCConfig
-    from v2v_controller.cosim import ControllerSetup, CoSimulation
-    from v2v_controller.strategy import STRATEGIES
 
     cosim = CoSimulation(
         ControllerSetup(av_ids=("av",), sensor_ids=("tx",), transmitter_ids=None),
