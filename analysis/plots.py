@@ -395,28 +395,39 @@ def grouped_bars(
     return _save(figure, path)
 
 
-def channel_validation(sensing: pd.DataFrame, cbr: pd.DataFrame, path: Path) -> Path:
-    """The ITS-G5 physical layer against published simulations. Left: the sensing error over
-    distance, simulated (`sensing`: distance_m, simulated, model, label per setting) and 1 - PSR(d);
-    right: each setting's mean simulated CBR against the model's (`cbr`: simulated, model)."""
-    figure = Figure(figsize=(11, 4.5))
-    left, right = figure.subplots(1, 2)
-    for index, (label, rows) in enumerate(sensing.groupby("label", sort=True)):
-        colour = colormaps["tab10"](index % 10)
-        left.plot(
-            rows["distance_m"],
-            rows["simulated"],
-            "o",
-            color=colour,
-            markersize=4,
-            label=f"{label} (simulated)",
-        )
-        left.plot(rows["distance_m"], rows["model"], "-", color=colour, linewidth=1.0)
-    left.set_xlabel("distance transmitter-receiver (m)")
-    left.set_ylabel("share of packets below the sensing threshold")
-    left.set_title("Sensing error: simulated (dots) and 1 - PSR(d) (lines)")
-    left.grid(alpha=0.3)
-    left.legend(fontsize=7)
+LINK_SERIES: tuple[tuple[str, str], ...] = (
+    ("PDR", "packet delivery ratio"),
+    ("SEN", "SEN: below the sensing threshold"),
+    ("RXB", "RXB: receiver busy"),
+    ("PRO", "PRO: too weak against noise"),
+    ("COL", "COL: collisions, hidden terminals"),
+)
+"""The link model's curves, in the order the figures show them: the PDR, then its four losses."""
+
+
+def channel_validation(curves: pd.DataFrame, cbr: pd.DataFrame, path: Path) -> Path:
+    """The ITS-G5 link model against published simulations. One panel per series of LINK_SERIES
+    (`curves`: label, series, distance_m, simulated, model; simulated as dots, the model as lines,
+    one colour per setting), and each setting's mean simulated CBR against the model's (`cbr`:
+    simulated, model)."""
+    figure = Figure(figsize=(15, 8.5), layout="constrained")
+    axes = figure.subplots(2, 3).ravel()
+    labels = sorted(curves["label"].unique())
+    for ax, (series, title) in zip(axes, LINK_SERIES, strict=False):
+        part = curves[curves["series"] == series]
+        for index, label in enumerate(labels):
+            rows = part[part["label"] == label]
+            colour = colormaps["tab10"](index % 10)
+            ax.plot(
+                rows["distance_m"], rows["simulated"], "o", color=colour, markersize=3.5, label=f"{label}"
+            )
+            ax.plot(rows["distance_m"], rows["model"], "-", color=colour, linewidth=1.2)
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("transmitter-receiver distance (m)")
+        ax.set_ylabel("share of packets")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, title="simulated (dots), model (lines)", title_fontsize=7)
+    right = axes[5]
     right.plot([0, 1], [0, 1], "k--", linewidth=1.0, label="equal")
     right.plot(cbr["simulated"], cbr["model"], "o", color="tab:blue", label="one setting")
     top = float(max(cbr["simulated"].max(), cbr["model"].max())) * 1.05
@@ -424,7 +435,40 @@ def channel_validation(sensing: pd.DataFrame, cbr: pd.DataFrame, path: Path) -> 
     right.set_ylim(0, top)
     right.set_xlabel("mean CBR, simulated")
     right.set_ylabel("CBR from the offered load (model)")
-    right.set_title("CBR over 16 published settings")
+    right.set_title(f"CBR over {len(cbr)} published settings", fontsize=10)
     right.grid(alpha=0.3)
     right.legend(fontsize=8)
+    figure.suptitle("The its_g5 link model against the simulations published with Sepulcre et al. (2022)")
+    return _save(figure, path)
+
+
+def channel_curve(curve: dict[str, Any], path: Path) -> Path:
+    """One link curve (the JSON of `v2v-sim channel curve`): the PDR and its four losses against
+    distance, with the inputs, CBR and latency in the title."""
+    figure = Figure(figsize=(8, 5))
+    ax = figure.subplots()
+    keys = {"PDR": "pdr", "SEN": "delta_sen", "RXB": "delta_rxb", "PRO": "delta_pro", "COL": "delta_col"}
+    for index, (series, title) in enumerate(LINK_SERIES):
+        style = "-" if series == "PDR" else "--"
+        width = 2.2 if series == "PDR" else 1.2
+        ax.plot(
+            curve["distance_m"],
+            curve[keys[series]],
+            style,
+            linewidth=width,
+            color=colormaps["tab10"](index),
+            label=title,
+        )
+    inputs = curve["inputs"]
+    ax.set_title(
+        f"{inputs['density_veh_per_km']:g} veh/km, {inputs['rate_hz']:g} Hz, {inputs['payload_bytes']:g} B,"
+        f" {inputs['power_dbm']:g} dBm, {inputs['data_rate_mbps']:g} Mb/s:"
+        f" CBR {curve['cbr']:.3f}, latency {curve['latency_ms']:.2f} ms",
+        fontsize=9,
+    )
+    ax.set_xlabel("transmitter-receiver distance (m)")
+    ax.set_ylabel("share of packets")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
     return _save(figure, path)
