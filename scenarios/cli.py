@@ -331,6 +331,44 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     bench.add_argument("--quick", action="store_true", help="a few-second smoke check (numbers mean little)")
     bench.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
 
+    channel = commands.add_parser(
+        "channel",
+        help="the ITS-G5 link model: packet delivery against distance, CBR and latency",
+        description=(
+            "ITS-G5 link of Sepulcre et al., IEEE TVT 2022, doi 10.1109/TVT.2021.3124708: PDR(d) = 1"
+            " - losses below sensing, receiver busy, noise, collisions; CBR from the offered load;"
+            " latency = MAC access delay + airtime."
+        ),
+        epilog="example: v2v-sim channel curve --density-veh-per-km 120 --rate-hz 10 --payload-bytes 190"
+        " --json curve.json --png curve.png",
+    )
+    channel_commands = channel.add_subparsers(dest="channel_command", parser_class=_Parser, metavar="WHAT")
+    channel_commands.required = True
+    curve = channel_commands.add_parser(
+        "curve",
+        help="PDR and its four losses against distance on a uniform highway, with CBR and latency",
+        description=_channel_help(),
+        epilog="example: v2v-sim channel curve --density-veh-per-km 120 --rate-hz 10 --payload-bytes 190"
+        " --distances 0:500:25 --json curve.json --png curve.png",
+    )
+    curve.add_argument(
+        "--density-veh-per-km", type=_number("--density-veh-per-km"), required=True,
+        help="vehicles per km, every one broadcasting",
+    )  # fmt: skip
+    curve.add_argument(
+        "--rate-hz", type=_number("--rate-hz"), required=True, help="packets a second per vehicle"
+    )
+    curve.add_argument(
+        "--payload-bytes", type=_number("--payload-bytes"), required=True, help="packet size (bytes)"
+    )
+    curve.add_argument("--power-dbm", type=_number("--power-dbm"), default=23.0, help="transmit power (dBm)")
+    curve.add_argument(
+        "--data-rate-mbps", type=_number("--data-rate-mbps"), default=6.0, help="PHY rate (Mb/s)"
+    )
+    curve.add_argument("--distances", default="0:500:25", help="start:stop:step or a list, metres")
+    curve.add_argument("--json", type=Path, required=True, help="write the curve to this JSON file")
+    curve.add_argument("--png", type=Path, help="also draw it (PDR and the four losses against distance)")
+
     animate = commands.add_parser(
         "animate",
         help="a top-down replay of one saved run (GIF or MP4), or of one encounter of a density run",
@@ -640,6 +678,37 @@ def _bench(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _channel_help() -> str:
+    from scenarios.channel_curve import HELP
+
+    return HELP
+
+
+def _channel(args: argparse.Namespace) -> int:
+    from analysis.io import write_text_atomic
+    from scenarios.channel_curve import curve_record, parse_distances, to_json
+
+    for option, path in (("--json", args.json), ("--png", args.png)):
+        if path is not None and not path.parent.is_dir():
+            raise ConfigError(option, str(path), "its folder does not exist")
+    distances = parse_distances(args.distances)
+    record = curve_record(
+        args.density_veh_per_km,
+        args.rate_hz,
+        args.payload_bytes,
+        distances,
+        args.power_dbm,
+        args.data_rate_mbps,
+    )
+    write_text_atomic(args.json, to_json(record))
+    print(f"CBR {record['cbr']:.3f}, latency {record['latency_ms']:.3f} ms; wrote {args.json}")
+    if args.png is not None:
+        from analysis.plots import channel_curve
+
+        print(f"wrote {channel_curve(record, args.png)}")
+    return EXIT_OK
+
+
 def _animate(args: argparse.Namespace) -> int:
     from analysis.io import SAFE_TOKEN
     from scenarios.replay import animate_encounter, animate_run, is_encounter_run
@@ -684,7 +753,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_OK
     handlers = {
         "run": _run, "sweep": _sweep, "report": _report, "bench": _bench, "animate": _animate, "size": _size,
-        "config": _config_show, "export": _export,
+        "config": _config_show, "export": _export, "channel": _channel,
     }  # fmt: skip
     previous = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
     clear_stop()

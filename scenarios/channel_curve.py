@@ -1,0 +1,114 @@
+"""`v2v-sim channel curve`: one ITS-G5 link curve (v2v_controller.its_g5) as JSON and a figure."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+from v2v_controller.its_g5 import (
+    MAX_PAYLOAD_BYTES,
+    RadioConfig,
+    access_delay_s,
+    airtime_s,
+    link_curve,
+)
+from v2v_controller.validation import ConfigError
+
+MAX_DISTANCES = 10_000
+
+HELP = (
+    "The ITS-G5 (IEEE 802.11p) link of Sepulcre et al., IEEE Trans. Veh. Technol. 71(1), 2022,"
+    " doi 10.1109/TVT.2021.3124708: on a straight road where every vehicle broadcasts, the packet"
+    " delivery ratio against distance is 1 minus four losses (below the sensing threshold, receiver"
+    " busy, too weak against noise, collisions with same-slot and hidden senders), and the channel"
+    " busy ratio follows from the offered load. Latency here is the mean MAC access delay at that"
+    " CBR (AC_BE, the project's first-principles addition) plus the airtime."
+)
+
+
+def parse_distances(text: str) -> list[float]:
+    """'0:300:50' (start:stop:step, inclusive) or '0,25,100' -> distances (m): finite, >= 0 and
+    rising; ConfigError naming --distances otherwise."""
+    field = "--distances"
+    try:
+        parts = [float(p) for p in text.split(":")] if ":" in text else None
+        listed = None if parts is not None else [float(p) for p in text.split(",") if p.strip()]
+    except ValueError:
+        raise ConfigError(
+            field, text, "must be start:stop:step or a comma-separated list of metres"
+        ) from None
+    if parts is not None:
+        if len(parts) != 3:
+            raise ConfigError(field, text, "must be start:stop:step or a comma-separated list of metres")
+        start, stop, step = parts
+        if not all(math.isfinite(p) for p in parts) or step <= 0 or stop < start:
+            raise ConfigError(field, text, "needs finite start <= stop and step > 0")
+        count = math.floor((stop - start) / step + 1e-9) + 1
+        if count > MAX_DISTANCES:
+            raise ConfigError(field, text, f"lists {count:,} distances, more than {MAX_DISTANCES:,}")
+        listed = [round(start + i * step, 9) for i in range(count)]
+    distances = listed or []
+    if not distances or any(not math.isfinite(d) or d < 0 for d in distances):
+        raise ConfigError(field, text, "distances must be finite and >= 0 m")
+    if any(b <= a for a, b in itertools.pairwise(distances)):
+        raise ConfigError(field, text, "distances must rise (no repeats, in order)")
+    return distances
+
+
+def curve_record(
+    density_veh_per_km: float,
+    rate_hz: float,
+    payload_bytes: float,
+    distances_m: list[float],
+    power_dbm: float = 23.0,
+    data_rate_mbps: float = 6.0,
+) -> dict[str, Any]:
+    """The curve as the JSON of `v2v-sim channel curve`; ConfigError naming the option for bad input."""
+    if not (math.isfinite(density_veh_per_km) and density_veh_per_km >= 0):
+        raise ConfigError("--density-veh-per-km", density_veh_per_km, "must be a number >= 0")
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        raise ConfigError("--rate-hz", rate_hz, "must be a number > 0")
+    if not (math.isfinite(payload_bytes) and 0 < payload_bytes <= MAX_PAYLOAD_BYTES):
+        raise ConfigError(
+            "--payload-bytes", payload_bytes, f"must be in (0, {MAX_PAYLOAD_BYTES}] (802.11's MSDU)"
+        )
+    if not (math.isfinite(data_rate_mbps) and data_rate_mbps > 0):
+        raise ConfigError("--data-rate-mbps", data_rate_mbps, "must be a number > 0")
+    if not math.isfinite(power_dbm):
+        raise ConfigError("--power-dbm", power_dbm, "must be a finite number")
+    radio = RadioConfig(tx_power_dbm=power_dbm, data_rate_mbps=data_rate_mbps)
+    curve = link_curve(np.asarray(distances_m), density_veh_per_km / 1000.0, rate_hz, payload_bytes, radio)
+    airtime = airtime_s(payload_bytes, radio)
+    latency_s = access_delay_s(curve.cbr, airtime, radio) + airtime
+
+    def values(array: np.ndarray) -> list[float]:
+        return [round(float(v), 6) for v in array]
+
+    return {
+        "distance_m": [float(d) for d in distances_m],
+        "pdr": values(curve.pdr),
+        "delta_sen": values(curve.delta_sen),
+        "delta_rxb": values(curve.delta_rxb),
+        "delta_pro": values(curve.delta_pro),
+        "delta_col": values(curve.delta_col),
+        "cbr": round(curve.cbr, 6),
+        "offered_load": round(curve.offered_load, 6),
+        "latency_ms": round(latency_s * 1e3, 6),
+        "inputs": {
+            "density_veh_per_km": density_veh_per_km,
+            "rate_hz": rate_hz,
+            "payload_bytes": payload_bytes,
+            "power_dbm": power_dbm,
+            "data_rate_mbps": data_rate_mbps,
+            "airtime_us": round(airtime * 1e6, 3),
+            "model": "Sepulcre et al. 2022, doi 10.1109/TVT.2021.3124708 (v2v_controller.its_g5)",
+        },
+    }
+
+
+def to_json(record: dict[str, Any]) -> str:
+    return json.dumps(record, indent=1) + "\n"
