@@ -215,6 +215,13 @@ class RunConfig:
 # Keys added after the first published results, with the value that behaves as before they existed.
 _ADDED_KEYS: dict[tuple[str, str], Any] = {
     ("v2v", "model"): "abstract",
+    # The its_g5 model's keys (issue 24): inert under the abstract link.
+    ("v2v", "tx_power_dbm"): 23.0,
+    ("v2v", "data_rate_mbps"): 6.0,
+    ("v2v", "messages"): "cpm+cam",
+    ("v2v", "dcc"): "reactive",
+    ("v2v", "cpm_sensor_range_m"): 150.0,
+    ("v2v", "cpm_sensor_fov_deg"): 90.0,
     ("scene", "variant"): "waiting",
     ("scene", "ped_start_back_m"): 1.0,
     ("scene", "yield_decel_mps2"): 3.4,

@@ -421,6 +421,22 @@ class SumoSession:
                 )
         return WorldSnapshot(time_s=self._time_s, vehicles=tuple(vehicles), pedestrians=tuple(pedestrians))
 
+    def fleet(self) -> tuple[VehicleState, ...]:
+        """Every vehicle in the network now, ordered by id, read with getters (position, heading,
+        speed; no acceleration): for a channel model's radio layer (WorldSnapshot.fleet), every
+        100 ms, whatever the snapshot reads."""
+        vehicle = self._sumo.vehicle
+        sizes = self._sizes
+        states = []
+        for vid in sorted(vehicle.getIDList()):
+            if vid not in sizes:
+                sizes[vid] = self._read_size(vid)
+            x, y = vehicle.getPosition(vid)
+            states.append(
+                VehicleState(vid, x, y, vehicle.getAngle(vid), vehicle.getSpeed(vid), math.nan, *sizes[vid])
+            )
+        return tuple(states)
+
     def speed(self, vehicle_id: str) -> float:
         """A vehicle's speed now (m/s), read with a getter (for a vehicle read only for sensing)."""
         return float(self._sumo.vehicle.getSpeed(vehicle_id))

@@ -13,6 +13,9 @@ import pytest
 from scenarios.channel_curve import curve_record, parse_distances
 from scenarios.cli import main
 
+# Through the console script's entry point (which can start SUMO for other commands; this one does not).
+pytestmark = pytest.mark.sumo
+
 REFERENCE = Path(__file__).parent / "data" / "sepulcre2022_simulations.csv"
 SETTING = ["density_veh_per_m", "data_rate_mbps", "rate_hz", "tx_power_dbm", "payload_bytes"]
 

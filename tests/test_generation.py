@@ -152,3 +152,55 @@ def test_a_cams_longest_interval_follows_its_setting_and_bounds_dcc() -> None:
     assert sent == [0.0, 1.0, 2.0, 3.0]
     with pytest.raises(ValueError, match="not a number"):
         DCC.interval_s(float("nan"))
+
+
+def test_the_fleet_cp_service_decides_as_one_generator_per_vehicle() -> None:
+    """CpmFleet (columns over sender-object pairs) against a CpmGenerator per sender on random
+    tracks: objects appear, vanish, drift, turn and change speed; DCC intervals vary; every
+    decision (whether a CPM goes, which persons, how many vehicles) is the same at each check."""
+    import numpy as np
+
+    from v2v_controller.generation import CpmFleet
+
+    rng = np.random.default_rng(5)
+    senders = np.arange(6, dtype=np.int64)
+    fleet = CpmFleet()
+    scalar = {int(s): CpmGenerator() for s in senders}
+    state = rng.uniform(-50, 50, (40, 4))
+    state[:, 2] = rng.uniform(0, 20, 40)
+    state[:, 3] = rng.uniform(0, 360, 40)
+    compared = 0
+    for k in range(300):
+        t = round(0.1 * k, 10)
+        step = rng.normal(0, [1.5, 1.5, 0.3, 2.5], (40, 4))
+        state = state + step
+        state[:, 3] %= 360.0
+        intervals = rng.choice([0.1, 0.2, 0.4, 0.5, 1.0], len(senders))
+        pair_sender, pair_object, persons = [], [], []
+        for i in range(len(senders)):
+            seen = np.flatnonzero(rng.random(40) < 0.3)
+            pair_sender += [i] * len(seen)
+            pair_object += seen.tolist()
+            persons.append([f"p{j}" for j in range(5) if rng.random() < 0.4])
+        pair_sender_a, pair_object_a = (
+            np.array(pair_sender, dtype=np.int64),
+            np.array(pair_object, dtype=np.int64),
+        )
+        got = fleet.decide(t, senders, intervals, persons, pair_sender_a, pair_object_a, state[pair_object_a])
+        for i, code in enumerate(senders.tolist()):
+            objects = [PerceivedObject(n, True, Kinematics(0.0, 0.0, 0.0, 0.0)) for n in persons[i]]
+            objects += [
+                PerceivedObject(f"v{o}", False, Kinematics(*state[o]))
+                for o, s in zip(pair_object, pair_sender, strict=True)
+                if s == i
+            ]
+            chosen = scalar[code].decide(t, objects, float(intervals[i]))
+            expected = None
+            if chosen is not None:
+                expected = (
+                    tuple(c for c in chosen if c.startswith("p")),
+                    sum(c.startswith("v") for c in chosen),
+                )
+            assert got[i] == expected, (t, i)
+            compared += chosen is not None
+    assert compared > 300  # many CPMs went out, with and without objects

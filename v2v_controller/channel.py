@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -28,7 +28,7 @@ from v2v_controller.validation import (
     require_non_negative,
     require_positive,
 )
-from v2v_controller.world import TIME_EPS_S, VehicleState
+from v2v_controller.world import TIME_EPS_S, VehicleState, WorldSnapshot
 
 
 class LatencyModel(NamedTuple):
@@ -72,6 +72,12 @@ LATENCY_MODELS: dict[str, LatencyModel] = {
 LatencyDistribution = str
 LATENCY_DISTRIBUTIONS: tuple[str, ...] = tuple(LATENCY_MODELS)
 
+MESSAGE_SETS: tuple[str, ...] = ("cpm+cam", "cpm")
+"""v2v.messages under its_g5: which ETSI services send."""
+
+DCC_MODES: tuple[str, ...] = ("reactive", "off")
+"""v2v.dcc under its_g5."""
+
 
 @dataclass(frozen=True)
 class ChannelConfig:
@@ -93,7 +99,21 @@ class ChannelConfig:
       reported velocity (latency compensation).
     - model = "abstract": the channel model (CHANNEL_MODELS): "abstract" is the paper's idealised
       link (every message independently lost with loss_probability, else delayed by a latency
-      drawn from latency_distribution, within range_m).
+      drawn from latency_distribution, within range_m); "its_g5" is IEEE 802.11p with ETSI's
+      message rules (v2v_controller.its_g5_channel; docs/channel.md): loss by distance and channel
+      load, latency from congestion control and the MAC, CPMs and CAMs sent as ETSI generates them.
+      The abstract link's latency, loss, range and interval keys do not apply to it.
+
+    The its_g5 model's own keys (inert for "abstract"):
+
+    - tx_power_dbm = 23, data_rate_mbps = 6: Sepulcre et al. (2022)'s evaluation radio (ETSI EN
+      302 571 allows up to 33 dBm EIRP; 6 Mb/s is the ITS-G5 control channel's default rate).
+    - messages = "cpm+cam": the CP service (TS 103 324) on every sensing vehicle and the CA service
+      (EN 302 637-2) on every V2X vehicle, AVs included; "cpm": CPMs only.
+    - dcc = "reactive": reactive DCC (TS 102 687 V1.2.1, Tables A.1/A.2 by airtime) gates each
+      vehicle's transmissions by its CBR; "off": no congestion control.
+    - cpm_sensor_range_m = 150, cpm_sensor_fov_deg = 90: where a CPM sender perceives vehicles
+      (type-B objects, no occlusion) for the objects it carries; the defaults are SensorConfig's.
     """
 
     latency_s: float = 0.1
@@ -106,6 +126,12 @@ class ChannelConfig:
     max_age_s: float = 1.0
     extrapolate: bool = False
     model: str = "abstract"
+    tx_power_dbm: float = 23.0
+    data_rate_mbps: float = 6.0
+    messages: str = "cpm+cam"
+    dcc: str = "reactive"
+    cpm_sensor_range_m: float = 150.0
+    cpm_sensor_fov_deg: float = 90.0
 
     def __post_init__(self) -> None:
         require_non_negative("v2v.latency_s", self.latency_s)
@@ -124,6 +150,13 @@ class ChannelConfig:
         require_positive("v2v.max_age_s", self.max_age_s)
         require_bool("v2v.extrapolate", self.extrapolate)
         require_choice("v2v.model", self.model, CHANNEL_MODELS)
+        require_in_range("v2v.tx_power_dbm", self.tx_power_dbm, -10.0, 44.8)
+        require_in_range("v2v.data_rate_mbps", self.data_rate_mbps, 3.0, 27.0)
+        require_choice("v2v.messages", self.messages, MESSAGE_SETS)
+        require_choice("v2v.dcc", self.dcc, DCC_MODES)
+        require_positive("v2v.cpm_sensor_range_m", self.cpm_sensor_range_m)
+        require_in_range("v2v.cpm_sensor_fov_deg", self.cpm_sensor_fov_deg, 0.0, 360.0)
+        require_positive("v2v.cpm_sensor_fov_deg", self.cpm_sensor_fov_deg)
         shortest_s = LATENCY_MODELS[self.latency_distribution].shortest_s(self)
         if shortest_s is not None and shortest_s >= self.max_age_s:
             raise ConfigError(
@@ -348,12 +381,38 @@ class Channel(Protocol):
     def deliver(self, receiver_id: str, time_s: float) -> list[Message]: ...
 
 
+@runtime_checkable
+class GeneratingChannel(Protocol):
+    """A channel model that decides itself when each vehicle sends, and what (message generation
+    rules, congestion control): CoSimulation hands it every step's world, each sensing vehicle's
+    latest confirmed detections, the ids of the vehicles that may send, and the receivers (AVs),
+    instead of offering it a broadcast every v2v.interval_s. `needs_fleet(time_s)`: whether it
+    needs every vehicle's state at this step (WorldSnapshot.fleet)."""
+
+    def needs_fleet(self, time_s: float) -> bool: ...
+
+    def send_step(
+        self,
+        snapshot: WorldSnapshot,
+        latest: Mapping[str, list[Detection]],
+        sender_ids: Sequence[str],
+        receivers: list[VehicleState],
+    ) -> None: ...
+
+
+def _its_g5(config: ChannelConfig, rng: np.random.Generator) -> Channel:
+    from v2v_controller.its_g5_channel import ItsG5Channel  # it builds on V2VChannel (this module)
+
+    return ItsG5Channel(config, rng)
+
+
 ChannelModel = Callable[[ChannelConfig, np.random.Generator], Channel]
 """Builds a run's channel from its configuration and the run's generator (from which it spawns its
 own streams, before the sensors draw: see CoSimulation)."""
 
 CHANNEL_MODELS: dict[str, ChannelModel] = {
     "abstract": V2VChannel,
+    "its_g5": _its_g5,
 }
 """v2v.model -> its channel model; a new model is one class and one entry (register_channel_model)."""
 

@@ -5,18 +5,26 @@ decisions (and the contacts that began, the collisions of record).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from v2v_controller.braking import BrakingConfig
-from v2v_controller.channel import Channel, ChannelConfig, ChannelModel, Message, make_channel
+from v2v_controller.channel import (
+    Channel,
+    ChannelConfig,
+    ChannelModel,
+    GeneratingChannel,
+    Message,
+    make_channel,
+)
 from v2v_controller.collision import Contact, ContactMonitor
 from v2v_controller.controller import AVController, AVDecision, TTCConfig
 from v2v_controller.sensing import SensorSet
 from v2v_controller.sensor import Detection, PedestrianSensor, SensorConfig
 from v2v_controller.strategy import Strategy
-from v2v_controller.world import TIME_EPS_S, WorldSnapshot
+from v2v_controller.world import TIME_EPS_S, VehicleState, WorldSnapshot
 
 
 @dataclass(frozen=True)
@@ -80,6 +88,7 @@ class CoSimulation:
             )
             for av in setup.av_ids
         }
+        self._generating = self.channel if isinstance(self.channel, GeneratingChannel) else None
         self.contacts = ContactMonitor()
         self._latest: dict[str, list[Detection]] = {}
         self._next_broadcast_s: dict[str, float] = {}
@@ -91,24 +100,13 @@ class CoSimulation:
         """
         return self.suite.sensors
 
-    def step(self, snapshot: WorldSnapshot) -> StepOutcome:
-        """Contacts, sense, broadcast, deliver, decide: all at `snapshot.time_s`."""
-        time_s = snapshot.time_s
-        begun = self.contacts.update(snapshot)
-        touching_avs = {vehicle_id for vehicle_id, _ in self.contacts.touching}
-        fresh = self.suite.observe(snapshot)
-        self._latest.update(fresh)
-        controllers = self.controllers
-        receivers = [v for v in snapshot.vehicles if v.vehicle_id in controllers]
+    def _periodic_sends(
+        self, candidates: Sequence[VehicleState], receivers: list[VehicleState], time_s: float
+    ) -> None:
+        """Every sensing candidate with detections broadcasts them every v2v.interval_s."""
         interval_s = self.channel.config.interval_s
         next_broadcast = self._next_broadcast_s
         sends = []
-        # Senders in the order of setup.transmitter_ids, or of the snapshot when every sensor sends.
-        candidates = (
-            snapshot.vehicles
-            if self.setup.transmitter_ids is None
-            else [v for v in map(snapshot.vehicle, self.setup.transmitter_ids) if v is not None]
-        )
         for sender in candidates:
             vid = sender.vehicle_id
             if vid not in self.suite.sensors:
@@ -121,6 +119,41 @@ class CoSimulation:
                 sends.append((sender, latest))
         if sends:
             self.channel.broadcast_many(sends, receivers, time_s)
+
+    def _sender_ids(self, snapshot: WorldSnapshot) -> tuple[str, ...]:
+        """Who may send under a generating channel: the listed transmitters, else every sensing
+        vehicle (SensorSet's list, or every vehicle of the fleet or snapshot where all sense)."""
+        if self.setup.transmitter_ids is not None:
+            return self.setup.transmitter_ids
+        if self.setup.sensor_ids is not None:
+            return self.setup.sensor_ids
+        return tuple(v.vehicle_id for v in (snapshot.fleet or snapshot.vehicles))
+
+    def needs_fleet(self, time_s: float) -> bool:
+        """Whether the channel needs every vehicle's state at this step (WorldSnapshot.fleet)."""
+        return self._generating is not None and self._generating.needs_fleet(time_s)
+
+    def step(self, snapshot: WorldSnapshot) -> StepOutcome:
+        """Contacts, sense, broadcast, deliver, decide: all at `snapshot.time_s`."""
+        time_s = snapshot.time_s
+        begun = self.contacts.update(snapshot)
+        touching_avs = {vehicle_id for vehicle_id, _ in self.contacts.touching}
+        fresh = self.suite.observe(snapshot)
+        self._latest.update(fresh)
+        controllers = self.controllers
+        receivers = [v for v in snapshot.vehicles if v.vehicle_id in controllers]
+        if self._generating is not None:
+            # The channel model decides when each vehicle sends (its_g5: ETSI's rules and DCC).
+            # Every vehicle that may send, also those beyond this snapshot (read in its fleet).
+            self._generating.send_step(snapshot, self._latest, self._sender_ids(snapshot), receivers)
+        else:
+            # Senders in the order of setup.transmitter_ids, or of the snapshot when every sensor sends.
+            candidates = (
+                snapshot.vehicles
+                if self.setup.transmitter_ids is None
+                else [v for v in map(snapshot.vehicle, self.setup.transmitter_ids) if v is not None]
+            )
+            self._periodic_sends(candidates, receivers, time_s)
         decisions: dict[str, AVDecision] = {}
         delivered: dict[str, list[Message]] = {}
         for av_id, controller in self.controllers.items():

@@ -12,10 +12,17 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import numpy as np
+from numpy.typing import NDArray
+
 from v2v_controller.validation import ConfigError, require_positive
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 CHECK_PERIOD_S = 0.1
 """Both services check every 100 ms whether to generate (CAM: T_CheckCamGen <= T_GenCamMin;
@@ -25,14 +32,14 @@ CPM: the generation event period), and ETSI measures the CBR over 100 ms."""
 @dataclass(frozen=True)
 class DccTable:
     """Reactive DCC: the CBR at which each state begins and that state's shortest interval between
-    a vehicle's messages. Default: ETSI TS 102 687 V1.2.1, Table A.1, as the project's notes quote
-    it: CBR from 0 -> 100 ms (relaxed), 0.30 -> 200 ms, 0.40 -> 400 ms, 0.50 -> 500 ms, from 0.60 ->
-    1000 ms (restrictive). Not checked against the standard's text here: an independent reviewer
-    recalls, with medium confidence, that V1.2.1 starts the restrictive state at 0.65 and tabulates
-    the off-time by the packet's airtime (about 50/100/200/250/1000 ms for packets up to 0.5 ms, the
-    values above for up to 1 ms), an idle gap rather than a start-to-start interval. Implementations
-    differ too (ms-van3t starts its states at 0.20/0.30/0.40/0.50; Vanetza's gradual machine follows
-    V1.1.1's 60-460 ms): the table is data, to set and to compare."""
+    a vehicle's messages (T_off). Default: ETSI TS 102 687 V1.2.1, Table A.1 (packets up to 1 ms on
+    air): relaxed from CBR 0 -> 100 ms, active 1 from 0.30 -> 200 ms, active 2 from 0.40 -> 400 ms,
+    active 3 from 0.50 -> 500 ms, restrictive from 0.60 -> 1000 ms; DCC_TABLE_A2 is Table A.2 (up
+    to 0.5 ms). Both as Vanetza's gradual state machine tabulates them, citing V1.2.1 (the standard's
+    own text was not reachable here: [V-impl] in the project's notes). Implementations differ
+    (ms-van3t starts its states at 0.20/0.30/0.40/0.50; V1.1.1's machine used 60-460 ms): the table
+    is data, to set and to compare. T_off is applied start to start (Vanetza's minimum interval); the
+    standard may mean the idle gap after a packet (not verified)."""
 
     cbr_from: tuple[float, ...] = (0.0, 0.30, 0.40, 0.50, 0.60)
     min_interval_s: tuple[float, ...] = (0.1, 0.2, 0.4, 0.5, 1.0)
@@ -54,6 +61,28 @@ class DccTable:
     def interval_s(self, cbr: float) -> float:
         """The shortest interval between a vehicle's messages at a measured CBR (s)."""
         return self.min_interval_s[self.state(cbr)]
+
+    def step_towards(self, state: int, cbr: float) -> int:
+        """The next state of a gradual machine (TS 102 687 V1.2.1: one state up or down per
+        evaluation, towards the state the measured CBR calls for)."""
+        target = self.state(cbr)
+        return state + (target > state) - (target < state)
+
+
+DCC_TABLE_A2 = DccTable(cbr_from=(0.0, 0.30, 0.40, 0.50, 0.65), min_interval_s=(0.05, 0.1, 0.2, 0.25, 1.0))
+"""TS 102 687 V1.2.1 Table A.2, for packets up to 0.5 ms on air (as Vanetza tabulates it)."""
+
+DCC_TABLE_A2_MAX_AIRTIME_S = 0.5e-3
+
+
+DCC_TABLE_A1 = DccTable()
+"""TS 102 687 V1.2.1 Table A.1, for packets up to 1 ms on air (DccTable's defaults)."""
+
+
+def dcc_table_for(airtime_s: float) -> DccTable:
+    """The reactive DCC table that governs a packet of this airtime (T_on): A.2 up to 0.5 ms, A.1
+    beyond (both have the same five states)."""
+    return DCC_TABLE_A2 if airtime_s <= DCC_TABLE_A2_MAX_AIRTIME_S else DCC_TABLE_A1
 
 
 class Kinematics(NamedTuple):
@@ -208,3 +237,100 @@ class CpmGenerator:
         for obj in chosen:
             included[obj.object_id] = (time_s, obj.state)
         return tuple(o.object_id for o in chosen)
+
+
+_PAIR_SHIFT = 32  # a (sender, object) pair's key: sender code << 32 | object code
+
+
+class CpmFleet:
+    """The CP service of every vehicle at once: CpmGenerator's rules (same thresholds, the same
+    decisions; tests/test_generation.py holds the two equal on random tracks), with the type-B
+    objects as columns over (sender, object) pairs instead of one dict per vehicle. Senders and
+    objects are integer codes (the caller's, stable over a run); type-A objects (persons, few)
+    stay per sender."""
+
+    def __init__(
+        self,
+        thresholds: TriggerThresholds | None = None,
+        min_interval_s: float = 0.1,
+        max_interval_s: float = 1.0,
+    ) -> None:
+        self.thresholds = thresholds or TriggerThresholds()
+        self.min_interval_s = min_interval_s
+        self.max_interval_s = max_interval_s
+        self._keys = np.empty(0, dtype=np.int64)
+        self._state = np.empty((0, 5))  # last included: time, x, y, speed, heading
+        self._last_s: dict[int, float] = {}
+        self._persons: dict[int, dict[str, float]] = {}
+
+    def forget(self, sender: int) -> None:
+        """A sender that left: its state goes (its pairs go at the next decide)."""
+        self._last_s.pop(sender, None)
+        self._persons.pop(sender, None)
+
+    def decide(
+        self,
+        time_s: float,
+        senders: IntArray,
+        dcc_interval_s: FloatArray,
+        persons: Sequence[Sequence[str]],
+        pair_sender: IntArray,
+        pair_object: IntArray,
+        pair_state: FloatArray,
+    ) -> list[tuple[tuple[str, ...], int] | None]:
+        """For each sender (codes `senders`, at their DCC intervals): None if no CPM goes out now,
+        else (the persons it carries, how many type-B objects). `persons[i]`: the ids of sender i's
+        type-A objects; pairs: its type-B objects (pair_sender indexes `senders`, pair_object are
+        object codes, pair_state rows x, y, speed, heading), each pair at most once."""
+        eps = 1e-9
+        interval = np.minimum(np.maximum(dcc_interval_s, self.min_interval_s), self.max_interval_s)
+        last = np.array([self._last_s.get(int(s), -np.inf) for s in senders])
+        never = ~np.isfinite(last)
+        event = never | (time_s - last + eps >= np.maximum(self.min_interval_s, interval))
+        keys = (senders[pair_sender].astype(np.int64) << _PAIR_SHIFT) | pair_object.astype(np.int64)
+        position = np.searchsorted(self._keys, keys)
+        inside = position < len(self._keys)
+        found = np.zeros(len(keys), dtype=bool)
+        found[inside] = self._keys[position[inside]] == keys[inside]
+        previous = self._state[np.where(found, position, 0)] if len(self._keys) else np.zeros((len(keys), 5))
+        t = self.thresholds
+        moved = np.hypot(pair_state[:, 0] - previous[:, 1], pair_state[:, 1] - previous[:, 2]) > t.distance_m
+        sped = np.abs(pair_state[:, 2] - previous[:, 3]) > t.speed_mps
+        turn = np.abs(pair_state[:, 3] - previous[:, 4]) % 360.0
+        turned = np.minimum(turn, 360.0 - turn) > t.heading_deg
+        stale = time_s - previous[:, 0] + eps >= self.max_interval_s
+        included = event[pair_sender] & (~found | moved | sped | turned | stale)
+        counts = np.bincount(pair_sender[included], minlength=len(senders))
+        decisions: list[tuple[tuple[str, ...], int] | None] = []
+        for i, code in enumerate(senders.tolist()):
+            known = self._persons.setdefault(code, {})
+            names = persons[i]
+            for gone in [k for k in known if k not in set(names)]:
+                del known[gone]  # no longer tracked: new again if it returns
+            if not event[i]:
+                decisions.append(None)
+                continue
+            due = any(n not in known or time_s - known[n] + eps >= self.max_interval_s / 2.0 for n in names)
+            carried = tuple(names) if due else ()
+            if (
+                not carried
+                and not counts[i]
+                and not never[i]
+                and time_s - last[i] + eps < self.max_interval_s
+            ):
+                decisions.append(None)
+                continue
+            self._last_s[code] = time_s
+            for n in carried:
+                known[n] = time_s
+            decisions.append((carried, int(counts[i])))
+        # Every pair seen now stays: with its new state where included, its old one otherwise;
+        # a pair neither known nor included is still new (not kept); pairs not seen are dropped.
+        keep = found | included
+        state = np.where(
+            included[:, None], np.column_stack([np.full(len(keys), time_s), pair_state]), previous
+        )
+        order = np.argsort(keys[keep], kind="stable")
+        self._keys = keys[keep][order]
+        self._state = state[keep][order]
+        return decisions

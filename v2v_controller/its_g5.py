@@ -223,6 +223,16 @@ def channel_busy_ratio(offered_load: ArrayLike) -> FloatArray:
     return np.asarray(np.clip(np.minimum(fitted, u), 0.0, CBR_CEILING), dtype=float)
 
 
+@functools.lru_cache(maxsize=32)
+def sensing_reach_m(radio: RadioConfig) -> float:
+    """The distance beyond which a packet is sensed with probability below 1e-9 (m): farther
+    senders add nothing measurable to a load."""
+    reach = radio.min_distance_m
+    while float(sensing_probability(reach, radio)) >= 1e-9:
+        reach *= 1.05
+    return reach
+
+
 def local_offered_load(
     receivers_xy: FloatArray, senders_xy: FloatArray, busy_s_per_s: FloatArray, radio: RadioConfig
 ) -> FloatArray:
@@ -230,14 +240,18 @@ def local_offered_load(
     the non-uniform form of P-34): the sum over senders of their busy time per second (packets a
     second x airtime) weighted by the probability q of sensing them. A sender at the receiver's own
     place counts with q(0) ~ 1, as the uniform sum counts x = 0: the load of a vehicle includes its
-    own transmissions. Shapes: receivers (R, 2), senders (S, 2), busy (S,); returns (R,). ValueError
-    on a position that is not finite."""
+    own transmissions. Senders beyond sensing_reach_m (q < 1e-9) are left out. Shapes: receivers
+    (R, 2), senders (S, 2), busy (S,); returns (R,). ValueError on a position that is not finite."""
     if not (np.isfinite(receivers_xy).all() and np.isfinite(senders_xy).all()):
         raise ValueError("local_offered_load: a position is not finite")
     if len(receivers_xy) == 0 or len(senders_xy) == 0:
         return np.zeros(len(receivers_xy))
-    gaps = receivers_xy[:, None, :] - senders_xy[None, :, :]
-    weights = sensing_probability(np.hypot(gaps[..., 0], gaps[..., 1]), radio)
+    dx = receivers_xy[:, None, 0] - senders_xy[None, :, 0]
+    dy = receivers_xy[:, None, 1] - senders_xy[None, :, 1]
+    squared = dx * dx + dy * dy
+    near = squared <= sensing_reach_m(radio) ** 2
+    weights = np.zeros(squared.shape)
+    weights[near] = sensing_probability(np.sqrt(squared[near]), radio)
     return np.asarray(weights @ busy_s_per_s, dtype=float)
 
 

@@ -81,11 +81,17 @@ class PedestrianState(NamedTuple):
 
 @dataclass(frozen=True)
 class WorldSnapshot:
-    """Everything the controller may look at for one step, at simulation time `time_s`."""
+    """Everything the controller may look at for one step, at simulation time `time_s`.
+
+    `fleet`: every vehicle in the network, read only where a channel model asks for it (the its_g5
+    model's radio layer, every 100 ms; v2v_controller.its_g5_channel); None where the snapshot's
+    `vehicles` are all there is or nothing asked.
+    """
 
     time_s: float
     vehicles: tuple[VehicleState, ...]
     pedestrians: tuple[PedestrianState, ...]
+    fleet: tuple[VehicleState, ...] | None = None
     _vehicle_index: dict[str, VehicleState] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

@@ -78,8 +78,10 @@ class _DensitySteps:
         plan: DensityPlan,
         metrics: DensityMetrics,
         recorder: TrajectoryRecorder | None,
+        cosim: CoSimulation | None = None,
     ) -> None:
         self.config = config
+        self.cosim = cosim
         self.geometry = geometry
         self.plan = plan
         self.metrics = metrics
@@ -99,8 +101,11 @@ class _DensitySteps:
 
     def snapshot(self, sim: SumoSession, time_s: float) -> WorldSnapshot | None:
         snapshot = sim.snapshot()
-        if self.plan.parked:
-            snapshot = WorldSnapshot(time_s, snapshot.vehicles + self.plan.parked, snapshot.pedestrians)
+        fleet = sim.fleet() if self.cosim is not None and self.cosim.needs_fleet(time_s) else None
+        if self.plan.parked or fleet is not None:
+            snapshot = WorldSnapshot(
+                time_s, snapshot.vehicles + self.plan.parked, snapshot.pedestrians, fleet
+            )
         return snapshot
 
     def record(self, sim: SumoSession, snapshot: WorldSnapshot, outcome: StepOutcome) -> None:
@@ -205,7 +210,7 @@ def run_density(
         roles = {vehicle.vehicle_id: vehicle.role for vehicle in plan.vehicles}
         roles.update((parked.vehicle_id, "parked") for parked in plan.parked)
         recorder = TrajectoryRecorder(roles)
-    hooks = _DensitySteps(config, scene.geometry, plan, metrics, recorder)
+    hooks = _DensitySteps(config, scene.geometry, plan, metrics, recorder, cosim)
     density = config.density
     handover = ControlWhileBraking(
         cosim,
@@ -229,7 +234,7 @@ def run_density(
             until_s=density.duration_s,
             timer=timer,
         )
-    row = summary_row(config, plan, metrics, cosim.channel.stats, ended.steps, ended.time_s)
+    row = summary_row(config, plan, metrics, cosim.channel, ended.steps, ended.time_s)
     events = pd.DataFrame(metrics.events(), columns=list(EVENT_COLUMNS))
     return RunResult(
         run_id=config.run_id(),

@@ -17,18 +17,21 @@ if TYPE_CHECKING:  # pragma: no cover - types only
     from scenarios.config import RunConfig
     from scenarios.density.metrics import DensityMetrics
     from scenarios.density.plan import DensityPlan
-    from v2v_controller.channel import ChannelStats
+    from v2v_controller.channel import Channel
 
 
 def summary_row(
     config: RunConfig,
     plan: DensityPlan,
     metrics: DensityMetrics,
-    stats: ChannelStats,
+    channel: Channel,
     steps: int,
     end_s: float,
 ) -> dict[str, Any]:
     """The run's row: identity, then every declared measure in declaration order, then "error"."""
+    from v2v_controller.its_g5_channel import link_values
+
+    stats = channel.stats
     values = {
         "vehicles_planned": len(plan.vehicles),
         "avs_planned": len(plan.av_ids),
@@ -39,6 +42,7 @@ def summary_row(
         "messages_lost": stats.lost,
         "messages_out_of_range": stats.out_of_range,
         "messages_too_old": stats.too_old,
+        **link_values(channel),
         "steps": steps,
         "end_time_s": end_s,
         **measures.MEASURE_SET.computed(metrics),

@@ -1,0 +1,453 @@
+"""The `its_g5` channel model: ITS-G5 (IEEE 802.11p) with ETSI's message rules, for `[v2v] model =
+"its_g5"`.
+
+Every 100 ms (the CBR period and the services' check period, generation.CHECK_PERIOD_S):
+
+1. each V2X vehicle's CBR is measured from the load it senses: the busy time each vehicle put on
+   air over the last period, weighted by the probability of sensing it (its_g5.local_offered_load,
+   the non-uniform form of the model's offered load), through the model's CBR fit;
+2. reactive DCC (TS 102 687, generation.DccTable) moves each vehicle's state one step towards
+   the state its CBR calls for; the state's T_off (Table A.1 or A.2 by the airtime of the
+   vehicle's last packet) is the shortest interval between its transmissions;
+3. the CA service (EN 302 637-2) of every V2X vehicle and the CP service (TS 103 324) of every
+   sensing vehicle decide whether to generate (generation.CamGenerator, CpmGenerator): a CPM
+   carries the pedestrians its sensors confirm (type-A) and the vehicles in its sensor's range
+   and field of view (type-B, without occlusion), its size by MessageSizes;
+4. generated packets wait at the vehicle's DCC gate (one per service: a newer one replaces a
+   waiting one, counted as dropped) and go on air T_off after the previous transmission.
+
+A transmission from vehicle s at time t reaches each AV r with probability PDR(d, G0_s, L): the
+model's delivery ratio at their distance, at the load G0_s that s senses and for the packet's
+size (its_g5.PdrTable). The latency of what arrives is the wait at the gate plus the MAC's mean
+access delay at s's CBR (its_g5.access_delay_s, AC_BE) plus the frame's airtime; a received CPM
+delivers one Message per pedestrian it carries. Receptions at vehicles other than AVs are not
+drawn (nothing reads them); every transmission counts in the load.
+
+Randomness: one stream spawned from the run's generator (two are spawned, as V2VChannel does, so
+the sensors' draws stay where they were): reception draws, one per (CPM with pedestrians, AV) pair
+in order, from the first; each vehicle's check phase, drawn when it first appears, from the second.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from v2v_controller.channel import Channel, ChannelConfig, V2VChannel
+from v2v_controller.generation import (
+    CHECK_PERIOD_S,
+    DCC_TABLE_A2_MAX_AIRTIME_S,
+    CamGenerator,
+    CpmFleet,
+    Kinematics,
+    dcc_table_for,
+)
+from v2v_controller.its_g5 import (
+    RadioConfig,
+    access_delay_s,
+    channel_busy_ratio,
+    frame_airtime_s,
+    local_offered_load,
+    pdr_table,
+)
+from v2v_controller.sensor import Detection
+from v2v_controller.world import TIME_EPS_S, VehicleState, WorldSnapshot
+
+PDR_PROBE_DISTANCES_M = (50.0, 100.0, 200.0)
+"""The distances at which a run reports the model's mean PDR over its packets."""
+
+
+@dataclass(frozen=True)
+class MessageSizes:
+    """What a packet handed to the radio weighs (bytes: facilities message, security, GeoNetworking
+    and BTP headers; the 802.11 MAC's 38 bytes are added on air, its_g5.frame_airtime_s). Sources
+    (the project's notes, etsi-facts.md; [E] marks an estimate to check against an encoder):
+
+    - gn_btp_bytes = 44: GeoNetworking basic (4) + common (8) + single-hop extended (28) headers
+      (Vanetza's header classes) + BTP-B (4, [E]).
+    - security_bytes = 100: an ETSI TS 103 097 signature with a certificate digest (ECDSA-256;
+      ~100-110 bytes, [E]); a full certificate (~230-250 bytes) once a second is not modelled.
+    - cpm_base_bytes = 35: a CPM's ITS PDU header, management and originating-vehicle containers
+      (30-40 bytes, [E]; Vanetza's UPER test vector of a CPM without objects is 27 bytes).
+    - cpm_object_bytes = 35: one perceived object with position, velocity, acceleration, yaw angle,
+      dimensions and classification (30-45 bytes, [E]; the minimal object of Vanetza's test vector
+      is 20 bytes).
+    - cpm_sensor_bytes = 15: the sensor information container, at most once a second (TS 103 324:
+      added when 1 s has passed since it was last included; 10-20 bytes per sensor, [E]).
+    - cam_bytes = 300: a CAM with its security (the mean of Molina-Masegosa et al.'s measured
+      Volkswagen highway trace, ~298 bytes, IEEE TVT; data msepulcre/CAM-model).
+    """
+
+    gn_btp_bytes: float = 44.0
+    security_bytes: float = 100.0
+    cpm_base_bytes: float = 35.0
+    cpm_object_bytes: float = 35.0
+    cpm_sensor_bytes: float = 15.0
+    cam_bytes: float = 300.0
+
+    def cpm(self, objects: int, sensor_info: bool) -> float:
+        """A CPM carrying `objects` perceived objects (bytes)."""
+        return (
+            self.gn_btp_bytes
+            + self.security_bytes
+            + self.cpm_base_bytes
+            + objects * self.cpm_object_bytes
+            + (self.cpm_sensor_bytes if sensor_info else 0.0)
+        )
+
+    def cam(self) -> float:
+        """A CAM (bytes)."""
+        return self.gn_btp_bytes + self.cam_bytes
+
+
+SENSOR_INFO_PERIOD_S = 1.0
+"""The sensor information container's period (TS 103 324)."""
+
+
+class Packet(NamedTuple):
+    """A generated message on its way to the air: its service, when it was generated, its size, the
+    ids of the persons it carries (a CPM's type-A objects; none for a CAM) and their states, read
+    from the sender's confirmed detections at the generation instant."""
+
+    service: str
+    generated_s: float
+    size_bytes: float
+    person_ids: tuple[str, ...] = ()
+    pedestrians: tuple[Detection, ...] = ()
+
+
+@dataclass
+class _Radio:
+    """One V2X vehicle's radio-layer state."""
+
+    phase_s: float = 0.0
+    """When in each 100 ms check period this vehicle's services run: vehicles' clocks are not
+    aligned, so their messages spread over the period."""
+    cam: CamGenerator = field(default_factory=CamGenerator)
+    dcc_state: int = 0
+    smoothed_cbr: float = 0.0
+    """The CBR DCC acts on: each new 100 ms measurement averaged half and half with the last value
+    (the C2C-CC Basic System Profile, RS_BSP_240, as Vanetza's smoothing channel probe does)."""
+    last_airtime_s: float = 0.0
+    next_tx_s: float = -math.inf
+    busy_s: float = 0.0
+    load: float = 0.0
+    cbr: float = 0.0
+    sensor_info_s: float = -math.inf
+    xy: tuple[float, float] = (math.nan, math.nan)
+    gate: dict[str, Packet] = field(default_factory=dict)
+    t_off: float = 0.0
+    """The shortest interval between transmissions in the current DCC state (s; 0 without DCC)."""
+    delays: dict[float, float] = field(default_factory=dict)
+    """This period's MAC access delay by airtime (it depends on the CBR, measured each period)."""
+
+    def update_t_off(self, dcc_on: bool) -> None:
+        """T_off of the current state, from the table that the last packet's airtime selects."""
+        self.t_off = dcc_table_for(self.last_airtime_s).min_interval_s[self.dcc_state] if dcc_on else 0.0
+
+
+@dataclass
+class LinkStats:
+    """What the radio layer did over a run, for the summary (its_g5 only)."""
+
+    cbr_samples: list[float] = field(default_factory=list)
+    t_off_samples: list[float] = field(default_factory=list)
+    latencies_s: list[float] = field(default_factory=list)
+    packet_loads: list[float] = field(default_factory=list)
+    packet_bytes: list[float] = field(default_factory=list)
+    cam_packets: int = 0
+    cpm_packets: int = 0
+    cpm_objects: int = 0
+    dcc_dropped: int = 0
+
+
+LINK_COLUMNS: tuple[str, ...] = (
+    "cbr_mean", "cbr_p95", "pdr_50m", "pdr_100m", "pdr_200m", "latency_mean_ms", "latency_p95_ms",
+    "cam_packets", "cpm_packets", "cpm_objects_mean", "dcc_dropped", "dcc_interval_mean_s",
+)  # fmt: skip
+"""The radio layer's summary columns (NaN under a channel without one, e.g. the abstract link)."""
+
+
+def link_summary(stats: LinkStats | None, radio: RadioConfig) -> dict[str, float]:
+    """LINK_COLUMNS' values: CBR over every (vehicle, 100 ms) sample (mean, 95th percentile); the
+    model's PDR at 50/100/200 m at each packet's load and size (mean over packets); the latency of
+    every packet (gate + access + airtime; mean, 95th percentile, ms); packets by service; objects
+    per CPM; packets dropped at the DCC gate; the mean DCC interval over (vehicle, period) samples."""
+    nan = math.nan
+    if stats is None:
+        return dict.fromkeys(LINK_COLUMNS, nan)
+    cbr = np.asarray(stats.cbr_samples)
+    latency = np.asarray(stats.latencies_s) * 1e3
+    row = {
+        "cbr_mean": float(cbr.mean()) if cbr.size else nan,
+        "cbr_p95": float(np.percentile(cbr, 95)) if cbr.size else nan,
+        "latency_mean_ms": float(latency.mean()) if latency.size else nan,
+        "latency_p95_ms": float(np.percentile(latency, 95)) if latency.size else nan,
+        "cam_packets": stats.cam_packets,
+        "cpm_packets": stats.cpm_packets,
+        "cpm_objects_mean": stats.cpm_objects / stats.cpm_packets if stats.cpm_packets else nan,
+        "dcc_dropped": stats.dcc_dropped,
+        "dcc_interval_mean_s": float(np.mean(stats.t_off_samples)) if stats.t_off_samples else nan,
+    }
+    loads, sizes = np.asarray(stats.packet_loads), np.asarray(stats.packet_bytes)
+    table = pdr_table(radio) if loads.size else None
+    for distance in PDR_PROBE_DISTANCES_M:
+        key = f"pdr_{distance:g}m"
+        row[key] = float(table.pdr(distance, loads, sizes).mean()) if table is not None else nan
+    return {name: row[name] for name in LINK_COLUMNS}
+
+
+class ItsG5Channel(V2VChannel):
+    """The its_g5 model (module docstring). A V2VChannel whose sends it schedules itself
+    (channel.GeneratingChannel): it holds messages in flight and delivers them as V2VChannel does."""
+
+    def __init__(self, config: ChannelConfig, rng: np.random.Generator) -> None:
+        super().__init__(config, rng)
+        self.radio = RadioConfig(tx_power_dbm=config.tx_power_dbm, data_rate_mbps=config.data_rate_mbps)
+        self.table = pdr_table(self.radio)
+        self.sizes = MessageSizes()
+        self.link = LinkStats()
+        self._radios: dict[str, _Radio] = {}
+        self._cpm = CpmFleet()
+        self._codes: dict[str, int] = {}
+        self._due: list[tuple[float, str]] = []
+        self._pending: list[tuple[float, str, str, Packet]] = []
+        self._airtime: dict[float, float] = {}
+        self._check = -1
+        self._cam_on = config.messages == "cpm+cam"
+        self._dcc_on = config.dcc == "reactive"
+        self._half_fov = math.radians(config.cpm_sensor_fov_deg) / 2.0
+
+    def needs_fleet(self, time_s: float) -> bool:
+        """Whether the radio layer reads every vehicle at this step (its 100 ms checks)."""
+        return math.floor(time_s / CHECK_PERIOD_S + 1e-6) > self._check
+
+    def send_step(
+        self,
+        snapshot: WorldSnapshot,
+        latest: Mapping[str, list[Detection]],
+        sender_ids: Sequence[str],
+        receivers: list[VehicleState],
+    ) -> None:
+        """One step of the radio layer: at a 100 ms check, measure, run DCC and generate; then put on
+        air what the gates release by now."""
+        time_s = snapshot.time_s
+        check = math.floor(time_s / CHECK_PERIOD_S + 1e-6)
+        if check > self._check:
+            # What starts before this instant belongs to the period that ends now.
+            self._generate_due(latest, time_s - 1e-6)
+            self._release(snapshot, receivers, time_s - 1e-6)
+            self._check = check
+            self._period(snapshot, latest, sender_ids, receivers, time_s)
+        self._generate_due(latest, time_s)
+        self._release(snapshot, receivers, time_s)
+
+    def _period(
+        self,
+        snapshot: WorldSnapshot,
+        latest: Mapping[str, list[Detection]],
+        sender_ids: Sequence[str],
+        receivers: list[VehicleState],
+        time_s: float,
+    ) -> None:
+        fleet = snapshot.fleet if snapshot.fleet is not None else snapshot.vehicles
+        index = {v.vehicle_id: i for i, v in enumerate(fleet)}
+        for gone in [vid for vid in self._radios if vid not in index]:
+            del self._radios[gone]  # it left the network
+            self._cpm.forget(self._code(gone))
+        senders = set(sender_ids)
+        radio_ids = sorted((senders | {r.vehicle_id for r in receivers}) & index.keys())
+        if not radio_ids:
+            return
+        rows = np.array([index[v] for v in radio_ids])
+        fleet_xy = np.array([(v.x_m, v.y_m) for v in fleet])
+        xy = fleet_xy[rows]
+        radios = [self._radio(v) for v in radio_ids]
+        # 1. CBR from what every vehicle put on air over the last period; 2. DCC's next state.
+        busy = np.array([r.busy_s / CHECK_PERIOD_S for r in radios])
+        loads = local_offered_load(xy, xy, busy, self.radio)
+        cbrs = channel_busy_ratio(loads)
+        link = self.link
+        for vehicle_id, radio, load, cbr in zip(
+            radio_ids, radios, loads.tolist(), cbrs.tolist(), strict=True
+        ):
+            vehicle = fleet[index[vehicle_id]]
+            radio.xy = (vehicle.x_m, vehicle.y_m)
+            radio.busy_s = 0.0
+            radio.load, radio.cbr = load, cbr
+            radio.delays.clear()
+            radio.smoothed_cbr = 0.5 * radio.smoothed_cbr + 0.5 * cbr
+            if self._dcc_on:
+                table = dcc_table_for(radio.last_airtime_s)
+                radio.dcc_state = table.step_towards(radio.dcc_state, radio.smoothed_cbr)
+                radio.update_t_off(True)
+            link.cbr_samples.append(cbr)
+            link.t_off_samples.append(radio.t_off)
+        # 3. The CA service of every V2X vehicle.
+        if self._cam_on:
+            for vehicle_id, radio in zip(radio_ids, radios, strict=True):
+                vehicle = fleet[index[vehicle_id]]
+                state = Kinematics(vehicle.x_m, vehicle.y_m, vehicle.speed_mps, vehicle.heading_deg)
+                if radio.cam.decide(time_s, state, max(radio.t_off, CHECK_PERIOD_S)):
+                    self._schedule(vehicle_id, Packet("cam", time_s + radio.phase_s, self.sizes.cam()))
+        # The CP service of every sensing vehicle: the vehicles in its sensor's range and field of
+        # view (type-B objects, one distance matrix for all), the pedestrians it confirms (type-A).
+        cpm_at = [i for i, v in enumerate(radio_ids) if v in senders]
+        if not cpm_at:
+            return
+        cpm_ids = [radio_ids[i] for i in cpm_at]
+        origin = xy[cpm_at]
+        heading = np.radians([fleet[index[v]].heading_deg for v in cpm_ids])
+        dx = fleet_xy[None, :, 0] - origin[:, None, 0]
+        dy = fleet_xy[None, :, 1] - origin[:, None, 1]
+        squared = dx * dx + dy * dy
+        squared[np.arange(len(cpm_ids)), rows[cpm_at]] = np.inf  # not itself
+        pair_sender, pair_row = np.nonzero(squared <= self.config.cpm_sensor_range_m**2)
+        gx, gy = dx[pair_sender, pair_row], dy[pair_sender, pair_row]
+        ahead = gx * np.sin(heading)[pair_sender] + gy * np.cos(heading)[pair_sender]
+        in_view = ahead >= math.cos(self._half_fov) * np.sqrt(gx * gx + gy * gy)
+        pair_sender, pair_row = pair_sender[in_view], pair_row[in_view]
+        codes = np.array([self._code(v.vehicle_id) for v in fleet], dtype=np.int64)
+        kinematics = np.array([(v.x_m, v.y_m, v.speed_mps, v.heading_deg) for v in fleet])
+        decisions = self._cpm.decide(
+            time_s,
+            np.array([self._code(v) for v in cpm_ids], dtype=np.int64),
+            np.array([max(self._radios[v].t_off, CHECK_PERIOD_S) for v in cpm_ids]),
+            [[d.object_id for d in latest.get(v, [])] for v in cpm_ids],
+            pair_sender.astype(np.int64),
+            codes[pair_row],
+            kinematics[pair_row],
+        )
+        for vehicle_id, decision in zip(cpm_ids, decisions, strict=True):
+            if decision is None:
+                continue
+            persons, vehicles = decision
+            radio = self._radios[vehicle_id]
+            sensor_info = time_s - radio.sensor_info_s + TIME_EPS_S >= SENSOR_INFO_PERIOD_S
+            if sensor_info:
+                radio.sensor_info_s = time_s
+            objects = len(persons) + vehicles
+            link.cpm_objects += objects
+            size = self.sizes.cpm(objects, sensor_info)
+            self._schedule(vehicle_id, Packet("cpm", time_s + radio.phase_s, size, persons))
+
+    def _radio(self, vehicle_id: str) -> _Radio:
+        """A vehicle's radio state, made when it first appears (its check phase drawn then)."""
+        radio = self._radios.get(vehicle_id)
+        if radio is None:
+            radio = self._radios[vehicle_id] = _Radio(
+                phase_s=CHECK_PERIOD_S * float(self._latency_rng.random())
+            )
+        return radio
+
+    def _schedule(self, vehicle_id: str, packet: Packet) -> None:
+        """A packet decided at a check, generated at the vehicle's phase within the period."""
+        heapq.heappush(self._pending, (packet.generated_s, vehicle_id, packet.service, packet))
+
+    def _generate_due(self, latest: Mapping[str, list[Detection]], time_s: float) -> None:
+        """Generate the packets whose instant has come: a CPM takes its persons' states from what the
+        sender confirms now; then each waits at its vehicle's DCC gate."""
+        pending = self._pending
+        while pending and pending[0][0] <= time_s + TIME_EPS_S:
+            _, vehicle_id, _, packet = heapq.heappop(pending)
+            radio = self._radios.get(vehicle_id)
+            if radio is None:
+                continue  # it left the network
+            if packet.person_ids:
+                carried = set(packet.person_ids)
+                found = tuple(d for d in latest.get(vehicle_id, []) if d.object_id in carried)
+                packet = packet._replace(pedestrians=found)
+            self._generate(vehicle_id, radio, packet)
+
+    def _code(self, vehicle_id: str) -> int:
+        """A vehicle's integer code (stable over the run) for the CP service's columns."""
+        return self._codes.setdefault(vehicle_id, len(self._codes))
+
+    def _generate(self, vehicle_id: str, radio: _Radio, packet: Packet) -> None:
+        if packet.service in radio.gate:
+            self.link.dcc_dropped += 1  # ETSI keeps one packet per service: the newer replaces it
+        radio.gate[packet.service] = packet
+        heapq.heappush(self._due, (max(packet.generated_s, radio.next_tx_s), vehicle_id))
+
+    def _release(self, snapshot: WorldSnapshot, receivers: list[VehicleState], time_s: float) -> None:
+        """Put on air every packet whose gate opens by `time_s`, oldest first (a heap of the times
+        at which gates may open; an entry whose vehicle has nothing due then is passed over)."""
+        due = self._due
+        while due and due[0][0] <= time_s + TIME_EPS_S:
+            _, vehicle_id = heapq.heappop(due)
+            radio = self._radios.get(vehicle_id)
+            while radio is not None and radio.gate:
+                service, packet = min(radio.gate.items(), key=lambda item: (item[1].generated_s, item[0]))
+                start_s = max(packet.generated_s, radio.next_tx_s)
+                if start_s > time_s + TIME_EPS_S:
+                    heapq.heappush(due, (start_s, vehicle_id))
+                    break
+                del radio.gate[service]
+                self._transmit(vehicle_id, radio, packet, start_s, snapshot, receivers)
+
+    def _transmit(
+        self,
+        sender_id: str,
+        radio: _Radio,
+        packet: Packet,
+        start_s: float,
+        snapshot: WorldSnapshot,
+        receivers: list[VehicleState],
+    ) -> None:
+        airtime = self._airtime.get(packet.size_bytes)
+        if airtime is None:
+            airtime = self._airtime[packet.size_bytes] = frame_airtime_s(
+                packet.size_bytes, self.radio.data_rate_mbps
+            )
+        if (airtime <= DCC_TABLE_A2_MAX_AIRTIME_S) != (radio.last_airtime_s <= DCC_TABLE_A2_MAX_AIRTIME_S):
+            radio.last_airtime_s = airtime
+            radio.update_t_off(self._dcc_on)  # the other table now governs its T_off
+        radio.last_airtime_s = airtime
+        radio.next_tx_s = start_s + radio.t_off
+        radio.busy_s += airtime
+        delay = radio.delays.get(airtime)
+        if delay is None:
+            delay = radio.delays[airtime] = access_delay_s(radio.cbr, airtime, self.radio)
+        arrival_s = start_s + delay + airtime
+        link = self.link
+        link.latencies_s.append(arrival_s - packet.generated_s)
+        link.packet_loads.append(radio.load)
+        link.packet_bytes.append(packet.size_bytes)
+        if packet.service == "cam":
+            link.cam_packets += 1
+            return
+        link.cpm_packets += 1
+        if not packet.pedestrians:
+            return
+        others = [r for r in receivers if r.vehicle_id != sender_id]
+        if not others:
+            return
+        # Where the sender is now (read this step, or else at the last check: it is then far from
+        # every pedestrian, so a CPM carrying one is rare).
+        sender = snapshot.vehicle(sender_id)
+        sx, sy = (sender.x_m, sender.y_m) if sender is not None else radio.xy
+        distance = np.array([math.hypot(r.x_m - sx, r.y_m - sy) for r in others])
+        pdr = self.table.pdr(distance, radio.load, packet.size_bytes)
+        draws = self._loss_rng.random(len(others))
+        stats, count = self.stats, len(packet.pedestrians)
+        stats.sent += count * len(others)
+        reached = distance <= self.table.distances_m[-1]
+        stats.out_of_range += count * int((~reached).sum())
+        received = draws < pdr
+        stats.lost += count * int((reached & ~received).sum())
+        for receiver, got in zip(others, received.tolist(), strict=True):
+            if got:
+                for detection in packet.pedestrians:
+                    self._put(sender_id, receiver.vehicle_id, detection, packet.generated_s, arrival_s)
+
+
+def link_values(channel: Channel) -> dict[str, float]:
+    """A run's LINK_COLUMNS: the radio layer's summary under its_g5, NaN under any other model."""
+    if isinstance(channel, ItsG5Channel):
+        return link_summary(channel.link, channel.radio)
+    return link_summary(None, RadioConfig())
