@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import dataclasses
 import json
 import statistics
 import subprocess
@@ -54,6 +55,8 @@ class BenchPlan:
     density_sizes: tuple[tuple[int, int], ...] = ((200, 4), (1000, 20))
     density_steps: int = 250
     density_repetitions: int = 3
+    channel_size: tuple[int, int] = (1000, 20)
+    channel_repetitions: int = 3
 
     @classmethod
     def quick(cls) -> BenchPlan:
@@ -67,6 +70,8 @@ class BenchPlan:
             density_sizes=((200, 4),),
             density_steps=10,
             density_repetitions=1,
+            channel_size=(200, 4),
+            channel_repetitions=1,
         )
 
 
@@ -357,6 +362,57 @@ def bench_density(
     return rows
 
 
+TARGET_ITS_G5_OVERHEAD = 0.20
+"""Issue 24: the its_g5 channel adds at most 20 % to the density step time."""
+
+
+def bench_channel(
+    size: tuple[int, int], steps: int, repetitions: int, progress: Callable[[str], None]
+) -> dict[str, Any]:
+    """The density bench scene (density_bench_config) with the abstract link and with its_g5,
+    interleaved: CPU time per step of the whole run (process CPU, which other processes on a shared
+    machine disturb less than wall time), and wall ms per step over the measured steps. Means, not
+    medians: its_g5 works on its 100 ms checks (one step in five), which a median over steps would
+    hide. The PDR table is built before any timing (once per process, ~1 s; a sweep's worker
+    builds it once)."""
+    from scenarios.density.run import run_density
+    from v2v_controller.its_g5 import RadioConfig, pdr_table
+
+    vehicles, crossings = size
+    base = density_bench_config(vehicles, crossings, steps)
+    warm = round(DENSITY_BENCH_WARMUP_S / base.run.step_length_s)
+    pdr_table(RadioConfig(tx_power_dbm=base.v2v.tx_power_dbm, data_rate_mbps=base.v2v.data_rate_mbps))
+    window: dict[str, list[float]] = {"abstract": [], "its_g5": []}
+    cpu: dict[str, list[float]] = {"abstract": [], "its_g5": []}
+    summary: dict[str, Any] = {}
+    for rep in range(repetitions):
+        for model in window:
+            progress(f"channel cost, {vehicles} vehicles, {model} {rep + 1}/{repetitions}")
+            config = dataclasses.replace(base, v2v=dataclasses.replace(base.v2v, model=model))
+            full: list[tuple[float, float, int, int]] = []
+            started = time.process_time()
+            result = run_density(config, timer=_collect(full))
+            cpu[model].append(1e3 * (time.process_time() - started) / len(full))
+            window[model].append(1e3 * statistics.fmean(f[1] for f in full[warm : warm + steps]))
+            if model == "its_g5":
+                summary = result.summary
+    ratios = [g / a for a, g in zip(cpu["abstract"], cpu["its_g5"], strict=True)]
+    return {
+        "vehicles_target": vehicles,
+        "max_vehicles": int(summary["max_vehicles"]),
+        "steps": steps,
+        "repetitions": repetitions,
+        "abstract_cpu_ms_per_step": statistics.median(cpu["abstract"]),
+        "its_g5_cpu_ms_per_step": statistics.median(cpu["its_g5"]),
+        "its_g5_over_abstract": statistics.median(ratios),
+        "its_g5_over_abstract_min_max": [min(ratios), max(ratios)],
+        "abstract_window_ms_per_step": statistics.median(window["abstract"]),
+        "its_g5_window_ms_per_step": statistics.median(window["its_g5"]),
+        "cbr_mean": float(summary["cbr_mean"]),
+        "dcc_interval_mean_s": float(summary["dcc_interval_mean_s"]),
+    }
+
+
 def profile_density(vehicles: int, crossings: int, steps: int) -> dict[str, float]:
     """Where a density co-simulation step goes in the bench's scene (density_bench_config), as
     profile_density_run."""
@@ -424,8 +480,15 @@ def run_bench(plan: BenchPlan, progress: Callable[[str], None]) -> dict[str, Any
         progress(f"density profile, {largest[0]} vehicles")
         (row,) = [r for r in density if (r["vehicles_target"], r["crossings"]) == largest]
         row["profile_ms_per_step"] = profile_density(*largest, plan.density_steps)
+    channel = bench_channel(plan.channel_size, plan.density_steps, plan.channel_repetitions, progress)
     sweep = bench_sweep(plan.sweep_speeds, progress)
-    result: dict[str, Any] = {"paper": paper, "scaling": scaling, "density": density, **sweep}
+    result: dict[str, Any] = {
+        "paper": paper,
+        "scaling": scaling,
+        "density": density,
+        "channel": channel,
+        **sweep,
+    }
     by_count = {row["vehicles"]: row for row in scaling}
     if 200 in by_count and 1000 in by_count:
         result["controller_growth_200_to_1000"] = (
@@ -549,6 +612,15 @@ def format_table(result: dict[str, Any]) -> str:
         lines.append(
             f"  200 -> 1000 vehicles: controller cost x {growth:.2f}"
             f" (target <= {TARGET_SCALING_200_TO_1000:g}: {verdict(growth <= TARGET_SCALING_200_TO_1000)})"
+        )
+    if "channel" in result:
+        channel = result["channel"]
+        overhead = channel["its_g5_over_abstract"] - 1.0
+        lines.append(
+            f"its_g5 against the abstract link, density scene, {channel['max_vehicles']} vehicles"
+            f" (CBR {channel['cbr_mean']:.2f}): {channel['abstract_cpu_ms_per_step']:.2f} ->"
+            f" {channel['its_g5_cpu_ms_per_step']:.2f} CPU ms/step, {overhead:+.0%}"
+            f" (target <= +{TARGET_ITS_G5_OVERHEAD:.0%}: {verdict(overhead <= TARGET_ITS_G5_OVERHEAD)})"
         )
     wall = result["sweep_paper_wall_s"]
     lines.append(

@@ -381,3 +381,28 @@ def test_the_figures_draw(tmp_path: Path) -> None:
         "data_rate_mbps": 6,
     }
     assert channel_curve(data, tmp_path / "c.png").stat().st_size > 10_000
+
+
+def test_pairs_within_finds_every_pair_a_brute_force_finds() -> None:
+    from v2v_controller.its_g5 import pairs_within
+
+    rng = np.random.default_rng(3)
+    a = rng.uniform(0, 2000, (150, 2)) * [1, 0.05]
+    b = rng.uniform(0, 2000, (400, 2)) * [1, 0.05]
+    b[:5] = a[:5]  # coincident points
+    rows, cols, squared = pairs_within(a, b, 150.0)
+    d2 = ((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=-1)
+    expected = set(zip(*np.nonzero(d2 <= 150.0**2), strict=True))
+    assert set(zip(rows.tolist(), cols.tolist(), strict=True)) == {(int(i), int(j)) for i, j in expected}
+    np.testing.assert_allclose(squared, d2[rows, cols])
+    assert len(rows) == len(expected)
+    empty = pairs_within(a[:0], b, 10.0)
+    assert all(len(part) == 0 for part in empty)
+
+
+def test_one_packets_curve_is_the_tables_pdr(table: PdrTable) -> None:
+    rng = np.random.default_rng(9)
+    for _ in range(50):
+        d = rng.uniform(0, 700, 30)
+        load, size = rng.uniform(-0.1, 2.5), rng.uniform(0, 3000)
+        np.testing.assert_allclose(table.at(d, load, size), table.pdr(d, load, size), atol=1e-12)

@@ -301,29 +301,31 @@ class CpmFleet:
         stale = time_s - previous[:, 0] + eps >= self.max_interval_s
         included = event[pair_sender] & (~found | moved | sped | turned | stale)
         counts = np.bincount(pair_sender[included], minlength=len(senders))
-        decisions: list[tuple[tuple[str, ...], int] | None] = []
-        for i, code in enumerate(senders.tolist()):
+        # Without persons: a CPM goes at an event if it carries a vehicle or T_GenCpmMax has passed.
+        goes = event & ((counts > 0) | never | (time_s - last + eps >= self.max_interval_s))
+        decisions: list[tuple[tuple[str, ...], int] | None] = [
+            ((), int(counts[i])) if going else None for i, going in enumerate(goes.tolist())
+        ]
+        persons_at = [i for i, names in enumerate(persons) if names]
+        persons_at += [
+            i for i, code in enumerate(senders.tolist()) if self._persons.get(code) and not persons[i]
+        ]
+        for i in persons_at:
+            code = int(senders[i])
             known = self._persons.setdefault(code, {})
             names = persons[i]
             for gone in [k for k in known if k not in set(names)]:
                 del known[gone]  # no longer tracked: new again if it returns
             if not event[i]:
-                decisions.append(None)
                 continue
             due = any(n not in known or time_s - known[n] + eps >= self.max_interval_s / 2.0 for n in names)
-            carried = tuple(names) if due else ()
-            if (
-                not carried
-                and not counts[i]
-                and not never[i]
-                and time_s - last[i] + eps < self.max_interval_s
-            ):
-                decisions.append(None)
-                continue
-            self._last_s[code] = time_s
-            for n in carried:
-                known[n] = time_s
-            decisions.append((carried, int(counts[i])))
+            if due:
+                decisions[i] = (tuple(names), int(counts[i]))
+                for n in names:
+                    known[n] = time_s
+        for i, decision in enumerate(decisions):
+            if decision is not None:
+                self._last_s[int(senders[i])] = time_s
         # Every pair seen now stays: with its new state where included, its old one otherwise;
         # a pair neither known nor included is still new (not kept); pairs not seen are dropped.
         keep = found | included

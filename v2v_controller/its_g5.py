@@ -233,6 +233,28 @@ def sensing_reach_m(radio: RadioConfig) -> float:
     return reach
 
 
+def pairs_within(a_xy: FloatArray, b_xy: FloatArray, reach_m: float) -> tuple[IntArray, IntArray, FloatArray]:
+    """Every (i, j) with |a_i - b_j| <= reach_m, and their squared distances: rows of `a` and of `b`,
+    ordered by i then by b's x. Only the b within reach_m along x of each a are looked at (one sort
+    of b, a window per a), so a long road costs what its neighbourhoods hold, not A x B."""
+    if len(a_xy) == 0 or len(b_xy) == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, np.zeros(0)
+    order = np.argsort(b_xy[:, 0], kind="stable")
+    xs = b_xy[order, 0]
+    low = np.searchsorted(xs, a_xy[:, 0] - reach_m, side="left")
+    high = np.searchsorted(xs, a_xy[:, 0] + reach_m, side="right")
+    counts = high - low
+    rows = np.repeat(np.arange(len(a_xy)), counts)
+    starts = np.repeat(low - (np.cumsum(counts) - counts), counts)
+    cols = order[starts + np.arange(int(counts.sum()))]
+    dx = a_xy[rows, 0] - b_xy[cols, 0]
+    dy = a_xy[rows, 1] - b_xy[cols, 1]
+    squared = dx * dx + dy * dy
+    near = squared <= reach_m * reach_m
+    return rows[near].astype(np.int64), cols[near].astype(np.int64), squared[near]
+
+
 def local_offered_load(
     receivers_xy: FloatArray, senders_xy: FloatArray, busy_s_per_s: FloatArray, radio: RadioConfig
 ) -> FloatArray:
@@ -244,15 +266,9 @@ def local_offered_load(
     (R, 2), senders (S, 2), busy (S,); returns (R,). ValueError on a position that is not finite."""
     if not (np.isfinite(receivers_xy).all() and np.isfinite(senders_xy).all()):
         raise ValueError("local_offered_load: a position is not finite")
-    if len(receivers_xy) == 0 or len(senders_xy) == 0:
-        return np.zeros(len(receivers_xy))
-    dx = receivers_xy[:, None, 0] - senders_xy[None, :, 0]
-    dy = receivers_xy[:, None, 1] - senders_xy[None, :, 1]
-    squared = dx * dx + dy * dy
-    near = squared <= sensing_reach_m(radio) ** 2
-    weights = np.zeros(squared.shape)
-    weights[near] = sensing_probability(np.sqrt(squared[near]), radio)
-    return np.asarray(weights @ busy_s_per_s, dtype=float)
+    rows, cols, squared = pairs_within(receivers_xy, senders_xy, sensing_reach_m(radio))
+    weights = sensing_probability(np.sqrt(squared), radio) * busy_s_per_s[cols]
+    return np.bincount(rows, weights=weights, minlength=len(receivers_xy)).astype(float)
 
 
 class LinkCurve(NamedTuple):
@@ -571,6 +587,23 @@ class PdrTable:
                 for do, dw in ((0, 1.0 - df), (1, df)):
                     total += bw * gw * dw * v[bi + bo, gj + go, dj + do]
         return np.asarray(np.where(inside, total, 0.0), dtype=float)
+
+
+    def at(self, distance_m: FloatArray, load: float, payload_bytes: float) -> FloatArray:
+        """`pdr` for many distances at one load and size (one packet's receivers): the same values,
+        interpolated once over load and size, then along distance."""
+        g = min(max(float(load), 0.0), float(self.loads[-1])) / self.load_step
+        gj = min(math.floor(g), len(self.loads) - 2)
+        gf = min(max(g - gj, 0.0), 1.0)
+        sizes = self.payloads_bytes
+        b = min(max(float(payload_bytes), float(sizes[0])), float(sizes[-1]))
+        bi = min(max(int(np.searchsorted(sizes, b, side="right")) - 1, 0), len(sizes) - 2)
+        bf = (b - float(sizes[bi])) / float(sizes[bi + 1] - sizes[bi])
+        v = self.pdr_values
+        curve = (1.0 - bf) * ((1.0 - gf) * v[bi, gj] + gf * v[bi, gj + 1]) + bf * (
+            (1.0 - gf) * v[bi + 1, gj] + gf * v[bi + 1, gj + 1]
+        )
+        return np.asarray(np.interp(np.abs(distance_m), self.distances_m, curve, right=0.0), dtype=float)
 
 
 @functools.lru_cache(maxsize=8)

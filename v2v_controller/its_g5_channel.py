@@ -53,6 +53,7 @@ from v2v_controller.its_g5 import (
     channel_busy_ratio,
     frame_airtime_s,
     local_offered_load,
+    pairs_within,
     pdr_table,
 )
 from v2v_controller.sensor import Detection
@@ -143,8 +144,6 @@ class _Radio:
     gate: dict[str, Packet] = field(default_factory=dict)
     t_off: float = 0.0
     """The shortest interval between transmissions in the current DCC state (s; 0 without DCC)."""
-    delays: dict[float, float] = field(default_factory=dict)
-    """This period's MAC access delay by airtime (it depends on the CBR, measured each period)."""
 
     def update_t_off(self, dcc_on: bool) -> None:
         """T_off of the current state, from the table that the last packet's airtime selects."""
@@ -280,7 +279,6 @@ class ItsG5Channel(V2VChannel):
             radio.xy = (vehicle.x_m, vehicle.y_m)
             radio.busy_s = 0.0
             radio.load, radio.cbr = load, cbr
-            radio.delays.clear()
             radio.smoothed_cbr = 0.5 * radio.smoothed_cbr + 0.5 * cbr
             if self._dcc_on:
                 table = dcc_table_for(radio.last_airtime_s)
@@ -303,14 +301,14 @@ class ItsG5Channel(V2VChannel):
         cpm_ids = [radio_ids[i] for i in cpm_at]
         origin = xy[cpm_at]
         heading = np.radians([fleet[index[v]].heading_deg for v in cpm_ids])
-        dx = fleet_xy[None, :, 0] - origin[:, None, 0]
-        dy = fleet_xy[None, :, 1] - origin[:, None, 1]
-        squared = dx * dx + dy * dy
-        squared[np.arange(len(cpm_ids)), rows[cpm_at]] = np.inf  # not itself
-        pair_sender, pair_row = np.nonzero(squared <= self.config.cpm_sensor_range_m**2)
-        gx, gy = dx[pair_sender, pair_row], dy[pair_sender, pair_row]
+        range_m = self.config.cpm_sensor_range_m
+        pair_sender, pair_row, squared = pairs_within(origin, fleet_xy, range_m)
+        not_self = pair_row != rows[cpm_at][pair_sender]
+        pair_sender, pair_row, squared = pair_sender[not_self], pair_row[not_self], squared[not_self]
+        gx = fleet_xy[pair_row, 0] - origin[pair_sender, 0]
+        gy = fleet_xy[pair_row, 1] - origin[pair_sender, 1]
         ahead = gx * np.sin(heading)[pair_sender] + gy * np.cos(heading)[pair_sender]
-        in_view = ahead >= math.cos(self._half_fov) * np.sqrt(gx * gx + gy * gy)
+        in_view = ahead >= math.cos(self._half_fov) * np.sqrt(squared)
         pair_sender, pair_row = pair_sender[in_view], pair_row[in_view]
         codes = np.array([self._code(v.vehicle_id) for v in fleet], dtype=np.int64)
         kinematics = np.array([(v.x_m, v.y_m, v.speed_mps, v.heading_deg) for v in fleet])
@@ -410,10 +408,7 @@ class ItsG5Channel(V2VChannel):
         radio.last_airtime_s = airtime
         radio.next_tx_s = start_s + radio.t_off
         radio.busy_s += airtime
-        delay = radio.delays.get(airtime)
-        if delay is None:
-            delay = radio.delays[airtime] = access_delay_s(radio.cbr, airtime, self.radio)
-        arrival_s = start_s + delay + airtime
+        arrival_s = start_s + access_delay_s(radio.cbr, airtime, self.radio) + airtime
         link = self.link
         link.latencies_s.append(arrival_s - packet.generated_s)
         link.packet_loads.append(radio.load)
@@ -432,7 +427,7 @@ class ItsG5Channel(V2VChannel):
         sender = snapshot.vehicle(sender_id)
         sx, sy = (sender.x_m, sender.y_m) if sender is not None else radio.xy
         distance = np.array([math.hypot(r.x_m - sx, r.y_m - sy) for r in others])
-        pdr = self.table.pdr(distance, radio.load, packet.size_bytes)
+        pdr = self.table.at(distance, radio.load, packet.size_bytes)
         draws = self._loss_rng.random(len(others))
         stats, count = self.stats, len(packet.pedestrians)
         stats.sent += count * len(others)
