@@ -43,7 +43,7 @@ ROAD = RoadSpec(length_m=1200.0, crossing_x_m=600.0)
 DENSITY_COLUMNS: tuple[str, ...] = (
     "run_id", "scenario", "speed_mph", "strategy", "latency_s", "latency_distribution",
     "loss_probability", "seed", "flow_veh_per_h_per_lane", "equipped_share", "av_share",
-    "ped_rate_per_h", "parked_per_side", "height_aware", "vehicles_planned", "avs_planned",
+    "ped_rate_per_h", "parked_per_side", "height_aware", "v2v_model", "vehicles_planned", "avs_planned",
     "equipped_planned", "avs_seen", "max_vehicles", "pedestrians", "encounters", "conflicts",
     "collisions", "collision_rate", "conflict_rate", "standstill_contacts", "impact_speed_mean_mps",
     "impact_speed_max_mps", "min_ttc_s", "min_gap_m", "lead_time_mean_s", "v2v_first_share",
@@ -56,7 +56,9 @@ DENSITY_COLUMNS: tuple[str, ...] = (
     "av_rear_end_collisions", "human_ped_contacts", "human_ped_collisions", "sumo_av_ped_contacts",
     "sumo_disagreements", "v2v_age_mean_s", "vehicles_departed",
     "depart_delay_mean_s", "depart_delay_max_s", "messages_sent",
-    "messages_delivered", "messages_lost", "messages_out_of_range", "messages_too_old", "steps",
+    "messages_delivered", "messages_lost", "messages_out_of_range", "messages_too_old",
+    "cbr_mean", "cbr_p95", "pdr_50m", "pdr_100m", "pdr_200m", "latency_mean_ms", "latency_p95_ms",
+    "cam_packets", "cpm_packets", "cpm_objects_mean", "dcc_dropped", "dcc_interval_mean_s", "steps",
     "end_time_s", "error",
 )  # fmt: skip
 

@@ -27,6 +27,7 @@ def density_identity(config: RunConfig) -> dict[str, Any]:
         ped_rate_per_h=density.ped_rate_per_h,
         parked_per_side=density.parked_per_side,
         height_aware=config.sensor.mount_height_m is not None,
+        v2v_model=config.v2v.model,
     )
 
 

@@ -13,7 +13,7 @@ from analysis.metrics import MeasureSet, Metric
 IDENTITY: tuple[str, ...] = (
     "run_id", "scenario", "speed_mph", "strategy", "latency_s", "latency_distribution",
     "loss_probability", "seed", "flow_veh_per_h_per_lane", "equipped_share", "av_share",
-    "ped_rate_per_h", "parked_per_side", "height_aware",
+    "ped_rate_per_h", "parked_per_side", "height_aware", "v2v_model",
 )  # fmt: skip
 """The leading columns, from the configuration alone (scenarios.density.family)."""
 
