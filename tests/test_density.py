@@ -57,7 +57,8 @@ DENSITY_COLUMNS: tuple[str, ...] = (
     "sumo_disagreements", "v2v_age_mean_s", "vehicles_departed",
     "depart_delay_mean_s", "depart_delay_max_s", "messages_sent",
     "messages_delivered", "messages_lost", "messages_out_of_range", "messages_too_old",
-    "cbr_mean", "cbr_p95", "pdr_50m", "pdr_100m", "pdr_200m", "latency_mean_ms", "latency_p95_ms",
+    "cbr_mean", "cbr_p95", "load_mean", "packet_bytes_mean", "pdr_50m", "pdr_100m", "pdr_200m",
+    "latency_mean_ms", "latency_p95_ms",
     "cam_packets", "cpm_packets", "cpm_objects_mean", "dcc_dropped", "dcc_interval_mean_s", "steps",
     "end_time_s", "error",
 )  # fmt: skip

@@ -52,7 +52,7 @@ def test_the_summary_shows_the_radio_layer(loaded) -> None:
     assert 1.0 >= row["pdr_50m"] > row["pdr_100m"] > row["pdr_200m"] > 0.0
     assert row["cam_packets"] > 0 and row["cpm_packets"] > 0 and row["cpm_objects_mean"] > 1.0
     # Most packets go within ~1 ms; the few that wait at the DCC gate (up to T_off) lift the mean.
-    assert 0 < row["latency_p95_ms"] and 0 < row["latency_mean_ms"]
+    assert row["latency_p95_ms"] > 0 and row["latency_mean_ms"] > 0
     # What reached the AVs: CPMs that carried pedestrians, drawn per AV (those still in flight at
     # the end are neither delivered nor lost).
     lost = row["messages_lost"] + row["messages_out_of_range"]

@@ -101,6 +101,12 @@ CHANNEL: tuple[Metric, ...] = (
     # The radio layer (v2v.model = "its_g5"; empty under the abstract link): docs/channel.md.
     Metric("cbr_mean", "1", "mean", "channel busy ratio, mean over every V2X vehicle's 100 ms samples"),
     Metric("cbr_p95", "1", "mean", "95th percentile of those CBR samples"),
+    Metric(
+        "load_mean", "1", "mean", "offered load (channels) each packet's sender sensed, mean over packets"
+    ),
+    Metric(
+        "packet_bytes_mean", "B", "mean", "packets' size (facilities, security, GeoNetworking, BTP), mean"
+    ),
     Metric("pdr_50m", "1", "mean", "the link model's PDR at 50 m at each packet's load and size, mean"),
     Metric("pdr_100m", "1", "mean", "the same at 100 m"),
     Metric("pdr_200m", "1", "mean", "the same at 200 m"),
