@@ -472,3 +472,57 @@ def channel_curve(curve: dict[str, Any], path: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return _save(figure, path)
+
+
+def channel_load(
+    table: pd.DataFrame, x: str, series: str | None, path: Path, *, x_label: str, series_label: str
+) -> Path:
+    """The its_g5 channel's busy ratio against `x` (an aggregated table: cbr_mean_mean with its
+    band, cbr_p95_mean), one colour per value of `series` (or one line): mean solid, 95th
+    percentile dashed; DCC's active-state thresholds (Table A.1) as faint lines."""
+    figure = Figure(figsize=(8.5, 5.0))
+    axes = figure.add_subplot()
+    values = sorted(table[series].unique()) if series else [None]
+    colours = _palette(values)
+    for value in values:
+        part = (table[table[series] == value] if series else table).sort_values(x)
+        colour = colours[value]
+        label = f"{series_label} {value:g}" if series else "mean"
+        axes.plot(part[x], part["cbr_mean_mean"], "-o", ms=3.5, color=colour, label=label)
+        axes.fill_between(part[x], part["cbr_mean_low"], part["cbr_mean_high"], color=colour, alpha=0.12)
+        axes.plot(part[x], part["cbr_p95_mean"], "--", color=colour, linewidth=1.0)
+    for threshold in (0.30, 0.40, 0.50, 0.60):
+        axes.axhline(threshold, color="grey", linewidth=0.6, alpha=0.5)
+    axes.set_xlabel(x_label)
+    axes.set_ylabel("channel busy ratio (mean solid, 95th percentile dashed)")
+    axes.set_title("its_g5: channel load against traffic (grey: reactive DCC's state thresholds)")
+    axes.set_ylim(
+        0.0, max(0.7, float(np.nanmax(table["cbr_p95_mean"].to_numpy(dtype=float), initial=0.0)) * 1.1)
+    )
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=8)
+    return _save(figure, path)
+
+
+def pdr_against_distance(curves: pd.DataFrame, path: Path) -> Path:
+    """PDR against distance, one line per `label` (columns label, distance_m, pdr)."""
+    figure = Figure(figsize=(8.5, 5.0))
+    axes = figure.add_subplot()
+    labels = list(dict.fromkeys(curves["label"]))
+    for index, label in enumerate(labels):
+        part = curves[curves["label"] == label]
+        axes.plot(
+            part["distance_m"],
+            part["pdr"],
+            "-",
+            linewidth=1.2,
+            color=colormaps["viridis"](index / max(1, len(labels) - 1)),
+            label=label,
+        )
+    axes.set_xlabel("transmitter-receiver distance (m)")
+    axes.set_ylabel("packet delivery ratio (link model)")
+    axes.set_title("its_g5: PDR against distance at the loads each cell's packets met")
+    axes.set_ylim(0.0, 1.02)
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=6, ncol=2)
+    return _save(figure, path)

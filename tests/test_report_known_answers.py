@@ -622,3 +622,55 @@ def test_cells_that_share_seeds_are_not_counted_twice(tmp_path) -> None:
     assert "(exact McNemar p = 0.008)" in paired
     assert "over the seeds, a sign-flip test gives p = 0.125" in paired
     assert paired.split("; the smallest")[0].endswith("as independent): not resolved")
+
+
+def test_a_sweep_on_its_g5_states_its_channel_load_pdr_and_dcc(tmp_path) -> None:
+    """Planted: 25 % and 100 % equipped x 600 and 1800 veh/h/lane x no_v2v, v2v x 2 seeds on its_g5,
+    every run of a cell alike: mean CBR 0.10 / 0.30 / 0.20 / 0.40 (p95 0.1 more), PDR at 100 m 0.95
+    / 0.90 / 0.92 / 0.85 and at 200 m 0.70 / 0.60 / 0.65 / 0.50; at the busiest cell a DCC interval
+    of 0.2 s and 5 ms of latency. The sentences name the lowest and highest cells and the ranges."""
+    cells = {
+        (0.25, 600.0): (0.10, 0.95, 0.70),
+        (0.25, 1800.0): (0.30, 0.90, 0.60),
+        (1.0, 600.0): (0.20, 0.92, 0.65),
+        (1.0, 1800.0): (0.40, 0.85, 0.50),
+    }
+    rows = []
+    for (share, flow), (cbr, pdr100, pdr200) in cells.items():
+        for seed in range(2):
+            for strategy in ("no_v2v", "v2v"):
+                row = _density_row(
+                    45.0, strategy, seed, 0, 10, equipped_share=share, flow_veh_per_h_per_lane=flow,
+                    v2v_model="its_g5", cbr_mean=cbr, cbr_p95=cbr + 0.1, load_mean=2 * cbr,
+                    packet_bytes_mean=400.0, pdr_50m=0.97, pdr_100m=pdr100, pdr_200m=pdr200,
+                    latency_mean_ms=5.0 if cbr == 0.40 else 1.0, dcc_interval_mean_s=0.2 if cbr == 0.40 else 0.1,
+                )  # fmt: skip
+                row["run_id"] = f"density_{share:g}_{flow:g}_{strategy}_{seed}"
+                rows.append(row)
+    folder = tmp_path / "channel"
+    folder.mkdir()
+    write_summary(folder, rows)
+    grid = {
+        "density.equipped_share": [0.25, 1.0],
+        "density.flow_veh_per_h_per_lane": [600, 1800],
+        "run.strategy": ["no_v2v", "v2v"],
+    }
+    _manifest(folder, "c", grid, 2)
+    write_findings(folder)
+    headlines = _headlines(folder)
+    assert headlines[:3] == [
+        "c: the mean channel busy ratio is lowest at 25 % equipped, 600 veh/h/lane (0.10) and highest at"
+        " 100 % equipped, 1800 veh/h/lane (0.40); its 95th percentile reaches 0.50 at most.",
+        "c: the link model's PDR at 100 m, at the loads the packets met, is 0.85-0.95 over the cells; at"
+        " 200 m 0.50-0.70.",
+        "c: where the load is highest, DCC's mean interval between a vehicle's messages is 0.200 s (relaxed:"
+        " 0.1 s) and a packet's mean latency 5.00 ms.",
+    ]
+    assert any("paired on 8 runs matched by seed, `v2v` minus `no_v2v`" in h for h in headlines)
+    figures = (
+        list((folder / "figures").glob("*.png"))
+        if (folder / "figures").exists()
+        else list(folder.rglob("*.png"))
+    )
+    names = {p.name for p in figures}
+    assert any(n.endswith("_cbr.png") for n in names) and any(n.endswith("_pdr.png") for n in names)

@@ -793,6 +793,10 @@ def section_for(sweep: SweepData, figures: Path) -> Section:
 
 
 def _analysis(sweep: SweepData, figures: Path) -> Section:
+    from scenarios.density.channel_report import channel_section, is_channel_sweep
+
+    if is_channel_sweep(sweep):
+        return channel_section(sweep, figures)
     swept = [k for k in sweep.grid if k not in ("speed_mph", "strategy")]
     if not swept and "strategy" in sweep.grid:
         return strategy_section(sweep, figures)
