@@ -578,11 +578,16 @@ SectionFor = Callable[[SweepData, Path], Section]
 
 
 def write_report(
-    root: Path, section_for: SectionFor | None = None, progress: Callable[[str], None] | None = None
+    root: Path,
+    section_for: SectionFor | None = None,
+    progress: Callable[[str], None] | None = None,
+    *,
+    across: Callable[[list[SweepData], Path], list[Section]] | None = None,
 ) -> list[Path]:
     """Write root/report.md, root/report.html and their figures; return the paths written. Each
     sweep's section comes from `section_for` (scenarios.report gives each family's analysis; the
-    default is generic_section). Raises FileNotFoundError when `root` holds no sweep output.
+    default is generic_section); `across` adds sections that read several sweeps together, after
+    them. Raises FileNotFoundError when `root` holds no sweep output.
     """
     sweeps = find_sweeps(root)
     if not sweeps:
@@ -594,6 +599,8 @@ def write_report(
         if progress is not None:
             progress(f"report: {md_unescape(sweep.name)} ({len(sweep.summary)} runs)")
         sections.append(section_for(sweep, figures) if section_for else generic_section(sweep))
+    if across is not None:
+        sections += across(sweeps, figures)
     runs = sum(len(s.summary) for s in sweeps)
     finished = sum(len(finished_runs(s.summary)) for s in sweeps)
     headlines = tuple(h for s in sections for h in s.headlines)

@@ -155,6 +155,11 @@ class ScenarioFamily:
 
         return generic_section(sweep, metrics_table(self.metrics))
 
+    def across_sections(self, sweeps: list[SweepData], figures: Path) -> list[Section]:
+        """Sections that read several of this family's sweeps together (none by default; the
+        density family compares a sweep with its twin on another channel)."""
+        return []
+
     def figures(self, out_dir: Path) -> list[Path]:
         """Files a sweep of this family writes into its own folder besides the report (the paper
         family's Table 2 and figures); none by default."""

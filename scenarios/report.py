@@ -21,6 +21,16 @@ def section_for(sweep: SweepData, figures: Path) -> Section:
     return family.report_section(sweep, figures) if family is not None else generic_section(sweep)
 
 
+def across(sweeps: list[SweepData], figures: Path) -> list[Section]:
+    """Each family's sections over several of its sweeps (ScenarioFamily.across_sections)."""
+    sections: list[Section] = []
+    for name, family in FAMILIES.items():
+        own = [s for s in sweeps if s.scenario == name]
+        if own:
+            sections += family.across_sections(own, figures)
+    return sections
+
+
 def family_outputs(out_dir: Path) -> list[Path]:
     """What the folder's family writes into it besides the report (none for most families)."""
     family = FAMILIES.get(scenario_of(read_manifest(out_dir), read_summary(out_dir)))
@@ -34,4 +44,4 @@ def report(root: Path, progress: Callable[[str], None] | None = None, *, outputs
     if not find_sweeps(root):
         raise FileNotFoundError(f"{root} holds no summary.csv, neither itself nor in a subfolder")
     written = family_outputs(root) if outputs and (root / SUMMARY_FILE).is_file() else []
-    return written + write_report(root, section_for, progress)
+    return written + write_report(root, section_for, progress, across=across)

@@ -472,9 +472,12 @@ def test_a_range_whose_ends_round_alike_is_one_value() -> None:
     assert span_text(111.2, 118.4, 0, " bar") == "111-118 bar"
 
 
-def _flow_sweep(folder: Path, name: str, seeds: int, hit: Callable[[float, int, str], bool]) -> Path:
+def _flow_sweep(
+    folder: Path, name: str, seeds: int, hit: Callable[[float, int, str], bool], **values: object
+) -> Path:
     """Planted: flow 200 and 1800 veh/h/lane x no_v2v, v2v x `seeds` at 30 mph, each run the same
-    3 encounters (_three_encounters), colliding on (a1, p1) where hit(flow, seed, strategy)."""
+    3 encounters (_three_encounters), colliding on (a1, p1) where hit(flow, seed, strategy);
+    `values` set on every row."""
     (folder / "runs").mkdir(parents=True)
     rows = []
     for flow in (200.0, 1800.0):
@@ -482,7 +485,9 @@ def _flow_sweep(folder: Path, name: str, seeds: int, hit: Callable[[float, int, 
             for strategy in ("no_v2v", "v2v"):
                 collided = hit(flow, seed, strategy)
                 table = _three_encounters({("a1", "p1")} if collided else set())
-                row = _density_row(30.0, strategy, seed, int(collided), 3, flow_veh_per_h_per_lane=flow)
+                row = _density_row(
+                    30.0, strategy, seed, int(collided), 3, flow_veh_per_h_per_lane=flow, **values
+                )
                 row["run_id"] = f"density_{flow:g}_{strategy}_{seed}"
                 table.to_parquet(folder / "runs" / f"{row['run_id']}.parquet")
                 rows.append(row)
@@ -674,3 +679,50 @@ def test_a_sweep_on_its_g5_states_its_channel_load_pdr_and_dcc(tmp_path) -> None
     )
     names = {p.name for p in figures}
     assert any(n.endswith("_cbr.png") for n in names) and any(n.endswith("_pdr.png") for n in names)
+
+
+ITS_G5_ROW = {
+    "v2v_model": "its_g5", "cbr_mean": 0.2, "cbr_p95": 0.3, "load_mean": 0.25, "packet_bytes_mean": 400.0,
+    "pdr_50m": 0.97, "pdr_100m": 0.93, "pdr_200m": 0.7, "latency_mean_ms": 1.0, "dcc_interval_mean_s": 0.1,
+}  # fmt: skip
+
+
+def test_a_sweep_and_its_its_g5_twin_state_how_the_answer_changes(tmp_path) -> None:
+    """Planted twins (flow 200 / 1800 x no_v2v, v2v, the same 3 encounters a run). Ideal link, 3
+    seeds: no_v2v collides on (a1, p1) at 1800 in seeds 0 and 1: 0 / 2 discordant of 18, -2/18 =
+    -11.11 points, McNemar p = 2 x 0.5^2 = 0.500. its_g5: also at 1800 in seed 2 and at 200 in seed
+    0: 0 / 4 of 18, -22.22 points, p = 2 x 0.5^4 = 0.125; the cells share seeds, so the seed-level
+    sign-flip decides: per-seed differences -2, -1, -1, p = 2 / 2^3 = 0.25: neither resolved.
+    With 6 seeds, the ideal link colliding at 1800 in every seed: 0 / 6 of 36 (-16.67 points,
+    p = 2 / 2^6 = 0.031, and the sign flip likewise): resolved; the twin at seeds 0 and 1 only is
+    not: resolved on the ideal link only."""
+    root = tmp_path / "a"
+    _flow_sweep(root / "f", "f", 3, lambda flow, seed, s: s == "no_v2v" and flow == 1800.0 and seed < 2)
+    _flow_sweep(
+        root / "f_its_g5", "f_its_g5", 3,
+        lambda flow, seed, s: s == "no_v2v" and ((flow == 1800.0) or seed == 0),
+        **ITS_G5_ROW,
+    )  # fmt: skip
+    write_findings(root)
+    (sentence,) = [h for h in _headlines(root) if h.startswith("f\\_its\\_g5 against f")]
+    assert sentence == (
+        "f\\_its\\_g5 against f, Random traffic, AV-pedestrian collisions per encounter, `v2v` minus `no_v2v`:"
+        " on the ideal link -11.11 points per paired unit (0 / 2 discordant of 18, exact McNemar p = 0.500),"
+        " not resolved; on its_g5 -22.22 points per paired unit (0 / 4 discordant of 18, exact McNemar"
+        " p = 0.125), not resolved: the same verdict on both channels."
+    )
+    root = tmp_path / "b"
+    _flow_sweep(root / "g", "g", 6, lambda flow, seed, s: s == "no_v2v" and flow == 1800.0)
+    _flow_sweep(
+        root / "g_its_g5", "g_its_g5", 6,
+        lambda flow, seed, s: s == "no_v2v" and flow == 1800.0 and seed < 2,
+        **ITS_G5_ROW,
+    )  # fmt: skip
+    write_findings(root)
+    (sentence,) = [h for h in _headlines(root) if h.startswith("g\\_its\\_g5 against g")]
+    assert sentence == (
+        "g\\_its\\_g5 against g, Random traffic, AV-pedestrian collisions per encounter, `v2v` minus `no_v2v`:"
+        " on the ideal link -16.67 points per paired unit (0 / 6 discordant of 36, exact McNemar p = 0.031),"
+        " resolved; on its_g5 -5.56 points per paired unit (0 / 2 discordant of 36, exact McNemar"
+        " p = 0.500), not resolved: resolved on the ideal link only."
+    )

@@ -70,6 +70,11 @@ class DensityFamily(ScenarioFamily):
 
         return section_for(sweep, figures)
 
+    def across_sections(self, sweeps: list[SweepData], figures: Path) -> list[Section]:
+        from scenarios.density.channel_report import twin_sections
+
+        return twin_sections(sweeps)
+
     def run_line(self, row: dict[str, Any]) -> str:
         return (
             f"{row['run_id']}: {row['pedestrians']} pedestrians, {row['avs_seen']} AVs,"

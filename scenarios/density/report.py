@@ -389,6 +389,91 @@ def _group_text(groups: Sequence[str]) -> str:
     return " x ".join(names) or "sweep"
 
 
+def is_resolved(pairs: EventPairs | None, exact: Difference | None, seeds: pd.Series) -> bool:
+    """Whether a paired difference is resolved: discordant pairs, and the seed-level sign-flip test
+    at p < ALPHA; where no two matched runs share a seed, McNemar's exact test too (pooled over cells
+    that share their seeds, only the seed-level test holds)."""
+    if pairs is None or exact is None:
+        return False
+    flip = _flip_p(pairs, seeds)
+    if seeds.duplicated().any():
+        return flip < ALPHA
+    return mcnemar_exact(pairs.b, pairs.c) < ALPHA and flip < ALPHA
+
+
+def _paired_cells(
+    sweep: SweepData,
+    c: Comparison,
+    matched: pd.DataFrame,
+    groups: Sequence[str],
+    events: dict[str, pd.DataFrame] | None,
+) -> tuple[list[str], list[dict[str, object]], _PairedCell]:
+    """One comparison over its runs matched by seed: the grouping columns present, a table row per
+    combination of them (and one for all), and the pooled cell (all combinations together)."""
+    tables = (
+        run_tables(sweep, [*matched["run_id_a"], *matched["run_id_b"]], known=events) if c.pairs else None
+    )
+    units = paired_event_units(matched, tables, c.pairs) if c.pairs and tables is not None else None
+    rows = []
+    pooled: _PairedCell | None = None
+    group_cols = [g for g in groups if g in matched]
+    label = (
+        matched[group_cols].astype(str).agg("|".join, axis=1) if group_cols else pd.Series("", matched.index)
+    )
+    combos = [] if not group_cols else sorted(set(map(tuple, matched[group_cols].to_numpy().tolist())))
+    for combo in [*combos, None]:
+        if combo is None:
+            part = matched
+        else:
+            part = matched[(matched[group_cols] == pd.Series(combo, index=group_cols)).all(axis=1)]
+        cols = [
+            part[f"{c.events}_a"],
+            part[f"{c.trials}_a"],
+            part[f"{c.events}_b"],
+            part[f"{c.trials}_b"],
+        ]
+        ea, ta, eb, tb = (x.fillna(0).to_numpy(dtype=float) for x in cols)
+        paired = paired_bootstrap_difference(
+            ea, ta, eb, tb, np.random.default_rng(PAIRED_BOOTSTRAP_SEED),
+            strata=label.loc[part.index].to_numpy(),
+        )  # fmt: skip
+        independent = (
+            newcombe_interval(int(ea.sum()), int(ta.sum()), int(eb.sum()), int(tb.sum()))
+            if ta.sum() > 0 and tb.sum() > 0
+            else None
+        )
+        pairs = event_pairs(units, matched, part) if units is not None else None
+        exact = mcnemar_difference(pairs.b, pairs.c, pairs.n) if pairs and pairs.b + pairs.c else None
+        bounds = paired_difference_bounds(pairs.b, pairs.c, pairs.n) if pairs else None
+        detectable = _detectable(paired, pairs, int(np.sum((ea != eb) | (ta != tb))))
+        rows.append(
+            {
+                **{
+                    NAMES.get(g, g): ("all" if combo is None else value_text(v))
+                    for g, v in zip(group_cols, combo or [None] * len(group_cols), strict=True)
+                },
+                "matched runs": len(part),
+                f"`{c.a}`": f"{int(ea.sum())}/{int(ta.sum())}",
+                f"`{c.b}`": f"{int(eb.sum())}/{int(tb.sum())}",
+                "rate difference (pp)": _pp(paired.difference),
+                "paired bootstrap 95 % (pp)": _span(paired),
+                "independent 95 % (pp)": _span(independent),
+                "discordant pairs": f"{pairs.b} / {pairs.c} of {pairs.n}" if pairs else "n/a",
+                "conditional exact 95 % (pp)": _span(exact, 2)
+                if exact
+                else ("no discordant pair" if pairs else "n/a"),
+                "McNemar p": _p_text(mcnemar_exact(pairs.b, pairs.c)) if pairs else "n/a",
+                "seed sign-flip p": _p_text(_flip_p(pairs, part["seed"])) if pairs else "n/a",
+                "valid 95 % (pp)": _span(bounds, 2),
+                "detectable (pp)": f"{100.0 * detectable:.2f}" if math.isfinite(detectable) else "n/a",
+            }
+        )
+        if combo is None:
+            pooled = _PairedCell(paired, independent, pairs, exact, bounds, detectable)
+    assert pooled is not None
+    return group_cols, rows, pooled
+
+
 def _paired_comparisons(
     sweep: SweepData,
     ok: pd.DataFrame,
@@ -418,69 +503,7 @@ def _paired_comparisons(
                     )
                 )
             continue
-        tables = (
-            run_tables(sweep, [*matched["run_id_a"], *matched["run_id_b"]], known=events) if c.pairs else None
-        )
-        units = paired_event_units(matched, tables, c.pairs) if c.pairs and tables is not None else None
-        rows = []
-        pooled: _PairedCell | None = None
-        group_cols = [g for g in groups if g in matched]
-        label = (
-            matched[group_cols].astype(str).agg("|".join, axis=1)
-            if group_cols
-            else pd.Series("", matched.index)
-        )
-        combos = [] if not group_cols else sorted(set(map(tuple, matched[group_cols].to_numpy().tolist())))
-        for combo in [*combos, None]:
-            if combo is None:
-                part = matched
-            else:
-                part = matched[(matched[group_cols] == pd.Series(combo, index=group_cols)).all(axis=1)]
-            cols = [
-                part[f"{c.events}_a"],
-                part[f"{c.trials}_a"],
-                part[f"{c.events}_b"],
-                part[f"{c.trials}_b"],
-            ]
-            ea, ta, eb, tb = (x.fillna(0).to_numpy(dtype=float) for x in cols)
-            paired = paired_bootstrap_difference(
-                ea, ta, eb, tb, np.random.default_rng(PAIRED_BOOTSTRAP_SEED),
-                strata=label.loc[part.index].to_numpy(),
-            )  # fmt: skip
-            independent = (
-                newcombe_interval(int(ea.sum()), int(ta.sum()), int(eb.sum()), int(tb.sum()))
-                if ta.sum() > 0 and tb.sum() > 0
-                else None
-            )
-            pairs = event_pairs(units, matched, part) if units is not None else None
-            exact = mcnemar_difference(pairs.b, pairs.c, pairs.n) if pairs and pairs.b + pairs.c else None
-            bounds = paired_difference_bounds(pairs.b, pairs.c, pairs.n) if pairs else None
-            detectable = _detectable(paired, pairs, int(np.sum((ea != eb) | (ta != tb))))
-            rows.append(
-                {
-                    **{
-                        NAMES.get(g, g): ("all" if combo is None else value_text(v))
-                        for g, v in zip(group_cols, combo or [None] * len(group_cols), strict=True)
-                    },
-                    "matched runs": len(part),
-                    f"`{c.a}`": f"{int(ea.sum())}/{int(ta.sum())}",
-                    f"`{c.b}`": f"{int(eb.sum())}/{int(tb.sum())}",
-                    "rate difference (pp)": _pp(paired.difference),
-                    "paired bootstrap 95 % (pp)": _span(paired),
-                    "independent 95 % (pp)": _span(independent),
-                    "discordant pairs": f"{pairs.b} / {pairs.c} of {pairs.n}" if pairs else "n/a",
-                    "conditional exact 95 % (pp)": _span(exact, 2)
-                    if exact
-                    else ("no discordant pair" if pairs else "n/a"),
-                    "McNemar p": _p_text(mcnemar_exact(pairs.b, pairs.c)) if pairs else "n/a",
-                    "seed sign-flip p": _p_text(_flip_p(pairs, part["seed"])) if pairs else "n/a",
-                    "valid 95 % (pp)": _span(bounds, 2),
-                    "detectable (pp)": f"{100.0 * detectable:.2f}" if math.isfinite(detectable) else "n/a",
-                }
-            )
-            if combo is None:
-                pooled = _PairedCell(paired, independent, pairs, exact, bounds, detectable)
-        assert pooled is not None
+        group_cols, rows, pooled = _paired_cells(sweep, c, matched, groups, events)
         paired, independent, pairs, exact, bounds, detectable = pooled
         if independent is None:  # no trials on one side: nothing to compare
             blocks.append(
@@ -514,6 +537,7 @@ def _paired_comparisons(
             # The test decides (the conditional interval excludes 0 exactly when p < 0.05, but it is
             # no 95 % interval of the difference: it ignores that the discordant count varies).
             flip = _flip_p(pairs, matched["seed"])
+            resolved = is_resolved(pairs, exact, matched["seed"])
             if exact is not None:
                 text += f"; over the seeds, a sign-flip test gives p {_p_text(flip, '= ')}"
             if matched["seed"].duplicated().any():
@@ -522,9 +546,9 @@ def _paired_comparisons(
                 text += (
                     "; pooled over cells that share their seeds, only the seed-level test holds (McNemar's p and"
                     " the valid interval count the cells' alike units as independent):"
-                    + (" resolved" if exact is not None and flip < ALPHA else " not resolved")
+                    + (" resolved" if resolved else " not resolved")
                 )
-            elif exact is not None and p_value < ALPHA and flip < ALPHA:
+            elif resolved:
                 text += f"; resolved: both p < {ALPHA:g}"
             else:
                 if exact is None:
