@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from scenarios.ranges import parse_values
 from v2v_controller.its_g5 import (
     MAX_PAYLOAD_BYTES,
     RadioConfig,
@@ -34,24 +35,7 @@ def parse_distances(text: str) -> list[float]:
     """'0:300:50' (start:stop:step, inclusive) or '0,25,100' -> distances (m): finite, >= 0 and
     rising; ConfigError naming --distances otherwise."""
     field = "--distances"
-    try:
-        parts = [float(p) for p in text.split(":")] if ":" in text else None
-        listed = None if parts is not None else [float(p) for p in text.split(",") if p.strip()]
-    except ValueError:
-        raise ConfigError(
-            field, text, "must be start:stop:step or a comma-separated list of metres"
-        ) from None
-    if parts is not None:
-        if len(parts) != 3:
-            raise ConfigError(field, text, "must be start:stop:step or a comma-separated list of metres")
-        start, stop, step = parts
-        if not all(math.isfinite(p) for p in parts) or step <= 0 or stop < start:
-            raise ConfigError(field, text, "needs finite start <= stop and step > 0")
-        count = math.floor((stop - start) / step + 1e-9) + 1
-        if count > MAX_DISTANCES:
-            raise ConfigError(field, text, f"lists {count:,} distances, more than {MAX_DISTANCES:,}")
-        listed = [round(start + i * step, 9) for i in range(count)]
-    distances = listed or []
+    distances = parse_values(text, field, "distances", "metres", MAX_DISTANCES)
     if not distances or any(not math.isfinite(d) or d < 0 for d in distances):
         raise ConfigError(field, text, "distances must be finite and >= 0 m")
     if any(b <= a for a, b in itertools.pairwise(distances)):

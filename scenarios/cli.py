@@ -147,23 +147,10 @@ def parse_speeds(text: str, max_count: int = 1_000_000) -> list[float]:
     """'10:70:5' (start:stop:step, inclusive) or '10,25,45' -> speeds in mph; at most `max_count`
     of them (counted before they are listed).
     """
+    from scenarios.ranges import parse_values
+
     field = "--speeds"
-    try:
-        if ":" in text:
-            parts = [float(p) for p in text.split(":")]
-            if len(parts) != 3:
-                raise ValueError
-            start, stop, step = parts
-            if not all(math.isfinite(p) for p in parts) or step <= 0 or stop < start:
-                raise ConfigError(field, text, "needs finite start <= stop and step > 0")
-            count = math.floor((stop - start) / step + 1e-9) + 1
-            if count > max_count:
-                raise ConfigError(field, text, f"lists {count:,} speeds, more than {max_count:,}")
-            speeds = [round(start + i * step, 9) for i in range(count)]
-        else:
-            speeds = [float(p) for p in text.split(",") if p.strip()]
-    except ValueError:
-        raise ConfigError(field, text, "must be start:stop:step or a comma-separated list of mph") from None
+    speeds = parse_values(text, field, "speeds", "mph", max_count)
     if not speeds or any(not math.isfinite(s) or s <= 0 for s in speeds):
         raise ConfigError(field, text, "speeds must be positive numbers")
     if len(set(speeds)) != len(speeds):
