@@ -588,7 +588,6 @@ class PdrTable:
                     total += bw * gw * dw * v[bi + bo, gj + go, dj + do]
         return np.asarray(np.where(inside, total, 0.0), dtype=float)
 
-
     def at(self, distance_m: FloatArray, load: float, payload_bytes: float) -> FloatArray:
         """`pdr` for many distances at one load and size (one packet's receivers): the same values,
         interpolated once over load and size, then along distance."""

@@ -166,15 +166,17 @@ class LinkStats:
 
 
 LINK_COLUMNS: tuple[str, ...] = (
-    "cbr_mean", "cbr_p95", "pdr_50m", "pdr_100m", "pdr_200m", "latency_mean_ms", "latency_p95_ms",
-    "cam_packets", "cpm_packets", "cpm_objects_mean", "dcc_dropped", "dcc_interval_mean_s",
+    "cbr_mean", "cbr_p95", "load_mean", "packet_bytes_mean", "pdr_50m", "pdr_100m", "pdr_200m",
+    "latency_mean_ms", "latency_p95_ms", "cam_packets", "cpm_packets", "cpm_objects_mean",
+    "dcc_dropped", "dcc_interval_mean_s",
 )  # fmt: skip
 """The radio layer's summary columns (NaN under a channel without one, e.g. the abstract link)."""
 
 
 def link_summary(stats: LinkStats | None, radio: RadioConfig) -> dict[str, float]:
     """LINK_COLUMNS' values: CBR over every (vehicle, 100 ms) sample (mean, 95th percentile); the
-    model's PDR at 50/100/200 m at each packet's load and size (mean over packets); the latency of
+    offered load its sender sensed and the size of every packet put on air (means); the model's PDR
+    at 50/100/200 m at each packet's load and size (mean over packets); the latency of
     every packet (gate + access + airtime; mean, 95th percentile, ms); packets by service; objects
     per CPM; packets dropped at the DCC gate; the mean DCC interval over (vehicle, period) samples."""
     nan = math.nan
@@ -194,6 +196,8 @@ def link_summary(stats: LinkStats | None, radio: RadioConfig) -> dict[str, float
         "dcc_interval_mean_s": float(np.mean(stats.t_off_samples)) if stats.t_off_samples else nan,
     }
     loads, sizes = np.asarray(stats.packet_loads), np.asarray(stats.packet_bytes)
+    row["load_mean"] = float(loads.mean()) if loads.size else nan
+    row["packet_bytes_mean"] = float(sizes.mean()) if sizes.size else nan
     table = pdr_table(radio) if loads.size else None
     for distance in PDR_PROBE_DISTANCES_M:
         key = f"pdr_{distance:g}m"
