@@ -204,3 +204,52 @@ def test_the_fleet_cp_service_decides_as_one_generator_per_vehicle() -> None:
             assert got[i] == expected, (t, i)
             compared += chosen is not None
     assert compared > 300  # many CPMs went out, with and without objects
+
+
+def test_the_fleet_cp_service_with_senders_checking_at_their_own_times() -> None:
+    """As above, but each check asks only some of the senders (each vehicle runs its services at its
+    own phase): a sender left out keeps its state, and every decision still equals its generator's."""
+    import numpy as np
+
+    from v2v_controller.generation import CpmFleet
+
+    rng = np.random.default_rng(8)
+    fleet = CpmFleet()
+    scalar = {s: CpmGenerator() for s in range(5)}
+    state = rng.uniform(-40, 40, (30, 4))
+    state[:, 3] = rng.uniform(0, 360, 30)
+    asked = 0
+    for k in range(400):
+        t = round(0.02 * k, 10)
+        state = state + rng.normal(0, [0.6, 0.6, 0.1, 1.0], (30, 4))
+        state[:, 3] %= 360.0
+        present = [s for s in range(5) if rng.random() < 0.3]
+        if not present:
+            continue
+        senders = np.array(present, dtype=np.int64)
+        intervals = rng.choice([0.1, 0.2, 0.5], len(present))
+        pair_sender, pair_object, persons = [], [], []
+        for i, _ in enumerate(present):
+            seen = np.flatnonzero(rng.random(30) < 0.4)
+            pair_sender += [i] * len(seen)
+            pair_object += seen.tolist()
+            persons.append([f"p{j}" for j in range(3) if rng.random() < 0.5])
+        ps, po = np.array(pair_sender, dtype=np.int64), np.array(pair_object, dtype=np.int64)
+        got = fleet.decide(t, senders, intervals, persons, ps, po, state[po])
+        for i, code in enumerate(present):
+            objects = [PerceivedObject(n, True, Kinematics(0.0, 0.0, 0.0, 0.0)) for n in persons[i]]
+            objects += [
+                PerceivedObject(f"v{o}", False, Kinematics(*state[o]))
+                for o, s in zip(pair_object, pair_sender, strict=True)
+                if s == i
+            ]
+            chosen = scalar[code].decide(t, objects, float(intervals[i]))
+            expected = None
+            if chosen is not None:
+                expected = (
+                    tuple(c for c in chosen if c.startswith("p")),
+                    sum(c.startswith("v") for c in chosen),
+                )
+            assert got[i] == expected, (t, code)
+            asked += 1
+    assert asked > 500

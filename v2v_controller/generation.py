@@ -281,7 +281,8 @@ class CpmFleet:
         """For each sender (codes `senders`, at their DCC intervals): None if no CPM goes out now,
         else (the persons it carries, how many type-B objects). `persons[i]`: the ids of sender i's
         type-A objects; pairs: its type-B objects (pair_sender indexes `senders`, pair_object are
-        object codes, pair_state rows x, y, speed, heading), each pair at most once."""
+        object codes, pair_state rows x, y, speed, heading), each pair at most once. Senders not in
+        this call are left as they were."""
         eps = 1e-9
         interval = np.minimum(np.maximum(dcc_interval_s, self.min_interval_s), self.max_interval_s)
         last = np.array([self._last_s.get(int(s), -np.inf) for s in senders])
@@ -332,7 +333,11 @@ class CpmFleet:
         state = np.where(
             included[:, None], np.column_stack([np.full(len(keys), time_s), pair_state]), previous
         )
-        order = np.argsort(keys[keep], kind="stable")
-        self._keys = keys[keep][order]
-        self._state = state[keep][order]
+        # Pairs of senders not in this call keep what they had (each vehicle checks at its own time).
+        others = ~np.isin(self._keys >> _PAIR_SHIFT, senders.astype(np.int64))
+        merged_keys = np.concatenate([self._keys[others], keys[keep]])
+        merged_state = np.concatenate([self._state[others], state[keep]])
+        order = np.argsort(merged_keys, kind="stable")
+        self._keys = merged_keys[order]
+        self._state = merged_state[order]
         return decisions

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from v2v_controller.channel import Channel, ChannelConfig, V2VChannel
 from v2v_controller.generation import (
@@ -58,6 +59,9 @@ from v2v_controller.its_g5 import (
 )
 from v2v_controller.sensor import Detection
 from v2v_controller.world import TIME_EPS_S, VehicleState, WorldSnapshot
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 PDR_PROBE_DISTANCES_M = (50.0, 100.0, 200.0)
 """The distances at which a run reports the model's mean PDR over its packets."""
@@ -111,15 +115,32 @@ SENSOR_INFO_PERIOD_S = 1.0
 
 
 class Packet(NamedTuple):
-    """A generated message on its way to the air: its service, when it was generated, its size, the
-    ids of the persons it carries (a CPM's type-A objects; none for a CAM) and their states, read
-    from the sender's confirmed detections at the generation instant."""
+    """A generated message on its way to the air: its service, when it was generated (its content
+    read then), its size, how many perceived objects it carries and the persons among them (a CPM's
+    type-A objects, as the sender confirmed them at generation; none for a CAM)."""
 
     service: str
     generated_s: float
     size_bytes: float
-    person_ids: tuple[str, ...] = ()
+    objects: int = 0
     pedestrians: tuple[Detection, ...] = ()
+
+
+class _Waiting(NamedTuple):
+    """A packet at the DCC gate and when its service took its place in the queue."""
+
+    queued_s: float
+    packet: Packet
+
+
+class _Due(NamedTuple):
+    """A vehicle's services to run at its phase of the current period, with what the period read:
+    its kinematics and the vehicles in its sensor's view (type-B objects: codes and x, y, speed,
+    heading)."""
+
+    state: Kinematics
+    object_codes: IntArray
+    object_states: FloatArray
 
 
 @dataclass
@@ -127,27 +148,34 @@ class _Radio:
     """One V2X vehicle's radio-layer state."""
 
     phase_s: float = 0.0
-    """When in each 100 ms check period this vehicle's services run: vehicles' clocks are not
-    aligned, so their messages spread over the period."""
+    """When in each 100 ms period this vehicle's services check whether to generate: vehicles'
+    clocks are not aligned, so their messages spread over the period."""
     cam: CamGenerator = field(default_factory=CamGenerator)
     dcc_state: int = 0
-    smoothed_cbr: float = 0.0
+    smoothed_cbr: float = math.nan
     """The CBR DCC acts on: each new 100 ms measurement averaged half and half with the last value
-    (the C2C-CC Basic System Profile, RS_BSP_240, as Vanetza's smoothing channel probe does)."""
+    (the C2C-CC Basic System Profile, RS_BSP_240, as Vanetza's smoothing channel probe does); the
+    first measurement as it is."""
     last_airtime_s: float = 0.0
-    next_tx_s: float = -math.inf
+    last_start_s: float = -math.inf
     busy_s: float = 0.0
     load: float = 0.0
     cbr: float = 0.0
     sensor_info_s: float = -math.inf
     xy: tuple[float, float] = (math.nan, math.nan)
-    gate: dict[str, Packet] = field(default_factory=dict)
+    gate: dict[str, _Waiting] = field(default_factory=dict)
     t_off: float = 0.0
     """The shortest interval between transmissions in the current DCC state (s; 0 without DCC)."""
 
     def update_t_off(self, dcc_on: bool) -> None:
-        """T_off of the current state, from the table that the last packet's airtime selects."""
+        """T_off of the current state, from the table that the last packet's airtime selects (A.1
+        also beyond its 1 ms, where the notes give no table)."""
         self.t_off = dcc_table_for(self.last_airtime_s).min_interval_s[self.dcc_state] if dcc_on else 0.0
+
+    def opens_s(self, packet: Packet) -> float:
+        """When the gate lets `packet` on air: not before it was generated, nor before T_off (of the
+        state now) after the vehicle's last transmission began."""
+        return max(packet.generated_s, self.last_start_s + self.t_off)
 
 
 @dataclass
@@ -218,9 +246,13 @@ class ItsG5Channel(V2VChannel):
         self._radios: dict[str, _Radio] = {}
         self._cpm = CpmFleet()
         self._codes: dict[str, int] = {}
-        self._due: list[tuple[float, str]] = []
-        self._pending: list[tuple[float, str, str, Packet]] = []
+        self._checks: list[tuple[float, str]] = []  # (when, vehicle): services due this period
+        self._due: dict[str, _Due] = {}
+        self._senders: frozenset[str] = frozenset()
+        self._opens: list[tuple[float, str]] = []  # (when a gate may open, vehicle)
         self._airtime: dict[float, float] = {}
+        self._period_airtime = (0.0, 0)  # airtime put on air this period, packets
+        self._busy_period_s = 0.0  # the mean airtime of the last period's packets
         self._check = -1
         self._cam_on = config.messages == "cpm+cam"
         self._dcc_on = config.dcc == "reactive"
@@ -237,44 +269,45 @@ class ItsG5Channel(V2VChannel):
         sender_ids: Sequence[str],
         receivers: list[VehicleState],
     ) -> None:
-        """One step of the radio layer: at a 100 ms check, measure, run DCC and generate; then put on
-        air what the gates release by now."""
+        """One step of the radio layer: at a 100 ms boundary, measure the CBR, step DCC and read what
+        the services will need; then run the services due by now (each vehicle at its phase) and put
+        on air what the gates release."""
         time_s = snapshot.time_s
         check = math.floor(time_s / CHECK_PERIOD_S + 1e-6)
         if check > self._check:
-            # What starts before this instant belongs to the period that ends now.
-            self._generate_due(latest, time_s - 1e-6)
+            # What falls before this boundary belongs to the period that ends here.
+            self._run_services(latest, time_s - 1e-6, time_s)
             self._release(snapshot, receivers, time_s - 1e-6)
             self._check = check
-            self._period(snapshot, latest, sender_ids, receivers, time_s)
-        self._generate_due(latest, time_s)
+            self._period(snapshot, sender_ids, receivers, time_s)
+        self._run_services(latest, time_s, time_s)
         self._release(snapshot, receivers, time_s)
 
     def _period(
-        self,
-        snapshot: WorldSnapshot,
-        latest: Mapping[str, list[Detection]],
-        sender_ids: Sequence[str],
-        receivers: list[VehicleState],
-        time_s: float,
+        self, snapshot: WorldSnapshot, sender_ids: Sequence[str], receivers: list[VehicleState], time_s: float
     ) -> None:
+        """A 100 ms boundary: every V2X vehicle's CBR from what went on air in the period that ended,
+        DCC's next state, and each vehicle's services scheduled at its phase of the new period."""
         fleet = snapshot.fleet if snapshot.fleet is not None else snapshot.vehicles
         index = {v.vehicle_id: i for i, v in enumerate(fleet)}
         for gone in [vid for vid in self._radios if vid not in index]:
             del self._radios[gone]  # it left the network
             self._cpm.forget(self._code(gone))
-        senders = set(sender_ids)
-        radio_ids = sorted((senders | {r.vehicle_id for r in receivers}) & index.keys())
+        self._senders = frozenset(sender_ids)
+        radio_ids = sorted((self._senders | {r.vehicle_id for r in receivers}) & index.keys())
+        airtime, packets = self._period_airtime
+        if packets:
+            self._busy_period_s = airtime / packets
+        self._period_airtime = (0.0, 0)
+        self._checks, self._due = [], {}
         if not radio_ids:
             return
         rows = np.array([index[v] for v in radio_ids])
         fleet_xy = np.array([(v.x_m, v.y_m) for v in fleet])
         xy = fleet_xy[rows]
         radios = [self._radio(v) for v in radio_ids]
-        # 1. CBR from what every vehicle put on air over the last period; 2. DCC's next state.
         busy = np.array([r.busy_s / CHECK_PERIOD_S for r in radios])
-        loads = local_offered_load(xy, xy, busy, self.radio)
-        cbrs = channel_busy_ratio(loads)
+        cbrs = channel_busy_ratio(loads := local_offered_load(xy, xy, busy, self.radio))
         link = self.link
         for vehicle_id, radio, load, cbr in zip(
             radio_ids, radios, loads.tolist(), cbrs.tolist(), strict=True
@@ -283,60 +316,88 @@ class ItsG5Channel(V2VChannel):
             radio.xy = (vehicle.x_m, vehicle.y_m)
             radio.busy_s = 0.0
             radio.load, radio.cbr = load, cbr
-            radio.smoothed_cbr = 0.5 * radio.smoothed_cbr + 0.5 * cbr
+            radio.smoothed_cbr = (
+                cbr if math.isnan(radio.smoothed_cbr) else 0.5 * radio.smoothed_cbr + 0.5 * cbr
+            )
             if self._dcc_on:
                 table = dcc_table_for(radio.last_airtime_s)
                 radio.dcc_state = table.step_towards(radio.dcc_state, radio.smoothed_cbr)
                 radio.update_t_off(True)
             link.cbr_samples.append(cbr)
             link.t_off_samples.append(radio.t_off)
-        # 3. The CA service of every V2X vehicle.
-        if self._cam_on:
-            for vehicle_id, radio in zip(radio_ids, radios, strict=True):
-                vehicle = fleet[index[vehicle_id]]
-                state = Kinematics(vehicle.x_m, vehicle.y_m, vehicle.speed_mps, vehicle.heading_deg)
-                if radio.cam.decide(time_s, state, max(radio.t_off, CHECK_PERIOD_S)):
-                    self._schedule(vehicle_id, Packet("cam", time_s + radio.phase_s, self.sizes.cam()))
-        # The CP service of every sensing vehicle: the vehicles in its sensor's range and field of
-        # view (type-B objects, one distance matrix for all), the pedestrians it confirms (type-A).
-        cpm_at = [i for i, v in enumerate(radio_ids) if v in senders]
-        if not cpm_at:
-            return
-        cpm_ids = [radio_ids[i] for i in cpm_at]
-        origin = xy[cpm_at]
-        heading = np.radians([fleet[index[v]].heading_deg for v in cpm_ids])
-        range_m = self.config.cpm_sensor_range_m
-        pair_sender, pair_row, squared = pairs_within(origin, fleet_xy, range_m)
-        not_self = pair_row != rows[cpm_at][pair_sender]
-        pair_sender, pair_row, squared = pair_sender[not_self], pair_row[not_self], squared[not_self]
-        gx = fleet_xy[pair_row, 0] - origin[pair_sender, 0]
-        gy = fleet_xy[pair_row, 1] - origin[pair_sender, 1]
-        ahead = gx * np.sin(heading)[pair_sender] + gy * np.cos(heading)[pair_sender]
-        in_view = ahead >= math.cos(self._half_fov) * np.sqrt(squared)
-        pair_sender, pair_row = pair_sender[in_view], pair_row[in_view]
+        # The vehicles in each CPM sender's sensor range and field of view (type-B objects), for
+        # all senders at once; each vehicle's services then run at its own phase.
+        cpm_at = [i for i, v in enumerate(radio_ids) if v in self._senders]
         codes = np.array([self._code(v.vehicle_id) for v in fleet], dtype=np.int64)
         kinematics = np.array([(v.x_m, v.y_m, v.speed_mps, v.heading_deg) for v in fleet])
+        seen_from: dict[int, tuple[IntArray, FloatArray]] = {}
+        if cpm_at:
+            origin = xy[cpm_at]
+            heading = np.radians([fleet[rows[i]].heading_deg for i in cpm_at])
+            pair_sender, pair_row, squared = pairs_within(origin, fleet_xy, self.config.cpm_sensor_range_m)
+            not_self = pair_row != rows[cpm_at][pair_sender]
+            pair_sender, pair_row, squared = pair_sender[not_self], pair_row[not_self], squared[not_self]
+            gx = fleet_xy[pair_row, 0] - origin[pair_sender, 0]
+            gy = fleet_xy[pair_row, 1] - origin[pair_sender, 1]
+            ahead = gx * np.sin(heading)[pair_sender] + gy * np.cos(heading)[pair_sender]
+            in_view = ahead >= math.cos(self._half_fov) * np.sqrt(squared)
+            pair_sender, pair_row = pair_sender[in_view], pair_row[in_view]
+            bounds = np.searchsorted(pair_sender, np.arange(len(cpm_at) + 1))
+            for k, i in enumerate(cpm_at):
+                seen = pair_row[bounds[k] : bounds[k + 1]]
+                seen_from[i] = (codes[seen], kinematics[seen])
+        empty = (np.zeros(0, dtype=np.int64), np.zeros((0, 4)))
+        for i, (vehicle_id, radio) in enumerate(zip(radio_ids, radios, strict=True)):
+            vehicle = fleet[rows[i]]
+            state = Kinematics(vehicle.x_m, vehicle.y_m, vehicle.speed_mps, vehicle.heading_deg)
+            self._due[vehicle_id] = _Due(state, *seen_from.get(i, empty))
+            self._checks.append((time_s + radio.phase_s, vehicle_id))
+        self._checks.sort(reverse=True)  # popped from the end, earliest first
+
+    def _run_services(self, latest: Mapping[str, list[Detection]], until_s: float, step_s: float) -> None:
+        """The CA and CP services of every vehicle whose phase has come by `until_s`, run at this
+        step (`step_s`, when their packets are generated): they decide on what the period read and
+        what the sensors confirm now, and what they generate goes to the gate."""
+        group: list[str] = []
+        checks = self._checks
+        while checks and checks[-1][0] <= until_s + TIME_EPS_S:
+            vehicle_id = checks.pop()[1]
+            if vehicle_id in self._radios:
+                group.append(vehicle_id)
+        if not group:
+            return
+        generated_s = step_s
+        for vehicle_id in group:
+            radio, due = self._radios[vehicle_id], self._due[vehicle_id]
+            if self._cam_on and radio.cam.decide(generated_s, due.state, max(radio.t_off, CHECK_PERIOD_S)):
+                self._generate(vehicle_id, radio, Packet("cam", generated_s, self.sizes.cam()))
+        cpm_ids = [v for v in group if v in self._senders]
+        if not cpm_ids:
+            return
+        dues = [self._due[v] for v in cpm_ids]
+        counts = [len(d.object_codes) for d in dues]
         decisions = self._cpm.decide(
-            time_s,
+            generated_s,
             np.array([self._code(v) for v in cpm_ids], dtype=np.int64),
             np.array([max(self._radios[v].t_off, CHECK_PERIOD_S) for v in cpm_ids]),
             [[d.object_id for d in latest.get(v, [])] for v in cpm_ids],
-            pair_sender.astype(np.int64),
-            codes[pair_row],
-            kinematics[pair_row],
+            np.repeat(np.arange(len(cpm_ids), dtype=np.int64), counts),
+            np.concatenate([d.object_codes for d in dues]),
+            np.concatenate([d.object_states for d in dues]),
         )
         for vehicle_id, decision in zip(cpm_ids, decisions, strict=True):
             if decision is None:
                 continue
             persons, vehicles = decision
             radio = self._radios[vehicle_id]
-            sensor_info = time_s - radio.sensor_info_s + TIME_EPS_S >= SENSOR_INFO_PERIOD_S
+            sensor_info = generated_s - radio.sensor_info_s + TIME_EPS_S >= SENSOR_INFO_PERIOD_S
             if sensor_info:
-                radio.sensor_info_s = time_s
+                radio.sensor_info_s = generated_s
+            carried = set(persons)
+            pedestrians = tuple(d for d in latest.get(vehicle_id, []) if d.object_id in carried)
             objects = len(persons) + vehicles
-            link.cpm_objects += objects
-            size = self.sizes.cpm(objects, sensor_info)
-            self._schedule(vehicle_id, Packet("cpm", time_s + radio.phase_s, size, persons))
+            packet = Packet("cpm", generated_s, self.sizes.cpm(objects, sensor_info), objects, pedestrians)
+            self._generate(vehicle_id, radio, packet)
 
     def _radio(self, vehicle_id: str) -> _Radio:
         """A vehicle's radio state, made when it first appears (its check phase drawn then)."""
@@ -347,50 +408,46 @@ class ItsG5Channel(V2VChannel):
             )
         return radio
 
-    def _schedule(self, vehicle_id: str, packet: Packet) -> None:
-        """A packet decided at a check, generated at the vehicle's phase within the period."""
-        heapq.heappush(self._pending, (packet.generated_s, vehicle_id, packet.service, packet))
-
-    def _generate_due(self, latest: Mapping[str, list[Detection]], time_s: float) -> None:
-        """Generate the packets whose instant has come: a CPM takes its persons' states from what the
-        sender confirms now; then each waits at its vehicle's DCC gate."""
-        pending = self._pending
-        while pending and pending[0][0] <= time_s + TIME_EPS_S:
-            _, vehicle_id, _, packet = heapq.heappop(pending)
-            radio = self._radios.get(vehicle_id)
-            if radio is None:
-                continue  # it left the network
-            if packet.person_ids:
-                carried = set(packet.person_ids)
-                found = tuple(d for d in latest.get(vehicle_id, []) if d.object_id in carried)
-                packet = packet._replace(pedestrians=found)
-            self._generate(vehicle_id, radio, packet)
-
     def _code(self, vehicle_id: str) -> int:
         """A vehicle's integer code (stable over the run) for the CP service's columns."""
         return self._codes.setdefault(vehicle_id, len(self._codes))
 
     def _generate(self, vehicle_id: str, radio: _Radio, packet: Packet) -> None:
-        if packet.service in radio.gate:
-            self.link.dcc_dropped += 1  # ETSI keeps one packet per service: the newer replaces it
-        radio.gate[packet.service] = packet
-        heapq.heappush(self._due, (max(packet.generated_s, radio.next_tx_s), vehicle_id))
+        """A packet to the vehicle's DCC gate. The gate holds one packet per service: a newer one
+        takes the waiting one's place in the queue (its turn kept, so neither service starves the
+        other) and the waiting one is dropped; a newer CPM also carries the persons the dropped one
+        did (their inclusion was counted when it was generated)."""
+        waiting = radio.gate.get(packet.service)
+        queued_s = packet.generated_s
+        if waiting is not None:
+            self.link.dcc_dropped += 1
+            queued_s = waiting.queued_s
+            have = {d.object_id for d in packet.pedestrians}
+            kept = tuple(d for d in waiting.packet.pedestrians if d.object_id not in have)
+            if kept:
+                packet = packet._replace(
+                    pedestrians=packet.pedestrians + kept,
+                    objects=packet.objects + len(kept),
+                    size_bytes=packet.size_bytes + len(kept) * self.sizes.cpm_object_bytes,
+                )
+        radio.gate[packet.service] = _Waiting(queued_s, packet)
+        heapq.heappush(self._opens, (radio.opens_s(packet), vehicle_id))
 
     def _release(self, snapshot: WorldSnapshot, receivers: list[VehicleState], time_s: float) -> None:
-        """Put on air every packet whose gate opens by `time_s`, oldest first (a heap of the times
-        at which gates may open; an entry whose vehicle has nothing due then is passed over)."""
-        due = self._due
-        while due and due[0][0] <= time_s + TIME_EPS_S:
-            _, vehicle_id = heapq.heappop(due)
+        """Put on air every packet whose gate opens by `time_s`, in the order the services queued (a
+        heap of the times at which gates may open; an entry with nothing due then is passed over)."""
+        opens = self._opens
+        while opens and opens[0][0] <= time_s + TIME_EPS_S:
+            _, vehicle_id = heapq.heappop(opens)
             radio = self._radios.get(vehicle_id)
             while radio is not None and radio.gate:
-                service, packet = min(radio.gate.items(), key=lambda item: (item[1].generated_s, item[0]))
-                start_s = max(packet.generated_s, radio.next_tx_s)
+                service, waiting = min(radio.gate.items(), key=lambda item: (item[1].queued_s, item[0]))
+                start_s = radio.opens_s(waiting.packet)
                 if start_s > time_s + TIME_EPS_S:
-                    heapq.heappush(due, (start_s, vehicle_id))
+                    heapq.heappush(opens, (start_s, vehicle_id))
                     break
                 del radio.gate[service]
-                self._transmit(vehicle_id, radio, packet, start_s, snapshot, receivers)
+                self._transmit(vehicle_id, radio, waiting.packet, start_s, snapshot, receivers)
 
     def _transmit(
         self,
@@ -410,9 +467,13 @@ class ItsG5Channel(V2VChannel):
             radio.last_airtime_s = airtime
             radio.update_t_off(self._dcc_on)  # the other table now governs its T_off
         radio.last_airtime_s = airtime
-        radio.next_tx_s = start_s + radio.t_off
+        radio.last_start_s = start_s
         radio.busy_s += airtime
-        arrival_s = start_s + access_delay_s(radio.cbr, airtime, self.radio) + airtime
+        total, count = self._period_airtime
+        self._period_airtime = (total + airtime, count + 1)
+        # The MAC's access delay on a channel whose busy periods last the mean airtime on air.
+        busy_period = self._busy_period_s or airtime
+        arrival_s = start_s + access_delay_s(radio.cbr, busy_period, self.radio) + airtime
         link = self.link
         link.latencies_s.append(arrival_s - packet.generated_s)
         link.packet_loads.append(radio.load)
@@ -421,6 +482,7 @@ class ItsG5Channel(V2VChannel):
             link.cam_packets += 1
             return
         link.cpm_packets += 1
+        link.cpm_objects += packet.objects
         if not packet.pedestrians:
             return
         others = [r for r in receivers if r.vehicle_id != sender_id]
@@ -433,12 +495,12 @@ class ItsG5Channel(V2VChannel):
         distance = np.array([math.hypot(r.x_m - sx, r.y_m - sy) for r in others])
         pdr = self.table.at(distance, radio.load, packet.size_bytes)
         draws = self._loss_rng.random(len(others))
-        stats, count = self.stats, len(packet.pedestrians)
-        stats.sent += count * len(others)
+        stats, count_p = self.stats, len(packet.pedestrians)
+        stats.sent += count_p * len(others)
         reached = distance <= self.table.distances_m[-1]
-        stats.out_of_range += count * int((~reached).sum())
+        stats.out_of_range += count_p * int((~reached).sum())
         received = draws < pdr
-        stats.lost += count * int((reached & ~received).sum())
+        stats.lost += count_p * int((reached & ~received).sum())
         for receiver, got in zip(others, received.tolist(), strict=True):
             if got:
                 for detection in packet.pedestrians:
