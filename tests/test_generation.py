@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 
+import numpy as np
 import pytest
 
 from v2v_controller.generation import (
@@ -154,12 +155,34 @@ def test_a_cams_longest_interval_follows_its_setting_and_bounds_dcc() -> None:
         DCC.interval_s(float("nan"))
 
 
+def _one_generator(
+    generator: CpmGenerator,
+    t: float,
+    persons: list[str],
+    pair_object: list[int],
+    pair_sender: list[int],
+    i: int,
+    state: np.ndarray,
+    interval_s: float,
+) -> tuple[tuple[str, ...] | None, tuple[tuple[str, ...], int] | None]:
+    """What one vehicle's CpmGenerator decides on sender i's persons and vehicles, and that decision
+    as CpmFleet words it (the persons carried, how many vehicles)."""
+    objects = [PerceivedObject(n, True, Kinematics(0.0, 0.0, 0.0, 0.0)) for n in persons]
+    objects += [
+        PerceivedObject(f"v{o}", False, Kinematics(*state[o]))
+        for o, s in zip(pair_object, pair_sender, strict=True)
+        if s == i
+    ]
+    chosen = generator.decide(t, objects, float(interval_s))
+    if chosen is None:
+        return None, None
+    return chosen, (tuple(c for c in chosen if c.startswith("p")), sum(c.startswith("v") for c in chosen))
+
+
 def test_the_fleet_cp_service_decides_as_one_generator_per_vehicle() -> None:
     """CpmFleet (columns over sender-object pairs) against a CpmGenerator per sender on random
     tracks: objects appear, vanish, drift, turn and change speed; DCC intervals vary; every
     decision (whether a CPM goes, which persons, how many vehicles) is the same at each check."""
-    import numpy as np
-
     from v2v_controller.generation import CpmFleet
 
     rng = np.random.default_rng(5)
@@ -188,19 +211,9 @@ def test_the_fleet_cp_service_decides_as_one_generator_per_vehicle() -> None:
         )
         got = fleet.decide(t, senders, intervals, persons, pair_sender_a, pair_object_a, state[pair_object_a])
         for i, code in enumerate(senders.tolist()):
-            objects = [PerceivedObject(n, True, Kinematics(0.0, 0.0, 0.0, 0.0)) for n in persons[i]]
-            objects += [
-                PerceivedObject(f"v{o}", False, Kinematics(*state[o]))
-                for o, s in zip(pair_object, pair_sender, strict=True)
-                if s == i
-            ]
-            chosen = scalar[code].decide(t, objects, float(intervals[i]))
-            expected = None
-            if chosen is not None:
-                expected = (
-                    tuple(c for c in chosen if c.startswith("p")),
-                    sum(c.startswith("v") for c in chosen),
-                )
+            chosen, expected = _one_generator(
+                scalar[code], t, persons[i], pair_object, pair_sender, i, state, intervals[i]
+            )
             assert got[i] == expected, (t, i)
             compared += chosen is not None
     assert compared > 300  # many CPMs went out, with and without objects
@@ -209,8 +222,6 @@ def test_the_fleet_cp_service_decides_as_one_generator_per_vehicle() -> None:
 def test_the_fleet_cp_service_with_senders_checking_at_their_own_times() -> None:
     """As above, but each check asks only some of the senders (each vehicle runs its services at its
     own phase): a sender left out keeps its state, and every decision still equals its generator's."""
-    import numpy as np
-
     from v2v_controller.generation import CpmFleet
 
     rng = np.random.default_rng(8)
@@ -237,19 +248,9 @@ def test_the_fleet_cp_service_with_senders_checking_at_their_own_times() -> None
         ps, po = np.array(pair_sender, dtype=np.int64), np.array(pair_object, dtype=np.int64)
         got = fleet.decide(t, senders, intervals, persons, ps, po, state[po])
         for i, code in enumerate(present):
-            objects = [PerceivedObject(n, True, Kinematics(0.0, 0.0, 0.0, 0.0)) for n in persons[i]]
-            objects += [
-                PerceivedObject(f"v{o}", False, Kinematics(*state[o]))
-                for o, s in zip(pair_object, pair_sender, strict=True)
-                if s == i
-            ]
-            chosen = scalar[code].decide(t, objects, float(intervals[i]))
-            expected = None
-            if chosen is not None:
-                expected = (
-                    tuple(c for c in chosen if c.startswith("p")),
-                    sum(c.startswith("v") for c in chosen),
-                )
+            _, expected = _one_generator(
+                scalar[code], t, persons[i], pair_object, pair_sender, i, state, intervals[i]
+            )
             assert got[i] == expected, (t, code)
             asked += 1
     assert asked > 500
