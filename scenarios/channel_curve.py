@@ -11,11 +11,11 @@ import numpy as np
 
 from scenarios.ranges import parse_values
 from v2v_controller.its_g5 import (
-    MAX_PAYLOAD_BYTES,
     RadioConfig,
     access_delay_s,
     airtime_s,
     link_curve,
+    require_traffic,
 )
 from v2v_controller.validation import ConfigError
 
@@ -52,14 +52,9 @@ def curve_record(
     data_rate_mbps: float = 6.0,
 ) -> dict[str, Any]:
     """The curve as the JSON of `v2v-sim channel curve`; ConfigError naming the option for bad input."""
-    if not (math.isfinite(density_veh_per_km) and density_veh_per_km >= 0):
-        raise ConfigError("--density-veh-per-km", density_veh_per_km, "must be a number >= 0")
-    if not (math.isfinite(rate_hz) and rate_hz > 0):
-        raise ConfigError("--rate-hz", rate_hz, "must be a number > 0")
-    if not (math.isfinite(payload_bytes) and 0 < payload_bytes <= MAX_PAYLOAD_BYTES):
-        raise ConfigError(
-            "--payload-bytes", payload_bytes, f"must be in (0, {MAX_PAYLOAD_BYTES}] (802.11's MSDU)"
-        )
+    require_traffic(
+        density_veh_per_km, rate_hz, payload_bytes, ("--density-veh-per-km", "--rate-hz", "--payload-bytes")
+    )
     if not (math.isfinite(data_rate_mbps) and data_rate_mbps > 0):
         raise ConfigError("--data-rate-mbps", data_rate_mbps, "must be a number > 0")
     if not math.isfinite(power_dbm):

@@ -324,7 +324,7 @@ class LinkModel:
         require_non_negative("rate_hz", rate_hz)
         return density_veh_per_m * rate_hz * airtime_s(payload_bytes, self.radio) * self.sensing_sum_m
 
-    def _signal_grid(self, distance_m: float) -> tuple[FloatArray, float] | None:
+    def _signal_grid(self, distance_m: float) -> FloatArray | None:
         """The wanted packet's received power given it was sensed: trapezoid weights on the 0.05 dB
         grid from P_cs to mu_d + 9 sigma (normalised), and the first grid value; None if the
         truncated mass is numerically zero."""
@@ -339,16 +339,15 @@ class LinkModel:
         total = float(weights.sum())
         if not total > 0.0 or not math.isfinite(total):
             return None
-        return weights / total, radio.sensing_dbm
+        return np.asarray(weights / total, dtype=float)
 
     @functools.lru_cache(maxsize=4096)  # noqa: B019 - one model per radio, kept for the process
     def _distance_terms(self, distance_m: float) -> tuple[float, FloatArray | None]:
         """eps_P(d) (P-24) and G_d(y) = E[F(S_r - y) | S_r >= P_cs] on the y grid (N_0 + k 0.05 dB):
         the loss against noise, and against noise plus an interference level y."""
-        grid = self._signal_grid(distance_m)
-        if grid is None:
+        weights = self._signal_grid(distance_m)
+        if weights is None:
             return 1.0, None
-        weights, _ = grid
         radio = self.radio
         kappa = radio.rate_offset_db
         # eps_P: the SNR S - N_0 at each signal grid point.
@@ -462,14 +461,21 @@ def _combine(
     return alive_p * (1.0 - eps_c), eps_s, eps_b * alive_s, eps_p * alive_b, eps_c * alive_p
 
 
-def require_traffic(density_veh_per_m: float, rate_hz: float, payload_bytes: float) -> None:
-    """ConfigError naming the input for a density, rate or payload the model cannot take."""
-    require_non_negative("density_veh_per_m", density_veh_per_m)
-    require_positive("rate_hz", rate_hz)
-    require_positive("payload_bytes", payload_bytes)
+def require_traffic(
+    density: float,
+    rate_hz: float,
+    payload_bytes: float,
+    fields: tuple[str, str, str] = ("density_veh_per_m", "rate_hz", "payload_bytes"),
+) -> None:
+    """ConfigError naming the input (by `fields`: the caller's names for them) for a density (any
+    unit), rate or payload the model cannot take."""
+    density_field, rate_field, payload_field = fields
+    require_non_negative(density_field, density)
+    require_positive(rate_field, rate_hz)
+    require_positive(payload_field, payload_bytes)
     if payload_bytes > MAX_PAYLOAD_BYTES:
         raise ConfigError(
-            "payload_bytes", payload_bytes, f"must be at most {MAX_PAYLOAD_BYTES} (802.11's MSDU)"
+            payload_field, payload_bytes, f"must be at most {MAX_PAYLOAD_BYTES} (802.11's MSDU)"
         )
 
 

@@ -9,17 +9,20 @@ Every 100 ms (the CBR period and the services' check period, generation.CHECK_PE
 2. reactive DCC (TS 102 687, generation.DccTable) moves each vehicle's state one step towards
    the state its CBR calls for; the state's T_off (Table A.1 or A.2 by the airtime of the
    vehicle's last packet) is the shortest interval between its transmissions;
-3. the CA service (EN 302 637-2) of every V2X vehicle and the CP service (TS 103 324) of every
-   sensing vehicle decide whether to generate (generation.CamGenerator, CpmGenerator): a CPM
-   carries the pedestrians its sensors confirm (type-A) and the vehicles in its sensor's range
-   and field of view (type-B, without occlusion), its size by MessageSizes;
-4. generated packets wait at the vehicle's DCC gate (one per service: a newer one replaces a
-   waiting one, counted as dropped) and go on air T_off after the previous transmission.
+3. each vehicle's services are scheduled at its own phase of the period: then the CA service
+   (EN 302 637-2, generation.CamGenerator) of every V2X vehicle and the CP service (TS 103 324,
+   generation.CpmFleet) of every sensing vehicle decide whether to generate: a CPM carries the
+   pedestrians its sensors confirm then (type-A) and the vehicles in its sensor's range and field
+   of view at the period's start (type-B, without occlusion), its size by MessageSizes;
+4. generated packets wait at the vehicle's DCC gate (one per service: a newer one takes a waiting
+   one's place and turn, the waiting one counted as dropped) and go on air T_off after the start
+   of the previous transmission.
 
 A transmission from vehicle s at time t reaches each AV r with probability PDR(d, G0_s, L): the
 model's delivery ratio at their distance, at the load G0_s that s senses and for the packet's
 size (its_g5.PdrTable). The latency of what arrives is the wait at the gate plus the MAC's mean
-access delay at s's CBR (its_g5.access_delay_s, AC_BE) plus the frame's airtime; a received CPM
+access delay at s's CBR (its_g5.access_delay_s, AC_BE, busy periods of the last period's mean
+airtime) plus the frame's airtime; a received CPM
 delivers one Message per pedestrian it carries. Receptions at vehicles other than AVs are not
 drawn (nothing reads them); every transmission counts in the load.
 
@@ -328,10 +331,10 @@ class ItsG5Channel(V2VChannel):
         # The vehicles in each CPM sender's sensor range and field of view (type-B objects), for
         # all senders at once; each vehicle's services then run at its own phase.
         cpm_at = [i for i, v in enumerate(radio_ids) if v in self._senders]
-        codes = np.array([self._code(v.vehicle_id) for v in fleet], dtype=np.int64)
-        kinematics = np.array([(v.x_m, v.y_m, v.speed_mps, v.heading_deg) for v in fleet])
         seen_from: dict[int, tuple[IntArray, FloatArray]] = {}
         if cpm_at:
+            codes = np.array([self._code(v.vehicle_id) for v in fleet], dtype=np.int64)
+            kinematics = np.array([(v.x_m, v.y_m, v.speed_mps, v.heading_deg) for v in fleet])
             origin = xy[cpm_at]
             heading = np.radians([fleet[rows[i]].heading_deg for i in cpm_at])
             pair_sender, pair_row, squared = pairs_within(origin, fleet_xy, self.config.cpm_sensor_range_m)
@@ -463,10 +466,12 @@ class ItsG5Channel(V2VChannel):
             airtime = self._airtime[packet.size_bytes] = frame_airtime_s(
                 packet.size_bytes, self.radio.data_rate_mbps
             )
-        if (airtime <= DCC_TABLE_A2_MAX_AIRTIME_S) != (radio.last_airtime_s <= DCC_TABLE_A2_MAX_AIRTIME_S):
-            radio.last_airtime_s = airtime
-            radio.update_t_off(self._dcc_on)  # the other table now governs its T_off
+        other_table = (airtime <= DCC_TABLE_A2_MAX_AIRTIME_S) != (
+            radio.last_airtime_s <= DCC_TABLE_A2_MAX_AIRTIME_S
+        )
         radio.last_airtime_s = airtime
+        if other_table:
+            radio.update_t_off(self._dcc_on)  # the other table now governs its T_off
         radio.last_start_s = start_s
         radio.busy_s += airtime
         total, count = self._period_airtime
