@@ -235,7 +235,7 @@ def _drive(channel: ItsG5Channel, seconds: float) -> tuple[list, list[tuple[str,
 
     def spy(sender_id, radio, packet, start_s, snapshot, receivers):
         if sender_id == "tx":
-            starts.append((packet.service, start_s, radio.t_off))
+            starts.append((packet.service, start_s, radio.t_off, packet))
         return transmit(sender_id, radio, packet, start_s, snapshot, receivers)
 
     channel._transmit = spy  # type: ignore[method-assign]
@@ -257,12 +257,44 @@ def test_cams_do_not_starve_cpms_at_the_gate() -> None:
     T_off in force after the one before."""
     channel = ItsG5Channel(ChannelConfig(model="its_g5"), np.random.default_rng(12))
     received, starts = _drive(channel, 10.0)
-    services = [s for s, _, _ in starts]
+    services = [s for s, *_ in starts]
     assert services.count("cpm") >= 0.3 * len(services) and services.count("cam") >= 0.3 * len(services)
     persons_sent = len({m.send_time_s for m in received})
     assert persons_sent >= 15  # ~20 in 10 s at one every 500 ms, a few lost on the way
     gaps = [(b[1] - a[1], b[2]) for a, b in itertools.pairwise(starts)]
     assert all(gap >= t_off - 1e-9 for gap, t_off in gaps)
+
+
+def test_a_cpm_replaced_at_the_gate_does_not_use_up_the_sensor_information() -> None:
+    """The sensor information container goes out once a second (TS 103 324) even when CPMs are
+    replaced at a busy gate: its second counts from the CPM that carried it on air, so the gap
+    between two such CPMs' generations is 1 s plus at most one check period and one gate wait."""
+    channel = ItsG5Channel(ChannelConfig(model="its_g5"), np.random.default_rng(12))
+    _, starts = _drive(channel, 10.0)
+    assert channel.link.dcc_dropped > 0  # the gate did replace packets
+    carried = [p.generated_s for service, _, _, p in starts if service == "cpm" and p.sensor_info]
+    assert len(carried) >= 8
+    gaps = np.diff(carried)
+    assert gaps.min() >= 1.0 - 1e-9 and gaps.max() <= 1.0 + 0.1 + 0.1 + 1e-9
+
+
+def test_packets_waiting_when_a_vehicle_leaves_count_as_dropped() -> None:
+    """A vehicle that leaves the network with packets held at its DCC gate: they never go on air,
+    and the summary's dcc_dropped counts them at the check that finds it gone."""
+    channel = ItsG5Channel(ChannelConfig(model="its_g5"), np.random.default_rng(12))
+    _, starts = _drive(channel, 2.0)  # steps 0 .. 1.98 s; `starts` grows with tx's transmissions
+    # tx's services ran by 1.98 s in this period: all it has at the gate then was held back by DCC.
+    assert 1.9 + channel._radios["tx"].phase_s <= 1.98
+    pending, dropped, sent = len(channel._radios["tx"].gate), channel.link.dcc_dropped, len(starts)
+    assert pending > 0  # the fast sender's gate is never empty for long
+    av = [v for v in _fast_pair(2.0) if v.vehicle_id == "av"]
+    channel.send_step(WorldSnapshot(2.0, tuple(av), (), tuple(av)), {}, ("av",), av)
+    assert "tx" not in channel._radios
+    # What tx's gate released before the boundary went on air in the period that ended; the rest
+    # is dropped.
+    released = len(starts) - sent
+    assert released < pending
+    assert channel.link.dcc_dropped == dropped + pending - released
 
 
 def test_what_arrives_was_measured_before_it_was_sent() -> None:

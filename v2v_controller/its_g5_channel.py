@@ -127,6 +127,9 @@ class Packet(NamedTuple):
     size_bytes: float
     objects: int = 0
     pedestrians: tuple[Detection, ...] = ()
+    sensor_info: bool = False
+    """Whether it carries the sensor information container: its inclusion counts from when a CPM
+    carrying it goes on air, so a CPM replaced at the gate does not use it up."""
 
 
 class _Waiting(NamedTuple):
@@ -294,7 +297,11 @@ class ItsG5Channel(V2VChannel):
         fleet = snapshot.fleet if snapshot.fleet is not None else snapshot.vehicles
         index = {v.vehicle_id: i for i, v in enumerate(fleet)}
         for gone in [vid for vid in self._radios if vid not in index]:
-            del self._radios[gone]  # it left the network
+            # It left the network: what DCC's gate still held back never goes on air.
+            radio = self._radios.pop(gone)
+            self.link.dcc_dropped += sum(
+                radio.opens_s(w.packet) > w.packet.generated_s + TIME_EPS_S for w in radio.gate.values()
+            )
             self._cpm.forget(self._code(gone))
         self._senders = frozenset(sender_ids)
         radio_ids = sorted((self._senders | {r.vehicle_id for r in receivers}) & index.keys())
@@ -394,12 +401,11 @@ class ItsG5Channel(V2VChannel):
             persons, vehicles = decision
             radio = self._radios[vehicle_id]
             sensor_info = generated_s - radio.sensor_info_s + TIME_EPS_S >= SENSOR_INFO_PERIOD_S
-            if sensor_info:
-                radio.sensor_info_s = generated_s
             carried = set(persons)
             pedestrians = tuple(d for d in latest.get(vehicle_id, []) if d.object_id in carried)
             objects = len(persons) + vehicles
-            packet = Packet("cpm", generated_s, self.sizes.cpm(objects, sensor_info), objects, pedestrians)
+            size = self.sizes.cpm(objects, sensor_info)
+            packet = Packet("cpm", generated_s, size, objects, pedestrians, sensor_info)
             self._generate(vehicle_id, radio, packet)
 
     def _radio(self, vehicle_id: str) -> _Radio:
@@ -488,6 +494,8 @@ class ItsG5Channel(V2VChannel):
             return
         link.cpm_packets += 1
         link.cpm_objects += packet.objects
+        if packet.sensor_info:
+            radio.sensor_info_s = packet.generated_s
         if not packet.pedestrians:
             return
         others = [r for r in receivers if r.vehicle_id != sender_id]
