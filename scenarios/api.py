@@ -71,6 +71,23 @@ class SweepResult:
         """Whether every run finished without error."""
         return not self.failures
 
+    def __repr__(self) -> str:
+        failed = f"{len(self.failures)} FAILED" if self.failures else "0 failed"
+        return f"SweepResult({self.out_dir}: {len(self.summary)} runs, {failed})"
+
+
+class SweepFailed(RuntimeError):
+    """Runs of a sweep failed (raised by `sweep` unless raise_on_failure=False): the message says how
+    many and the first's error; `.result` is the SweepResult, whose outputs were written."""
+
+    def __init__(self, result: SweepResult) -> None:
+        self.result = result
+        first = result.failures[0]
+        super().__init__(
+            f"{len(result.failures)} of {len(result.summary)} runs failed (tracebacks in"
+            f" {result.out_dir}/store); the first, {first['run_id']}: {first['error']}"
+        )
+
 
 def sweep(
     spec: SweepSpec | str | Path,
@@ -86,10 +103,17 @@ def sweep(
     max_runs: int | None = None,
     progress: SweepProgress | None = None,
     announce: Callable[[str], None] | None = None,
+    raise_on_failure: bool = True,
 ) -> SweepResult:
     """Run a sweep (a SweepSpec, a shipped sweep's name or a sweep FILE.toml) into out_dir, resuming
     from its store, then write summary.csv, manifest.json, the family's outputs and the report:
     what `v2v-sim sweep` does. ConfigError (before anything runs) for a bad spec, folder or run.
+
+    Runs run in worker processes that do not run the caller's `__main__` again (loky's; Dask's own
+    subprocesses with scheduler="local"), so this works at module level of a plain script, from
+    `python -`, `python -c` and a notebook alike. A sweep in which runs failed raises SweepFailed
+    once its outputs are written (its `.result` holds them); with raise_on_failure=False it returns
+    the result, and `result.ok` / `result.failures` say so.
     """
     from analysis.io import check_out_dir, write_manifest
     from analysis.store import consolidate
@@ -141,7 +165,7 @@ def sweep(
         },
     )
     paths = report(out, outputs=True) if any(not row.get("error") for row in rows) else _outputs(out)
-    return SweepResult(
+    result = SweepResult(
         out_dir=out,
         summary=summary,
         failures=[row for row in rows if row.get("error")],
@@ -149,6 +173,9 @@ def sweep(
         ran=progress.done,
         reused=progress.skipped,
     )
+    if result.failures and raise_on_failure:
+        raise SweepFailed(result)
+    return result
 
 
 def _outputs(out: Path) -> list[Path]:
@@ -165,4 +192,4 @@ def report(root: Path | str, progress: Callable[[str], None] | None = None) -> l
     return write(Path(root), progress)
 
 
-__all__ = ("SweepResult", "check", "report", "run", "sweep")
+__all__ = ("SweepFailed", "SweepResult", "check", "report", "run", "sweep")

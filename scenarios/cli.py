@@ -577,6 +577,7 @@ def _sweep(args: argparse.Namespace) -> int:
         max_runs=max_runs,
         progress=progress,
         announce=None if args.quiet else lambda line: print(line, file=sys.stderr),
+        raise_on_failure=False,  # said below, run by run, and in the exit code
     )
     failed = result.failures
     runs = len(result.summary)

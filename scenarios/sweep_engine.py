@@ -1,5 +1,10 @@
 """Batch runs: a process-pool executor with fault isolation (sweep definitions: `sweep_spec`).
 
+The pool is loky's: its workers are fresh interpreters (fork + exec) that never run the caller's
+`__main__` again, so a sweep started at module level in a script, from stdin, from `python -c` or
+from a notebook works as it does from the CLI (multiprocessing's spawn re-imports `__main__`, and a
+script without a main guard then dies in every worker).
+
 Each run is independent (its own SUMO, its own seeded Generator), so runs may execute in any order
 on any worker and give the same rows; the summary is sorted before it is written.
 """
@@ -10,7 +15,6 @@ import collections
 import contextlib
 import logging
 import math
-import multiprocessing
 import os
 import signal
 import sys
@@ -19,11 +23,13 @@ import time
 import traceback
 from collections import deque
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
+
+from loky import ProcessPoolExecutor
 
 from analysis.io import read_series, remove_stray_temporaries, write_series, write_trajectories
 from analysis.store import (
@@ -389,10 +395,10 @@ def _end_workers(pool: ProcessPoolExecutor) -> None:
     ends a stopped one) and reaped. A run cut short has written no record.
     """
     processes = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
+    pool.shutdown(wait=False, kill_workers=True)
     for process in processes:
         with contextlib.suppress(Exception):
-            process.kill()
+            os.kill(process.pid, signal.SIGKILL)  # loky's processes have no kill()
     for process in processes:
         with contextlib.suppress(Exception):
             process.join(5)
@@ -408,7 +414,7 @@ def _close_pool(pool: ProcessPoolExecutor, grace_s: float = 10.0) -> None:
         with contextlib.suppress(Exception):
             process.join(max(0.0, until - time.monotonic()))
             if process.is_alive():
-                process.kill()
+                os.kill(process.pid, signal.SIGKILL)
                 process.join(5)
 
 
@@ -428,7 +434,8 @@ def _run_on_dask(
     that kills workers repeatedly comes back as KilledWorker and is recorded as failed.
     """
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, as_completed
+        from distributed.deploy.subprocess import SubprocessCluster
     except ImportError:
         raise ConfigError(
             "--scheduler", scheduler, "needs Dask distributed: pip install 'v2v-sim[dask]'"
@@ -436,11 +443,13 @@ def _run_on_dask(
     cluster = None
     try:
         if scheduler == "local":
-            # One thread per worker: libsumo holds one simulation per process.
-            cluster = LocalCluster(
+            # One thread per worker: libsumo holds one simulation per process. Scheduler and workers
+            # are subprocesses started by Dask's own command line (SubprocessCluster, marked
+            # experimental), not multiprocessing's spawn: LocalCluster's spawned workers run the
+            # caller's __main__ again, which fails a plain script without a main guard.
+            cluster = SubprocessCluster(
                 n_workers=jobs,
-                threads_per_worker=1,
-                processes=True,
+                worker_kwargs={"nthreads": 1},
                 dashboard_address=None,
                 silence_logs=logging.ERROR,
             )
@@ -503,10 +512,9 @@ def _run_in_pool(
     recorded as failed and the pool replaced (the other runs in flight go back in the queue, their
     attempt not counted).
     """
-    context = multiprocessing.get_context("spawn")
 
     def new_pool() -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(max_workers=jobs, mp_context=context)
+        return ProcessPoolExecutor(max_workers=jobs)
 
     pool = new_pool()
     in_flight: dict[Future[dict[str, Any]], int] = {}
@@ -554,7 +562,7 @@ def _run_in_pool(
                 _end_workers(pool)
                 for i in sorted(suspects):
                     _run_alone(
-                        i, configs, keys, out_dir, cache_dir, options, attempts, settle, retries, context,
+                        i, configs, keys, out_dir, cache_dir, options, attempts, settle, retries,
                         run_timeout_s,
                     )  # fmt: skip
                 pool = new_pool()
@@ -610,7 +618,6 @@ def _run_alone(
     attempts: dict[int, int],
     settle: Callable[[int, dict[str, Any]], None],
     retries: int,
-    context: Any,
     run_timeout_s: float = RUN_TIMEOUT_S,
 ) -> None:
     """Run one suspect in a worker of its own: a death now is its own doing; after retries + 1 such
@@ -618,7 +625,7 @@ def _run_alone(
     """
     deaths = 0
     while True:
-        alone = ProcessPoolExecutor(max_workers=1, mp_context=context)
+        alone = ProcessPoolExecutor(max_workers=1)
         try:
             future = alone.submit(execute_run, configs[i], out_dir, cache_dir, store_key=keys[i], **options)
             try:

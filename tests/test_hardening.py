@@ -383,11 +383,11 @@ def _children(pid: int) -> set[int]:
 
 
 def _workers(pid: int) -> set[int]:
-    """The pool's worker processes of the sweep `pid` (multiprocessing's spawned children)."""
+    """The pool's worker processes of the sweep `pid` (loky's worker processes)."""
     found = set()
     for child in _children(pid):
         try:
-            if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+            if b"popen_loky" in Path(f"/proc/{child}/cmdline").read_bytes():
                 found.add(child)
         except OSError:
             continue

@@ -36,13 +36,24 @@ def test_the_readmes_example_sweep_reports_the_70_mph_failure(tmp_path) -> None:
 
 
 def test_the_readmes_python_example_runs_as_written(tmp_path) -> None:
+    """As a plain script (no main guard, as written), its jobs=2 sweep gives the CLI's summary."""
     found = re.search(r"## Python API\n\n```python\n(.*?)```", README.read_text(), re.S)
     assert found is not None, "the README's Python example"
+    script = tmp_path / "example.py"
+    script.write_text(found.group(1))
     done = subprocess.run(
-        [sys.executable, "-c", found.group(1)], capture_output=True, text=True, timeout=600, cwd=tmp_path
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=600, cwd=tmp_path
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("True 6.3")
     # The sweep's summary, as `v2v-sim sweep paper` writes it: no_v2v collides at 60, 65, 70 mph.
     assert re.search(r"no_v2v\s+3\n", done.stdout) and re.search(r"\nv2v\s+0\n", done.stdout), done.stdout
     assert (tmp_path / "results" / "paper" / "report.md").is_file()
+    cli = subprocess.run(
+        [sys.executable, "-m", "scenarios.cli", "sweep", "paper", "--out", str(tmp_path / "cli"), "--jobs", "2",
+         "--quiet"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert cli.returncode == 0, cli.stderr
+    summary = (tmp_path / "results" / "paper" / "summary.csv").read_bytes()
+    assert summary == (tmp_path / "cli" / "summary.csv").read_bytes()

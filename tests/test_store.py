@@ -100,7 +100,7 @@ def test_a_sweep_killed_mid_way_resumes_to_the_summary_of_one_never_killed(tmp_p
 
 
 def _workers_of(pid: int) -> list[int]:
-    """The multiprocessing worker processes among a process's children (not its resource tracker)."""
+    """The pool's (loky's) worker processes among a process's children (not its resource tracker)."""
     try:
         children = (Path(f"/proc/{pid}/task/{pid}/children").read_text()).split()
     except FileNotFoundError:
@@ -111,7 +111,7 @@ def _workers_of(pid: int) -> list[int]:
             command = Path(f"/proc/{child}/cmdline").read_bytes().replace(b"\0", b" ")
         except FileNotFoundError:
             continue
-        if b"spawn_main" in command:
+        if b"popen_loky" in command:
             workers.append(int(child))
     return workers
 
