@@ -115,7 +115,12 @@ CHANNEL: tuple[Metric, ...] = (
     Metric("cam_packets", "1", "mean", "CAMs put on air"),
     Metric("cpm_packets", "1", "mean", "CPMs put on air"),
     Metric("cpm_objects_mean", "1", "mean", "perceived objects per CPM"),
-    Metric("dcc_dropped", "1", "mean", "packets replaced at the DCC gate before going on air"),
+    Metric(
+        "dcc_dropped",
+        "1",
+        "mean",
+        "packets that never went on air: replaced at the DCC gate, or held there when their vehicle left",
+    ),
     Metric("dcc_interval_mean_s", "s", "mean", "DCC's shortest interval (T_off), mean over vehicle samples"),
     Metric("steps", "1", "none", "simulation steps"),
     Metric("end_time_s", "s", "none", "simulated time at the end"),
