@@ -1,5 +1,6 @@
 """Aggregation over replications (seeds): means with t confidence intervals, counts with Poisson
-intervals, pooled rates with Wilson score intervals. Pure pandas and numpy.
+intervals, pooled rates with Wilson score intervals. The distributions are scipy's and
+statsmodels'; what is ours is how runs are pooled (the design effect, the dispersion).
 
 Three kinds of measure:
 - a per-run quantity (peak deceleration, a follower's smallest TTC, the lead time): the mean over
@@ -26,33 +27,23 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
+from scipy import stats
+from statsmodels.stats.proportion import proportion_confint
 
 from v2v_controller.strategy import ordered
 
 if TYPE_CHECKING:  # pragma: no cover - types only
     from analysis.metrics import Metric
 
-Z_95 = 1.959963984540054
+Z_95 = float(stats.norm.ppf(0.975))
 """The standard normal's 97.5 % quantile."""
-
-# Student-t 97.5 % quantiles for 1-30 degrees of freedom (beyond: interpolated in 1/df to Z_95).
-_T_975 = (
-    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
-    2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,
-    2.045, 2.042,
-)  # fmt: skip
 
 
 def t_975(df: int) -> float:
-    """Student's t 97.5 % quantile for `df` >= 1 degrees of freedom (3 decimals; beyond 30, the
-    1/df interpolation between t(30) and the normal, within 0.002 of the exact value).
-    """
+    """Student's t 97.5 % quantile for `df` >= 1 degrees of freedom (scipy.stats.t)."""
     if df < 1:
         raise ValueError(f"degrees of freedom must be >= 1, not {df}")
-    if df <= len(_T_975):
-        return _T_975[df - 1]
-    weight = len(_T_975) / df
-    return Z_95 + (_T_975[-1] - Z_95) * weight
+    return float(stats.t.ppf(0.975, df))
 
 
 def mean_ci(values: Sequence[float] | np.ndarray) -> tuple[float, float, float, int]:
@@ -69,65 +60,13 @@ def mean_ci(values: Sequence[float] | np.ndarray) -> tuple[float, float, float, 
     return mean, mean - half, mean + half, n
 
 
-def _gamma_p(a: float, x: float) -> float:
-    """The regularized lower incomplete gamma function P(a, x), a > 0, x >= 0: its power series
-    below x = a + 1, its continued fraction (modified Lentz) above, each to 1e-14.
-    """
-    if x <= 0.0:
-        return 0.0
-    log_prefix = -x + a * math.log(x) - math.lgamma(a)
-    if x < a + 1.0:
-        term = total = 1.0 / a
-        n = a
-        for _ in range(10_000):
-            n += 1.0
-            term *= x / n
-            total += term
-            if abs(term) < abs(total) * 1e-14:
-                break
-        return min(1.0, total * math.exp(log_prefix))
-    tiny = 1e-300
-    b = x + 1.0 - a
-    c, d = 1.0 / tiny, 1.0 / b
-    h = d
-    for i in range(1, 10_000):
-        an = -i * (i - a)
-        b += 2.0
-        d = an * d + b
-        d = tiny if abs(d) < tiny else d
-        c = b + an / c
-        c = tiny if abs(c) < tiny else c
-        d = 1.0 / d
-        delta = d * c
-        h *= delta
-        if abs(delta - 1.0) < 1e-14:
-            break
-    return max(0.0, 1.0 - math.exp(log_prefix) * h)
-
-
-def gamma_quantile(p: float, a: float) -> float:
-    """x with P(a, x) = p: the p-quantile of a Gamma(a, 1) variable (bisection, relative 1e-12)."""
-    high = 2.0 * a + 50.0
-    while _gamma_p(a, high) < p:
-        high *= 2.0
-    low = 0.0
-    for _ in range(200):
-        middle = (low + high) / 2.0
-        if _gamma_p(a, middle) < p:
-            low = middle
-        else:
-            high = middle
-        if high - low <= 1e-12 * max(1.0, high):
-            break
-    return (low + high) / 2.0
-
-
 def poisson_ci(count: float) -> tuple[float, float]:
     """The exact (Garwood) 95 % interval of a Poisson mean from one observed `count` (which may be
-    fractional, as a dispersion-scaled total is): [0, 3.689] for 0, [4.795, 18.39] for 10.
+    fractional, as a dispersion-scaled total is), from the gamma quantiles: [0, 3.689] for 0,
+    [4.795, 18.39] for 10.
     """
-    low = 0.0 if count <= 0.0 else gamma_quantile(0.025, count)
-    return low, gamma_quantile(0.975, count + 1.0)
+    low = 0.0 if count <= 0.0 else float(stats.gamma.ppf(0.025, count))
+    return low, float(stats.gamma.ppf(0.975, count + 1.0))
 
 
 def count_ci(values: Sequence[float] | np.ndarray) -> tuple[float, float, float, int]:
@@ -149,14 +88,12 @@ def count_ci(values: Sequence[float] | np.ndarray) -> tuple[float, float, float,
 
 
 def wilson_ci(events: float, trials: float) -> tuple[float, float, float]:
-    """(rate, low, high) of `events` in `trials` with the 95 % Wilson score interval; NaN without trials."""
+    """(rate, low, high) of `events` in `trials` with the 95 % Wilson score interval (statsmodels'
+    proportion_confint; fractional counts, as effective trials are, allowed); NaN without trials."""
     if trials <= 0:
         return math.nan, math.nan, math.nan
-    p = events / trials
-    z2 = Z_95 * Z_95
-    centre = (p + z2 / (2 * trials)) / (1 + z2 / trials)
-    half = Z_95 * math.sqrt(p * (1 - p) / trials + z2 / (4 * trials * trials)) / (1 + z2 / trials)
-    return p, max(0.0, centre - half), min(1.0, centre + half)
+    low, high = proportion_confint(events, trials, alpha=0.05, method="wilson")
+    return events / trials, max(0.0, float(low)), min(1.0, float(high))
 
 
 def clustered_rate_ci(events: Sequence[float], trials: Sequence[float]) -> tuple[float, float, float, float]:

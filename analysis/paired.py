@@ -29,10 +29,13 @@ from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
+from scipy import stats
+from statsmodels.stats.contingency_tables import mcnemar
+from statsmodels.stats.proportion import confint_proportions_2indep, proportion_confint
 
-from analysis.aggregate import Z_95, wilson_ci
+from analysis.aggregate import Z_95
 
-Z_80 = 0.8416212335729143
+Z_80 = float(stats.norm.ppf(0.8))
 """The standard normal's 80 % quantile (80 % power)."""
 
 
@@ -80,12 +83,11 @@ def pair_outcomes(a: pd.DataFrame, b: pd.DataFrame, keys: list[str], event: str)
 
 
 def mcnemar_exact(b: int, c: int) -> float:
-    """Two-sided exact McNemar p-value: twice the smaller binomial tail of b (or c) in b + c trials
-    at one half, at most 1 (1 when there are no discordant pairs)."""
-    n = b + c
-    if n == 0:
+    """Two-sided exact McNemar p-value (statsmodels): twice the smaller binomial tail of b (or c) in
+    b + c trials at one half, at most 1 (1 when there are no discordant pairs)."""
+    if b + c == 0:
         return 1.0
-    return min(1.0, 2.0 * _binomial_cdf(min(b, c), n, 0.5))
+    return float(mcnemar([[0, b], [c, 0]], exact=True).pvalue)
 
 
 class Difference(NamedTuple):
@@ -141,13 +143,9 @@ def paired_bootstrap_difference(
 
 def newcombe_interval(events_a: int, trials_a: int, events_b: int, trials_b: int) -> Difference:
     """The 95 % interval of p_A - p_B if the two samples were independent (Newcombe 1998, method 10:
-    the hybrid score interval from the two Wilson intervals)."""
-    pa, la, ua = wilson_ci(events_a, trials_a)
-    pb, lb, ub = wilson_ci(events_b, trials_b)
-    d = pa - pb
-    low = d - math.sqrt((pa - la) ** 2 + (ub - pb) ** 2)
-    high = d + math.sqrt((ua - pa) ** 2 + (pb - lb) ** 2)
-    return Difference(d, low, high)
+    the hybrid score interval from the two Wilson intervals; statsmodels)."""
+    low, high = confint_proportions_2indep(events_a, trials_a, events_b, trials_b, method="newcomb")
+    return Difference(events_a / trials_a - events_b / trials_b, float(low), float(high))
 
 
 def minimum_detectable_difference(interval: Difference) -> float:
@@ -159,51 +157,13 @@ def minimum_detectable_difference(interval: Difference) -> float:
     return (Z_95 + Z_80) * standard_error
 
 
-@functools.lru_cache(maxsize=8)
-def _log_factorials(n: int) -> np.ndarray:
-    """log k! for k = 0..n."""
-    return np.concatenate([[0.0], np.cumsum(np.log(np.arange(1, n + 1, dtype=float)))])
-
-
-def _binomial_pmf(k: int, n: int, p: float) -> np.ndarray:
-    """P(X = i) for i = 0..k (k <= n), X ~ Binomial(n, p), 0 < p < 1, from log terms (math.comb(n, i)
-    overflows a float from n ~ 1,030 at i = n / 2)."""
-    log_f = _log_factorials(n)
-    i = np.arange(k + 1)
-    return np.exp(log_f[n] - log_f[i] - log_f[n - i] + i * math.log(p) + (n - i) * math.log1p(-p))
-
-
-def _binomial_cdf(k: int, n: int, p: float) -> float:
-    """P(X <= k) for X ~ Binomial(n, p): the probabilities of 0..k summed."""
-    if k < 0:
-        return 0.0
-    if k >= n or p <= 0.0:
-        return 1.0
-    if p >= 1.0:
-        return 0.0
-    return min(1.0, float(_binomial_pmf(k, n, p).sum()))
-
-
 def clopper_pearson(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
     """The exact (Clopper-Pearson) interval of a binomial proportion at `confidence` (95 %: 2.5 %
-    each side), by bisection on the binomial tails."""
+    each side; statsmodels' beta method)."""
     if trials == 0:
         return math.nan, math.nan
-    tail = (1.0 - confidence) / 2.0
-
-    def solve(target: float, k: int) -> float:
-        lo, hi = 0.0, 1.0
-        for _ in range(100):
-            mid = 0.5 * (lo + hi)
-            if _binomial_cdf(k, trials, mid) > target:
-                lo = mid
-            else:
-                hi = mid
-        return 0.5 * (lo + hi)
-
-    low = 0.0 if successes == 0 else solve(1.0 - tail, successes - 1)
-    high = 1.0 if successes == trials else solve(tail, successes)
-    return low, high
+    low, high = proportion_confint(successes, trials, alpha=1.0 - confidence, method="beta")
+    return float(low), float(high)
 
 
 def paired_difference_bounds(b: int, c: int, n: int) -> Difference:
@@ -223,16 +183,10 @@ def paired_difference_bounds(b: int, c: int, n: int) -> Difference:
 @functools.lru_cache(maxsize=65536)
 def _mcnemar_critical(d: int, alpha: float) -> int:
     """The largest k with mcnemar_exact(k, d - k) < alpha (-1 if none): with d discordant pairs the
-    exact test rejects for b <= k or b >= d - k (it is symmetric). The p-value rises with k up to
-    d / 2, so a bisection finds it."""
-    low, high = -1, d // 2 + 1  # p(low) < alpha (or none); p(high) >= alpha (or past the middle)
-    while high - low > 1:
-        mid = (low + high) // 2
-        if mcnemar_exact(mid, d - mid) < alpha:
-            low = mid
-        else:
-            high = mid
-    return low
+    exact test rejects for b <= k or b >= d - k (it is symmetric; its p-value rises with k up to
+    d / 2)."""
+    p = 2.0 * stats.binom.cdf(np.arange(d // 2 + 1), d, 0.5)
+    return int(np.searchsorted(p, alpha, side="left")) - 1
 
 
 def mcnemar_power(p_b: float, p_c: float, n: int, alpha: float = 0.05) -> float:
@@ -244,18 +198,16 @@ def mcnemar_power(p_b: float, p_c: float, n: int, alpha: float = 0.05) -> float:
     if n <= 0 or share <= 0.0 or share > 1.0:
         return 0.0
     theta = p_b / share
-    power = 0.0
     # D beyond its mean + 12 standard deviations (+ 12) carries under 1e-15 of the probability.
     last = min(n, math.ceil(n * share + 12.0 * math.sqrt(n * share * (1.0 - share)) + 12.0))
-    weights = _binomial_pmf(last, n, share) if share < 1.0 else np.eye(1, n + 1, n)[0]
-    for d, weight in enumerate(weights.tolist()):
-        k = _mcnemar_critical(d, alpha)
-        if k < 0 or weight == 0.0:
-            continue
-        low_tail = _binomial_cdf(k, d, theta)  # b <= k
-        high_tail = 1.0 - _binomial_cdf(d - k - 1, d, theta)  # b >= d - k
-        power += weight * (low_tail + high_tail)
-    return min(1.0, power)
+    d = np.arange(last + 1)
+    weights = stats.binom.pmf(d, n, share)
+    k = np.array([_mcnemar_critical(int(x), alpha) for x in d])
+    rejects = k >= 0
+    d, k, weights = d[rejects], k[rejects], weights[rejects]
+    # b <= k, or b >= d - k
+    tails = stats.binom.cdf(k, d, theta) + stats.binom.sf(d - k - 1, d, theta)
+    return min(1.0, float(np.sum(weights * tails)))
 
 
 def _first_after(low: int, ok: Callable[[int], bool], max_pairs: int) -> int:

@@ -25,11 +25,14 @@ pytestmark = pytest.mark.sumo  # runs real SUMO
 
 
 def test_t_quantiles_and_mean_interval() -> None:
-    assert t_975(1) == 12.706 and t_975(9) == 2.262 and t_975(30) == 2.042
-    assert 1.96 < t_975(1000) < 1.97 and t_975(60) == pytest.approx(2.000, abs=0.002)
+    # The published tables' values (e.g. NIST/SEMATECH's t table), to their 3 decimals and beyond.
+    assert t_975(1) == pytest.approx(12.7062, abs=1e-4) and t_975(9) == pytest.approx(2.2622, abs=1e-4)
+    assert t_975(30) == pytest.approx(2.0423, abs=1e-4) and t_975(60) == pytest.approx(2.0003, abs=1e-4)
+    assert 1.96 < t_975(1000) < 1.963
     mean, low, high, n = mean_ci([1.0, 2.0, 3.0, 4.0, math.nan])
-    half = 3.182 * np.std([1, 2, 3, 4], ddof=1) / 2.0
-    assert (mean, n) == (2.5, 4) and low == pytest.approx(2.5 - half) and high == pytest.approx(2.5 + half)
+    half = 3.1824 * np.std([1, 2, 3, 4], ddof=1) / 2.0
+    assert (mean, n) == (2.5, 4) and low == pytest.approx(2.5 - half, abs=1e-4)
+    assert high == pytest.approx(2.5 + half, abs=1e-4)
     assert math.isnan(mean_ci([5.0])[1]) and mean_ci([])[3] == 0
 
 

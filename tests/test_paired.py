@@ -151,16 +151,14 @@ def test_no_units_on_either_side_are_no_pairs() -> None:
     assert pair_outcomes(empty, empty, ["k"], "hit") == (0, 0, 0, 0, 0)
 
 
-def test_binomial_tails_hold_where_the_binomial_coefficient_overflows() -> None:
-    """math.comb(3000, 1500) is ~1e901, past a float: the log-space sum still gives the tail. The
-    median of Binomial(3000, 1/2) has P(X <= 1499) = (1 - P(X = 1500)) / 2, P(X = 1500) =
-    C(3000, 1500) / 2^3000 ~ sqrt(2 / (pi 3000)) = 0.014567 (Stirling)."""
-    from analysis.paired import _binomial_cdf
-
+def test_the_exact_test_holds_where_the_binomial_coefficient_overflows() -> None:
+    """math.comb(3000, 1500) is ~1e901, past a float: the tail still comes out. The median of
+    Binomial(3000, 1/2) has P(X <= 1499) = (1 - P(X = 1500)) / 2, P(X = 1500) = C(3000, 1500) /
+    2^3000 ~ sqrt(2 / (pi 3000)) = 0.014567 (Stirling), so McNemar's p for 1,499 against 1,501 is
+    twice that tail."""
     stirling = (1 - math.sqrt(2 / (math.pi * 3000))) / 2
-    assert _binomial_cdf(1499, 3000, 0.5) == pytest.approx(stirling, rel=1e-4)
-    assert _binomial_cdf(-1, 10, 0.3) == 0.0 and _binomial_cdf(10, 10, 0.3) == 1.0
-    assert _binomial_cdf(0, 10, 0.3) == pytest.approx(0.7**10)
+    assert mcnemar_exact(1499, 1501) == pytest.approx(2 * stirling, rel=1e-4)
+    assert mcnemar_exact(0, 10) == pytest.approx(2 * 0.5**10)
 
 
 def test_valid_paired_bounds_known_values() -> None:
