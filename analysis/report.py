@@ -28,7 +28,6 @@ never negative (analysis.aggregate.count_ci); "peak" is one AV's largest value o
 from __future__ import annotations
 
 import base64
-import html
 import math
 import re
 from collections.abc import Callable, Sequence
@@ -124,8 +123,9 @@ class Section:
     headlines: list[str] = field(default_factory=list)
 
 
-def to_markdown(blocks: Sequence[Block], base: Path) -> str:
-    """Markdown (GitHub flavour); figures are linked relative to `base`."""
+def to_markdown(blocks: Sequence[Block], base: Path, image_src: Callable[[Path], str] | None = None) -> str:
+    """Markdown (CommonMark with GitHub's tables); figures are linked relative to `base`, or by
+    `image_src(path)`."""
     out: list[str] = []
     for block in blocks:
         if isinstance(block, Heading):
@@ -140,43 +140,27 @@ def to_markdown(blocks: Sequence[Block], base: Path) -> str:
             lines += ["| " + " | ".join(map(str, row)) + " |" for row in frame.itertuples(index=False)]
             out.append("\n".join(lines))
         else:
-            out.append(f"![{block.caption}]({block.path.relative_to(base).as_posix()})\n\n*{block.caption}*")
+            src = image_src(block.path) if image_src else block.path.relative_to(base).as_posix()
+            out.append(f"![{block.caption}]({src})\n\n*{block.caption}*")
     return "\n\n".join(out) + "\n"
 
 
+def _data_uri(path: Path) -> str:
+    return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
+
+
 def to_html(blocks: Sequence[Block], title: str) -> str:
-    """One self-contained HTML page: the figures are embedded as PNG data."""
-    body: list[str] = []
-    for block in blocks:
-        if isinstance(block, Heading):
-            body.append(f"<h{block.level}>{_inline(block.text)}</h{block.level}>")
-        elif isinstance(block, Para):
-            body.append(f"<p>{_inline(block.text)}</p>")
-        elif isinstance(block, Bullets):
-            body.append("<ul>" + "".join(f"<li>{_inline(item)}</li>" for item in block.items) + "</ul>")
-        elif isinstance(block, Table):
-            head = "".join(f"<th>{html.escape(str(c))}</th>" for c in block.frame.columns)
-            rows = "".join(
-                "<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in row) + "</tr>"
-                for row in block.frame.itertuples(index=False)
-            )
-            body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>")
-        else:
-            data = base64.b64encode(block.path.read_bytes()).decode()
-            body.append(
-                f'<figure><img alt="{_plain(block.caption)}" src="data:image/png;base64,{data}">'
-                f"<figcaption>{_plain(block.caption)}</figcaption></figure>"
-            )
-    style = (
-        "body{font-family:sans-serif;max-width:1000px;margin:2em auto;line-height:1.45;padding:0 1em}"
-        "table{border-collapse:collapse;margin:1em 0;font-size:0.9em}"
-        "td,th{border:1px solid #bbb;padding:3px 7px;text-align:right}th{background:#eee}"
-        "img{max-width:100%}figcaption{font-style:italic;font-size:0.9em}code{background:#f3f3f3}"
+    """One self-contained HTML page: the report's Markdown rendered by markdown-it-py (raw HTML off,
+    so text from input files stays text) into the page template, the figures embedded as PNG data."""
+    from jinja2 import Environment, PackageLoader
+    from markdown_it import MarkdownIt
+    from markupsafe import Markup
+
+    body = MarkdownIt("commonmark", {"html": False}).enable("table").render(
+        to_markdown(blocks, Path("."), image_src=_data_uri)
     )
-    return (
-        f"<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-        f"<style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
-    )
+    environment = Environment(loader=PackageLoader("analysis", "templates"), autoescape=True)
+    return environment.get_template("report.html.j2").render(title=title, body=Markup(body))
 
 
 _MARKDOWN_CHARS = r"[\\`*_\[\]()<>#!|&~{}]"
@@ -188,33 +172,6 @@ _MARKDOWN_ESCAPED = re.compile(f"\\\\({_MARKDOWN_CHARS})")
 def md_unescape(text: str) -> str:
     """Text without md_escape's backslashes (for a figure's title, a progress line)."""
     return _MARKDOWN_ESCAPED.sub(r"\1", text)
-
-
-def _plain(text: str) -> str:
-    """Text without its backslash escapes, escaped for HTML (also inside an attribute)."""
-    return html.escape(md_unescape(text), quote=True)
-
-
-def _inline(text: str) -> str:
-    """Escape, then render `code` spans and **bold** (the only inline Markdown the report uses).
-    Backslash escapes (md_escape) become their characters, escaped for HTML, and never markup.
-    """
-    held: list[str] = []
-
-    def hold(match: re.Match[str]) -> str:
-        held.append(html.escape(match.group(1)))
-        return f"\ue000{len(held) - 1}\ue001"
-
-    text = _MARKDOWN_ESCAPED.sub(hold, text)
-    escaped = html.escape(text)
-    parts = escaped.split("`")
-    for k in range(1, len(parts), 2):
-        parts[k] = f"<code>{parts[k]}</code>"
-    escaped = "".join(parts)
-    bold = escaped.split("**")
-    for k in range(1, len(bold), 2):
-        bold[k] = f"<b>{bold[k]}</b>"
-    return re.sub("\ue000(\\d+)\ue001", lambda m: held[int(m.group(1))], "".join(bold))
 
 
 # Reading sweeps -------------------------------------------------------------------------------------

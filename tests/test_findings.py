@@ -123,6 +123,10 @@ def test_report_of_a_paper_latency_sweep_states_the_tolerance(tmp_path: Path) ->
     page = (tmp_path / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 2  # self-contained: lines and heatmap embedded
     assert all(path.exists() for path in written)
+    # The page is the Markdown rendered: every table a table, no escape left showing as a backslash.
+    tables = sum(line.startswith("|---") for line in text.splitlines())
+    assert tables > 0 and page.count("<table>") == tables
+    assert "\\" not in page.split("<body>")[1] and "<h2>latency:" in page
 
 
 def test_report_refuses_a_folder_without_sweeps(tmp_path: Path) -> None:
