@@ -156,8 +156,10 @@ def to_html(blocks: Sequence[Block], title: str) -> str:
     from markdown_it import MarkdownIt
     from markupsafe import Markup
 
-    body = MarkdownIt("commonmark", {"html": False}).enable("table").render(
-        to_markdown(blocks, Path("."), image_src=_data_uri)
+    body = (
+        MarkdownIt("commonmark", {"html": False})
+        .enable("table")
+        .render(to_markdown(blocks, Path("."), image_src=_data_uri))
     )
     environment = Environment(loader=PackageLoader("analysis", "templates"), autoescape=True)
     return environment.get_template("report.html.j2").render(title=title, body=Markup(body))
