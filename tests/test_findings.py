@@ -123,6 +123,8 @@ def test_report_of_a_paper_latency_sweep_states_the_tolerance(tmp_path: Path) ->
     page = (tmp_path / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 2  # self-contained: lines and heatmap embedded
     assert all(path.exists() for path in written)
+    bullets = [line for line in text.splitlines() if line.startswith("- ")]
+    assert bullets and len(bullets) == len(set(bullets))  # each finding stated once, under Findings
     # The page is the Markdown rendered: every table a table, no escape left showing as a backslash.
     tables = sum(line.startswith("|---") for line in text.splitlines())
     assert tables > 0 and page.count("<table>") == tables

@@ -15,7 +15,7 @@ from analysis import plots
 from analysis.aggregate import aggregate
 from analysis.report import (
     NAMES,
-    Bullets,
+    Block,
     Image,
     Para,
     Section,
@@ -123,7 +123,7 @@ def channel_section(sweep: SweepData, figures: Path) -> Section:
     paired, paired_blocks = _paired_comparisons(sweep, ok, by, groups=cells)
     headlines += [f"{sweep.name}: {text}" for text in paired]
     section.headlines += headlines
-    blocks = [Bullets(tuple(headlines))]
+    blocks: list[Block] = []
     x = FLOW if FLOW in cells else keys[0]
     series = PENETRATION if PENETRATION in keys and x != PENETRATION else None
     load_figure = plots.channel_load(
@@ -241,7 +241,10 @@ def twin_sections(sweeps: list[SweepData]) -> list[Section]:
         sentences = twin_sentences(ideal, twin)
         section.headlines += sentences
         section.blocks.append(
-            Bullets(tuple(sentences))
+            Para(
+                "The same runs (seeds, traffic, pedestrians) on both channels; each comparison's answer on"
+                " the two, one sentence each, is under Findings."
+            )
             if sentences
             else Para("No comparison pairs on both channels (a strategy or the runs' event tables missing).")
         )

@@ -216,7 +216,7 @@ def strategy_section(sweep: SweepData, figures: Path) -> Section:
     headlines += paired
     section.headlines += headlines
     section.blocks += [
-        Bullets(tuple(headlines + _strategy_bullets(sweep, ok, by, events))),
+        Bullets(tuple(_strategy_bullets(sweep, ok, by, events))),
         *paired_tables,
         Image(panels, "By strategy against speed: pedestrian collisions per encounter and rear-end conflicts per followed braking episode (95 % Wilson bands, pooled over seeds); a braking AV's peak deceleration (mean over a run's braking AVs, then over seeds) and the smallest follower TTC (95 % t bands over seeds)."),
         Image(bars, "Rear-end conflicts (follower TTC <= 1.5 s or DRAC > 3.35 m/s^2) per followed braking episode (one with a vehicle behind), by strategy and speed."),
@@ -780,7 +780,7 @@ def density_param_section(sweep: SweepData, param: str, figures: Path) -> Sectio
     paired, paired_blocks = _paired_comparisons(sweep, ok, by, groups=varying)
     headlines += [f"{sweep.name}: {text}" for text in paired]
     section.headlines += headlines
-    section.blocks += [Bullets(tuple(headlines)), *blocks, Table(pd.DataFrame(rows)), *paired_blocks]
+    section.blocks += [*blocks, Table(pd.DataFrame(rows)), *paired_blocks]
     return section
 
 

@@ -19,7 +19,6 @@ from analysis.plots import figure7, speed_pressure, sweep_overview
 from analysis.report import (
     NAMES,
     Block,
-    Bullets,
     Heading,
     Image,
     Para,
@@ -128,7 +127,6 @@ def paper_table2_section(sweep: SweepData, runs: pd.DataFrame, figures: Path) ->
     ok = finished_runs(sweep.summary)
     replicated = len(ok) > len(runs)
     section.headlines += table2_headlines(runs, sweep.name)
-    section.blocks.append(Bullets(tuple(section.headlines)))
     if replicated:
         section.blocks.append(
             Para(
@@ -303,7 +301,6 @@ def paper_sensitivity_section(sweep: SweepData, param: str, figures: Path) -> Se
         )
         blocks += [
             Heading(f"Strategy `{strategy}`", 3),
-            Para(headline),
             Image(lines, f"`{strategy}`: share of runs with an AV-pedestrian collision against {label}, per speed"
                   + ("; bands are 95 % Wilson intervals over the seeds." if sampled else " (one outcome per point: no interval).")),
             Image(heat, f"`{strategy}`: collision rate over speed x {label}."),
@@ -314,7 +311,6 @@ def paper_sensitivity_section(sweep: SweepData, param: str, figures: Path) -> Se
     reps = sweep.replications
     section.blocks += [
         Para(f"{len(ok)} finished runs ({reps} seed{'s' if reps > 1 else ''} per point)."),
-        Bullets(tuple(section.headlines)),
         *blocks,
     ]
     return section
@@ -469,7 +465,6 @@ def worst_case_section(sweep: SweepData, figures: Path) -> Section:
                 f"`{key}` at {', '.join(at)} (searched {value_text(min(values))} to {value_text(max(values))})"
             )
     section.blocks += [
-        Bullets(tuple(section.headlines)),
         Para(
             ("The worst placements sit at the edge of the searched space in " + "; ".join(bounds) + ": a wider"
              " space could leave less warning there; the search supports 'worst' only within these bounds.")
@@ -587,7 +582,6 @@ def warning_map_section(sweep: SweepData, figures: Path) -> Section:
         f" against the outcome: {'; '.join(brackets)}."
     )
     section.blocks += [
-        Bullets(tuple(section.headlines)),
         Image(figure, "Each no-V2V run: its speed and the AV's own warning (dot colour: impact speed; ring: no collision); dashed: the warning full braking needs, v/2a; circled: the default sensor (0.1 s confirmation); crosses: the paper's PreScan runs at their first TTC, a warning of practically zero; a run detected only after the strike time, or never, is drawn at 0."),
         Table(pd.DataFrame(table)),
     ]  # fmt: skip
@@ -687,7 +681,6 @@ def scene_param_section(sweep: SweepData, param: str, figures: Path) -> Section:
         }
     )
     section.blocks += [
-        Bullets(tuple(section.headlines)),
         Image(figure, f"Against {name}, one line per speed: V2V's first valid TTC, its lead over the AV's own sensor, the V2V AV's peak pressure, and the no-V2V AV's impact speed (0: no collision)."),
         Table(table),
     ]  # fmt: skip
