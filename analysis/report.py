@@ -165,8 +165,10 @@ def to_html(blocks: Sequence[Block], title: str) -> str:
     return environment.get_template("report.html.j2").render(title=title, body=Markup(body))
 
 
-_MARKDOWN_CHARS = r"[\\`*_\[\]()<>#!|&~{}]"
-"""The characters md_escape backslash-escapes: every one Markdown or HTML could act on."""
+_MARKDOWN_CHARS = r"[\\`*_\[\]<>#!|&~]"
+"""The characters md_escape backslash-escapes: every one Markdown (CommonMark with tables and
+strikethrough) or HTML could act on. Parentheses and braces act only after an unescaped `]`, so
+they stay as they are and read as themselves in any viewer."""
 _MARKDOWN_SPECIAL = re.compile(f"({_MARKDOWN_CHARS})")
 _MARKDOWN_ESCAPED = re.compile(f"\\\\({_MARKDOWN_CHARS})")
 

@@ -534,7 +534,7 @@ def test_report_md_escapes_names_and_descriptions(stored, tmp_path) -> None:
     out, _, _ = _copy(stored, tmp_path)
     manifest = json.loads((out / "manifest.json").read_text())
     manifest["sweep"] = "<script>alert(1)</script>"
-    manifest["description"] = "x <img src=x onerror=alert(1)> [y](javascript:alert(1))\n# injected"
+    manifest["description"] = "x <img src=x onerror=alert(1)> [y](javascript:alert(1)) (10-70 mph)\n# injected"
     (out / "manifest.json").write_text(json.dumps(manifest))
     assert main(["report", str(out), "--quiet"]) == 0
     markdown = (out / "report.md").read_text()
@@ -544,6 +544,7 @@ def test_report_md_escapes_names_and_descriptions(stored, tmp_path) -> None:
     assert not any(line.startswith("# injected") for line in markdown.splitlines())
     assert "<script>alert" not in page and "<img src=x" not in page
     assert "&lt;script&gt;alert(1)&lt;/script&gt;" in page  # shown, as text
+    assert " (10-70 mph)" in markdown  # what cannot act is left as written, not backslashed
 
 
 def test_the_network_cache_is_keyed_verified_and_rebuilt(tmp_path, capsys, monkeypatch) -> None:
