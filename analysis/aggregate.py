@@ -27,22 +27,25 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from scipy import stats
-from statsmodels.stats.proportion import proportion_confint
 
 from v2v_controller.strategy import ordered
 
 if TYPE_CHECKING:  # pragma: no cover - types only
     from analysis.metrics import Metric
 
-Z_95 = float(stats.norm.ppf(0.975))
-"""The standard normal's 97.5 % quantile."""
+Z_95 = 1.959963984540054
+"""The standard normal's 97.5 % quantile (scipy.stats.norm.ppf(0.975); tests hold them equal).
+
+scipy.stats and statsmodels are imported where they are used: they take about a second to load,
+and every command line loads this module."""
 
 
 def t_975(df: int) -> float:
     """Student's t 97.5 % quantile for `df` >= 1 degrees of freedom (scipy.stats.t)."""
     if df < 1:
         raise ValueError(f"degrees of freedom must be >= 1, not {df}")
+    from scipy import stats
+
     return float(stats.t.ppf(0.975, df))
 
 
@@ -65,6 +68,8 @@ def poisson_ci(count: float) -> tuple[float, float]:
     fractional, as a dispersion-scaled total is), from the gamma quantiles: [0, 3.689] for 0,
     [4.795, 18.39] for 10.
     """
+    from scipy import stats
+
     low = 0.0 if count <= 0.0 else float(stats.gamma.ppf(0.025, count))
     return low, float(stats.gamma.ppf(0.975, count + 1.0))
 
@@ -92,6 +97,8 @@ def wilson_ci(events: float, trials: float) -> tuple[float, float, float]:
     proportion_confint; fractional counts, as effective trials are, allowed); NaN without trials."""
     if trials <= 0:
         return math.nan, math.nan, math.nan
+    from statsmodels.stats.proportion import proportion_confint
+
     low, high = proportion_confint(events, trials, alpha=0.05, method="wilson")
     return events / trials, max(0.0, float(low)), min(1.0, float(high))
 

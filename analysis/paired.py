@@ -29,13 +29,10 @@ from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
-from scipy import stats
-from statsmodels.stats.contingency_tables import mcnemar
-from statsmodels.stats.proportion import confint_proportions_2indep, proportion_confint
 
 from analysis.aggregate import Z_95
 
-Z_80 = float(stats.norm.ppf(0.8))
+Z_80 = 0.8416212335729143
 """The standard normal's 80 % quantile (80 % power)."""
 
 
@@ -87,6 +84,8 @@ def mcnemar_exact(b: int, c: int) -> float:
     b + c trials at one half, at most 1 (1 when there are no discordant pairs)."""
     if b + c == 0:
         return 1.0
+    from statsmodels.stats.contingency_tables import mcnemar
+
     return float(mcnemar([[0, b], [c, 0]], exact=True).pvalue)
 
 
@@ -144,6 +143,8 @@ def paired_bootstrap_difference(
 def newcombe_interval(events_a: int, trials_a: int, events_b: int, trials_b: int) -> Difference:
     """The 95 % interval of p_A - p_B if the two samples were independent (Newcombe 1998, method 10:
     the hybrid score interval from the two Wilson intervals; statsmodels)."""
+    from statsmodels.stats.proportion import confint_proportions_2indep
+
     low, high = confint_proportions_2indep(events_a, trials_a, events_b, trials_b, method="newcomb")
     return Difference(events_a / trials_a - events_b / trials_b, float(low), float(high))
 
@@ -162,6 +163,8 @@ def clopper_pearson(successes: int, trials: int, confidence: float = 0.95) -> tu
     each side; statsmodels' beta method)."""
     if trials == 0:
         return math.nan, math.nan
+    from statsmodels.stats.proportion import proportion_confint
+
     low, high = proportion_confint(successes, trials, alpha=1.0 - confidence, method="beta")
     return float(low), float(high)
 
@@ -185,6 +188,8 @@ def _mcnemar_critical(d: int, alpha: float) -> int:
     """The largest k with mcnemar_exact(k, d - k) < alpha (-1 if none): with d discordant pairs the
     exact test rejects for b <= k or b >= d - k (it is symmetric; its p-value rises with k up to
     d / 2)."""
+    from scipy import stats
+
     p = 2.0 * stats.binom.cdf(np.arange(d // 2 + 1), d, 0.5)
     return int(np.searchsorted(p, alpha, side="left")) - 1
 
@@ -198,6 +203,8 @@ def mcnemar_power(p_b: float, p_c: float, n: int, alpha: float = 0.05) -> float:
     if n <= 0 or share <= 0.0 or share > 1.0:
         return 0.0
     theta = p_b / share
+    from scipy import stats
+
     # D beyond its mean + 12 standard deviations (+ 12) carries under 1e-15 of the probability.
     last = min(n, math.ceil(n * share + 12.0 * math.sqrt(n * share * (1.0 - share)) + 12.0))
     d = np.arange(last + 1)

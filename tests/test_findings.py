@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.aggregate import aggregate, clustered_rate_ci, mean_ci, t_975, wilson_ci
+from analysis.aggregate import Z_95, aggregate, clustered_rate_ci, mean_ci, t_975, wilson_ci
 from analysis.io import write_summary
 from analysis.report import find_sweeps
 from scenarios.density.measures import declared
@@ -22,6 +22,14 @@ from scenarios.paper.report import tolerance
 from scenarios.report import report as write_findings
 
 pytestmark = pytest.mark.sumo  # runs real SUMO
+
+
+def test_the_normal_quantiles_are_scipys() -> None:
+    from scipy import stats
+
+    from analysis.paired import Z_80
+
+    assert float(stats.norm.ppf(0.975)) == Z_95 and float(stats.norm.ppf(0.8)) == Z_80
 
 
 def test_t_quantiles_and_mean_interval() -> None:

@@ -534,7 +534,9 @@ def test_report_md_escapes_names_and_descriptions(stored, tmp_path) -> None:
     out, _, _ = _copy(stored, tmp_path)
     manifest = json.loads((out / "manifest.json").read_text())
     manifest["sweep"] = "<script>alert(1)</script>"
-    manifest["description"] = "x <img src=x onerror=alert(1)> [y](javascript:alert(1)) (10-70 mph)\n# injected"
+    manifest["description"] = (
+        "x <img src=x onerror=alert(1)> [y](javascript:alert(1)) (10-70 mph)\n# injected"
+    )
     (out / "manifest.json").write_text(json.dumps(manifest))
     assert main(["report", str(out), "--quiet"]) == 0
     markdown = (out / "report.md").read_text()
