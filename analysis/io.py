@@ -128,6 +128,11 @@ def write_series(out_dir: Path, run_id: str, series: pd.DataFrame) -> Path:
     return path
 
 
+def sumo_log_path(out_dir: Path, run_id: str) -> Path:
+    """Where what SUMO wrote to its error log in a run lives (only if it wrote anything)."""
+    return out_dir / RUNS_DIR / f"{run_id}.sumo.log"
+
+
 def trajectories_path(out_dir: Path, run_id: str) -> Path:
     """Where a run's trajectories live."""
     return out_dir / RUNS_DIR / f"{run_id}.trajectories.parquet"

@@ -30,6 +30,23 @@ if TYPE_CHECKING:  # pragma: no cover - types only
     from v2v_controller.world import WorldSnapshot
 
 
+SUMO_LOG_COLUMNS: tuple[str, ...] = ("sumo_warnings", "sumo_dropped", "sumo_teleported")
+"""SumoLog.counts()'s keys, in the row's order."""
+
+
+def sumo_log_measures() -> tuple[Metric, ...]:
+    """The summary columns every family's row carries from SUMO's log (SumoLog.counts), before
+    its steps."""
+    from analysis.metrics import Metric
+
+    warnings, dropped, teleported = SUMO_LOG_COLUMNS
+    return (
+        Metric(warnings, "1", "none", "warnings and errors SUMO wrote (runs/<run_id>.sumo.log)"),
+        Metric(dropped, "1", "none", "of them, bodies SUMO did not insert, ignored or removed"),
+        Metric(teleported, "1", "none", "of them, bodies SUMO teleported"),
+    )
+
+
 @dataclass(frozen=True)
 class RunResult:
     """A finished run: its id, configuration, per-step series and summary row, and its trajectories
@@ -43,6 +60,9 @@ class RunResult:
     summary: dict[str, Any]
     loop_wall_s: float = math.nan
     trajectories: pd.DataFrame | None = None
+    sumo_log: str = ""
+    """What SUMO wrote to its error log (warnings and errors); a sweep keeps it as
+    runs/<run_id>.sumo.log."""
 
 
 class StepObserver(Protocol):

@@ -24,6 +24,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
 
+from scenarios.family import SUMO_LOG_COLUMNS
 from v2v_controller.validation import ConfigError
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 
@@ -50,6 +51,47 @@ _CONTEXT_VARS = (_VAR_POSITION, _VAR_ANGLE)
 
 class SumoError(RuntimeError):
     """SUMO refused or failed a run (bad input it rejects, an aborted simulation)."""
+
+
+_DROPPED = re.compile(
+    r"ignoring '|discard|could not be inserted|will not (be able to )?depart|has no valid route|"
+    r"removed|removing",
+    re.IGNORECASE,
+)
+_TELEPORTED = re.compile(r"teleporting", re.IGNORECASE)
+_TEARDOWN = re.compile(r"was removed though being controlled by TraCI")
+"""What libsumo says of the previous simulation's TraCI-moved persons when a process starts its
+next one: it lands in whichever run comes next in that worker, so it is no run's message (kept,
+the logs and counts would depend on how runs were scheduled)."""
+
+
+@dataclass(frozen=True)
+class SumoLog:
+    """What SUMO wrote to its error log over a session (its warnings and errors; the console stays
+    quiet), and the counts a run's summary carries: every warning; those saying SUMO dropped a body
+    (not inserted, ignored, discarded or removed: e.g. "Route file should be sorted by departure
+    time, ignoring 'x'!"); those saying it teleported one."""
+
+    text: str = ""
+
+    @classmethod
+    def of(cls, text: str) -> SumoLog:
+        """The log of SUMO's file, without the previous simulation's teardown messages."""
+        return cls("".join(line for line in text.splitlines(keepends=True) if not _TEARDOWN.search(line)))
+
+    @property
+    def lines(self) -> list[str]:
+        return [line for line in self.text.splitlines() if line.startswith(("Warning:", "Error:"))]
+
+    def counts(self) -> dict[str, int]:
+        """The summary's sumo_warnings, sumo_dropped and sumo_teleported."""
+        lines = self.lines
+        counts = (
+            len(lines),
+            sum(bool(_DROPPED.search(line)) for line in lines),
+            sum(bool(_TELEPORTED.search(line)) for line in lines),
+        )
+        return dict(zip(SUMO_LOG_COLUMNS, counts, strict=True))
 
 
 SUMO_SEED_MODULUS = 2**31
@@ -89,6 +131,8 @@ class SumoOptions:
             "--time-to-teleport", "-1",
             "--default.speeddev", "0",
             "--no-step-log", "true",
+            # Warnings go to the session's log (SumoSession adds --error-log), not to the console:
+            # --no-warnings silences only the console once an error log is set.
             "--no-warnings", "true",
             "--duration-log.disable", "true",
         ]  # fmt: skip
@@ -201,13 +245,15 @@ class SumoSession:
         self._watch_ids: frozenset[str] = frozenset()
         self._prune = False
         self._min_gaps: dict[str, float] = {}
+        self.log = SumoLog()
+        """What SUMO wrote to its error log, read when the session closes."""
 
     def __enter__(self) -> SumoSession:
         self._workdir = Path(tempfile.mkdtemp(prefix="v2v-sumo-"))
         routes = self._workdir / "scene.rou.xml"
         routes.write_text(self._routes_xml)
         command = ["sumo", "--net-file", str(self._net_path), "--route-files", str(routes)]
-        command += self._options.arguments()
+        command += [*self._options.arguments(), "--error-log", str(self._workdir / "sumo.log")]
         try:
             if self.backend == "libsumo":
                 self._sumo = _start_libsumo(command)
@@ -251,6 +297,9 @@ class SumoSession:
 
     def _cleanup(self) -> None:
         if self._workdir is not None:
+            # SUMO writes its log when it closes (it buffers until then), so it is read after.
+            with contextlib.suppress(OSError):
+                self.log = SumoLog.of((self._workdir / "sumo.log").read_text(errors="replace"))
             shutil.rmtree(self._workdir, ignore_errors=True)
             self._workdir = None
 

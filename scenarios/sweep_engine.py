@@ -31,7 +31,14 @@ from typing import Any, TextIO
 
 from loky import ProcessPoolExecutor
 
-from analysis.io import read_series, remove_stray_temporaries, write_series, write_trajectories
+from analysis.io import (
+    read_series,
+    remove_stray_temporaries,
+    sumo_log_path,
+    write_series,
+    write_text_atomic,
+    write_trajectories,
+)
 from analysis.store import (
     STATUS_OK,
     files_match,
@@ -162,6 +169,8 @@ def execute_run(
             family = family_of(config.run.scenario)
             result = family.run(config, cache_dir, **run_options)
             series_file = write_series(out_dir, result.run_id, result.series)
+            if result.sumo_log:
+                write_text_atomic(sumo_log_path(out_dir, result.run_id), result.sumo_log)
             if result.trajectories is not None:
                 trajectories_file = write_trajectories(out_dir, result.run_id, result.trajectories)
             row = _declared(family, result.summary)
@@ -173,6 +182,20 @@ def execute_run(
             out_dir, store_key, row, config.to_dict(), traceback_text, series_file, trajectories_file
         )
     return row
+
+
+def sumo_notice(row: dict[str, Any]) -> str | None:
+    """One line for a run in which SUMO dropped or teleported bodies (its log says which), else
+    None: such a run did not simulate what its configuration asked for."""
+    dropped, teleported = row.get("sumo_dropped"), row.get("sumo_teleported")
+    counts = [
+        f"{what} {int(n)} bod{'y' if n == 1 else 'ies'}"
+        for what, n in (("dropped", dropped), ("teleported", teleported))
+        if isinstance(n, int | float) and math.isfinite(n) and n > 0
+    ]
+    if not counts:
+        return None
+    return f"v2v-sim: run {row['run_id']}: SUMO {' and '.join(counts)} (runs/{row['run_id']}.sumo.log)"
 
 
 def default_jobs() -> int:

@@ -59,8 +59,8 @@ DENSITY_COLUMNS: tuple[str, ...] = (
     "messages_delivered", "messages_lost", "messages_out_of_range", "messages_too_old",
     "cbr_mean", "cbr_p95", "load_mean", "packet_bytes_mean", "pdr_50m", "pdr_100m", "pdr_200m",
     "latency_mean_ms", "latency_p95_ms",
-    "cam_packets", "cpm_packets", "cpm_objects_mean", "dcc_dropped", "dcc_interval_mean_s", "steps",
-    "end_time_s", "error",
+    "cam_packets", "cpm_packets", "cpm_objects_mean", "dcc_dropped", "dcc_interval_mean_s",
+    "sumo_warnings", "sumo_dropped", "sumo_teleported", "steps", "end_time_s", "error",
 )  # fmt: skip
 
 

@@ -9,6 +9,7 @@ Definitions: scenarios.density.metrics (module docstring) and docs/traffic-exper
 from __future__ import annotations
 
 from analysis.metrics import MeasureSet, Metric
+from scenarios.family import sumo_log_measures
 
 IDENTITY: tuple[str, ...] = (
     "run_id", "scenario", "speed_mph", "strategy", "latency_s", "latency_distribution",
@@ -122,6 +123,7 @@ CHANNEL: tuple[Metric, ...] = (
         "packets that never went on air: replaced at the DCC gate, or held there when their vehicle left",
     ),
     Metric("dcc_interval_mean_s", "s", "mean", "DCC's shortest interval (T_off), mean over vehicle samples"),
+    *sumo_log_measures(),
     Metric("steps", "1", "none", "simulation steps"),
     Metric("end_time_s", "s", "none", "simulated time at the end"),
 )

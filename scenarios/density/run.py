@@ -234,7 +234,7 @@ def run_density(
             until_s=density.duration_s,
             timer=timer,
         )
-    row = summary_row(config, plan, metrics, cosim.channel, ended.steps, ended.time_s)
+    row = summary_row(config, plan, metrics, cosim.channel, ended.steps, ended.time_s, sim.log.counts())
     events = pd.DataFrame(metrics.events(), columns=list(EVENT_COLUMNS))
     return RunResult(
         run_id=config.run_id(),
@@ -243,6 +243,7 @@ def run_density(
         summary=row,
         loop_wall_s=ended.wall_s,
         trajectories=recorder.frame() if recorder is not None else None,
+        sumo_log=sim.log.text,
     )
 
 

@@ -27,8 +27,10 @@ def summary_row(
     channel: Channel,
     steps: int,
     end_s: float,
+    sumo_counts: dict[str, Any],
 ) -> dict[str, Any]:
-    """The run's row: identity, then every declared measure in declaration order, then "error"."""
+    """The run's row: identity, then every declared measure in declaration order, then "error";
+    `sumo_counts`: SUMO's log counts (SumoLog.counts)."""
     from v2v_controller.its_g5_channel import link_values
 
     stats = channel.stats
@@ -43,6 +45,7 @@ def summary_row(
         "messages_out_of_range": stats.out_of_range,
         "messages_too_old": stats.too_old,
         **link_values(channel),
+        **sumo_counts,
         "steps": steps,
         "end_time_s": end_s,
         **measures.MEASURE_SET.computed(metrics),

@@ -6,6 +6,7 @@ does the summary table of docs/model.md. Definitions: summarise's docstring.
 from __future__ import annotations
 
 from analysis.metrics import MeasureSet, Metric
+from scenarios.family import sumo_log_measures
 
 IDENTITY: tuple[str, ...] = (
     "run_id", "speed_mph", "strategy", "latency_s", "latency_distribution", "loss_probability", "seed",
@@ -65,6 +66,7 @@ MEASURES: tuple[Metric, ...] = (
     Metric("messages_delivered", "1", "count", "delivered"),
     Metric("messages_lost", "1", "count", "lost"),
     Metric("messages_too_old", "1", "count", "delivered older than v2v.max_age_s (never used)"),
+    *sumo_log_measures(),
     Metric("steps", "1", "none", "simulation steps"),
     Metric("end_time_s", "s", "none", "simulated time at the end"),
 )

@@ -251,7 +251,13 @@ def run_paper_scene(
     scene = config.scene
     length_m, width_m = hooks.av_size_m
     series = _series(hooks.rows, length_m, width_m, (scene.ped_length_m, scene.ped_width_m))
-    summary = summarise(series, config=config, timeline=timeline, channel_stats=cosim.channel.stats)
+    summary = summarise(
+        series,
+        config=config,
+        timeline=timeline,
+        channel_stats=cosim.channel.stats,
+        sumo_counts=sim.log.counts(),
+    )
     return RunResult(
         run_id=config.run_id(),
         config=config,
@@ -259,6 +265,7 @@ def run_paper_scene(
         summary=summary,
         loop_wall_s=ended.wall_s,
         trajectories=recorder.frame() if recorder is not None else None,
+        sumo_log=sim.log.text,
     )
 
 

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
-from scenarios.family import identity
+from scenarios.family import SUMO_LOG_COLUMNS, identity
 from scenarios.paper.measures import MEASURE_SET
 from scenarios.recheck import same
 from v2v_controller.collision import MOVING_MPS
@@ -31,8 +31,10 @@ def summarise(
     config: Any,
     timeline: Any,
     channel_stats: Any,
+    sumo_counts: dict[str, Any],
 ) -> dict[str, Any]:
-    """One summary row (the columns of scenarios.paper.measures.MEASURE_SET) for a finished run.
+    """One summary row (the columns of scenarios.paper.measures.MEASURE_SET) for a finished run;
+    `sumo_counts`: SUMO's log counts (SumoLog.counts), which no series holds.
 
     - detected_time_s / first_ttc_s: the first step at which the AV has pedestrian information that
       gives a valid TTC (< 10000 s), and that TTC: the paper's "detected time" and "TTC" of Table 2.
@@ -96,6 +98,7 @@ def summarise(
         "messages_delivered": channel_stats.delivered,
         "messages_lost": channel_stats.lost,
         "messages_too_old": channel_stats.too_old,
+        **{name: sumo_counts.get(name) for name in SUMO_LOG_COLUMNS},
         "steps": len(series),
         "end_time_s": float(series["t_s"].iloc[-1]),
         **MEASURE_SET.computed(series),
@@ -105,7 +108,7 @@ def summarise(
 
 def recheck_row(config: RunConfig, series: pd.DataFrame, row: dict[str, Any]) -> list[str]:
     """The columns of a paper run's row that its series (and configuration) do not give again. The
-    channel's counts are not in the series: they are taken from the row."""
+    channel's and SUMO's log counts are not in the series: they are taken from the row."""
     from scenarios.paper.timeline import paper_timeline
     from sumo_net import build_network, read_geometry
 
@@ -116,5 +119,6 @@ def recheck_row(config: RunConfig, series: pd.DataFrame, row: dict[str, Any]) ->
         lost=row.get("messages_lost"),
         too_old=row.get("messages_too_old"),
     )
-    again = summarise(series, config=config, timeline=timeline, channel_stats=stats)
+    sumo = {name: row.get(name) for name in SUMO_LOG_COLUMNS}
+    again = summarise(series, config=config, timeline=timeline, channel_stats=stats, sumo_counts=sumo)
     return [name for name, value in again.items() if not same(value, row.get(name))]
