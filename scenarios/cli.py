@@ -21,6 +21,8 @@ from v2v_controller.strategy import STRATEGIES
 from v2v_controller.validation import SEED_MAX, ConfigError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+NOTICES_SHOWN = 10
+"""A sweep names at most this many runs in which SUMO dropped or teleported bodies, then counts them."""
 EXIT_SIGINT, EXIT_SIGTERM = 128 + signal.SIGINT, 128 + signal.SIGTERM  # 130, 143: the shells' codes
 
 
@@ -52,9 +54,30 @@ class _Parser(argparse.ArgumentParser):
         kwargs.setdefault("formatter_class", _Formatter)
         super().__init__(*args, **kwargs)
 
+    def parse_known_args(self, args: Any = None, namespace: Any = None) -> Any:
+        self._given = list(sys.argv[1:] if args is None else args)
+        return super().parse_known_args(args, namespace)
+
     def error(self, message: str) -> NoReturn:
-        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        # argparse names a missing required option before an unknown one: a mistyped option
+        # (--stratgy) would read as "--strategy required". Name the mistyped one first.
+        typo = self._mistyped() if message.startswith("the following arguments are required") else None
+        print(f"{self.prog}: error: {typo or message}", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)
+
+    def _mistyped(self) -> str | None:
+        """'unrecognized argument --x' (with the nearest option, if one is close) for the first
+        option given that this parser does not know."""
+        import difflib
+
+        known = [o for o in self._option_string_actions if o.startswith("--")]
+        for token in getattr(self, "_given", []):
+            name = token.split("=", 1)[0]
+            if not name.startswith("--") or any(o.startswith(name) for o in known):
+                continue
+            near = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+            return f"unrecognized argument {name}" + (f"; did you mean {near[0]}?" if near else "")
+        return None
 
 
 def _shipped_sweeps_text() -> str:
@@ -411,7 +434,7 @@ def _run(args: argparse.Namespace) -> int:
     from analysis.io import check_out_dir, write_manifest, write_summary
     from scenarios.api import check
     from scenarios.families import family_of
-    from scenarios.sweep_engine import execute_run
+    from scenarios.sweep_engine import execute_run, sumo_notice
 
     config = _config_from(args)
     # Validate the scene and the folder before starting SUMO, so a bad combination is a usage error.
@@ -443,6 +466,9 @@ def _run(args: argparse.Namespace) -> int:
     if row.get("error"):
         print(f"v2v-sim: run {row['run_id']} failed: {row['error']}", file=sys.stderr)
         return EXIT_FAILED
+    notice = sumo_notice(row)
+    if notice:
+        print(notice, file=sys.stderr)
     if not args.quiet:
         print(f"{family_of(config.run.scenario).run_line(row)} ({time.perf_counter() - started:.1f} s)")
         print(f"wrote {args.out}")
@@ -544,7 +570,7 @@ def _dry_run(spec: Any) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from scenarios.api import sweep
     from scenarios.config import read_toml
-    from scenarios.sweep_engine import SweepProgress
+    from scenarios.sweep_engine import SweepProgress, sumo_notice
     from scenarios.sweep_spec import MAX_RUNS, resolve_sweep
 
     spec = resolve_sweep(args.name)
@@ -588,6 +614,15 @@ def _sweep(args: argparse.Namespace) -> int:
         )
         for path in result.paths:
             print(f"wrote {path}")
+    notices = [n for row in result.summary.to_dict("records") if (n := sumo_notice(row))]
+    for notice in notices[:NOTICES_SHOWN]:
+        print(notice, file=sys.stderr)
+    if len(notices) > NOTICES_SHOWN:
+        print(
+            f"v2v-sim: SUMO dropped or teleported bodies in {len(notices)} runs in all (summary.csv:"
+            " sumo_dropped, sumo_teleported)",
+            file=sys.stderr,
+        )
     for row in failed:
         print(f"v2v-sim: run {row['run_id']} failed: {row['error']}", file=sys.stderr)
     if failed:

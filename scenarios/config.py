@@ -38,6 +38,7 @@ from v2v_controller.validation import (
     require_int,
     require_non_negative,
     require_positive,
+    unknown,
 )
 
 MPH_TO_MPS = units.MPH_TO_MPS  # re-exported: scenarios.config.MPH_TO_MPS
@@ -329,9 +330,7 @@ def _typed(value: Any, annotation: Any, field: str) -> Any:
         names = {f.name for f in dataclasses.fields(annotation) if f.init}
         for key in value:
             if key not in names:
-                raise ConfigError(
-                    f"{field}.{key}", value[key], "unknown key; expected one of " + ", ".join(sorted(names))
-                )
+                raise ConfigError(f"{field}.{key}", value[key], unknown("key", key, names))
         try:
             return annotation(
                 **{key: _typed(v, hints.get(key), f"{field}.{key}") for key, v in value.items()}
@@ -348,7 +347,7 @@ def apply_overrides(base: RunConfig, data: dict[str, Any], source: str = "config
     updates: dict[str, Any] = {}
     for table, values in data.items():
         if table not in TABLES:
-            raise ConfigError(table, values, "unknown table; expected one of " + ", ".join(TABLES))
+            raise ConfigError(table, values, unknown("table", table, TABLES))
         if not isinstance(values, dict):
             raise ConfigError(table, values, "must be a table")
         cls = TABLES[table]
@@ -358,7 +357,7 @@ def apply_overrides(base: RunConfig, data: dict[str, Any], source: str = "config
         changes = {}
         for key, value in values.items():
             if key not in names:
-                raise ConfigError(f"{table}.{key}", value, "unknown key")
+                raise ConfigError(f"{table}.{key}", value, unknown("key", key, names))
             changes[key] = _typed(value, hints.get(key), f"{table}.{key}")
         updates[table] = dataclasses.replace(current, **changes)
     return dataclasses.replace(base, **updates)

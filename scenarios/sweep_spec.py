@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from scenarios.config import TABLES, RunConfig, apply_overrides, read_toml
-from v2v_controller.validation import ConfigError
+from v2v_controller.validation import ConfigError, unknown
 
 _TOP_KEYS = {"name", "description", "replications", "base", "grid"}
 
@@ -173,12 +173,10 @@ def replication_seed(seed: int, replication: int) -> int:
 
 def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
     """A SweepSpec from parsed TOML; ConfigError (naming the key) for anything malformed."""
-    unknown = set(data) - _TOP_KEYS
-    if unknown:
-        key = sorted(unknown)[0]
-        raise ConfigError(
-            key, data[key], f"unknown key in {source}; expected " + ", ".join(sorted(_TOP_KEYS))
-        )
+    strange = set(data) - _TOP_KEYS
+    if strange:
+        key = sorted(strange)[0]
+        raise ConfigError(key, data[key], unknown(f"key in {source}", key, _TOP_KEYS))
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
         shown = name[:80] + "..." if isinstance(name, str) and len(name) > 80 else name
@@ -203,7 +201,7 @@ def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
             grid += _linked(fields, base, source)
             continue
         if table not in TABLES:
-            raise ConfigError(f"grid.{table}", fields, "unknown table; expected one of " + ", ".join(TABLES))
+            raise ConfigError(f"grid.{table}", fields, unknown("table", table, TABLES))
         if not isinstance(fields, dict):
             raise ConfigError(f"grid.{table}", fields, "must be a table of lists")
         for field, values in fields.items():

@@ -223,3 +223,37 @@ def test_size_plans_from_a_pilot_and_refuses_bad_input(tmp_path, capsys) -> None
     assert main(["size", str(folder), "--width-pp", "0"]) == 2
     err = capsys.readouterr().err
     assert "--width-pp" in err and "Traceback" not in err
+    # A paper sweep (two strategies on shared seeds, but no paired event tables) is refused in one
+    # line, not with a KeyError.
+    from test_findings import _paper_sweep
+
+    _paper_sweep(tmp_path / "paper")
+    assert main(["size", str(tmp_path / "paper")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is a paper sweep" in err[0]
+
+
+def test_a_mistyped_option_or_key_is_named_with_the_nearest_name(tmp_path, capsys) -> None:
+    """A typo is named as the typo (not as the option it missed), with the nearest known name."""
+    assert main(["run", "--stratgy", "v2v", "--speed-mph", "30", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["v2v-sim run: error: unrecognized argument --stratgy; did you mean --strategy?"]
+    config = tmp_path / "c.toml"
+    config.write_text("[scene]\nav_speed_mhp = 30\n")
+    args = [
+        "run",
+        "--config",
+        str(config),
+        "--speed-mph",
+        "30",
+        "--strategy",
+        "v2v",
+        "--out",
+        str(tmp_path / "o"),
+    ]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "scene.av_speed_mhp" in err[0] and "did you mean 'av_speed_mph'?" in err[0]
+    config.write_text("[secne]\nav_speed_mph = 30\n")
+    assert main(args) == 2
+    assert "unknown table; did you mean 'scene'?" in capsys.readouterr().err

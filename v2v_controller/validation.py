@@ -81,6 +81,18 @@ def require_int(field: str, value: Any, minimum: int, maximum: int | None = None
     return value
 
 
+def unknown(what: str, name: str, choices: Iterable[str]) -> str:
+    """The reason for an unknown key or table: the nearest name if one is close (difflib), else
+    every name there is."""
+    import difflib
+
+    names = sorted(choices)
+    near = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+    if near:
+        return f"unknown {what}; did you mean {near[0]!r}?"
+    return f"unknown {what}; expected one of " + ", ".join(names)
+
+
 def require_choice(field: str, value: Any, choices: Iterable[str]) -> str:
     """One of `choices` (a string)."""
     options = tuple(choices)

@@ -72,6 +72,10 @@ def plan_sizes(folder: Path, width: float = TARGET_WIDTH) -> list[SizeRow]:
     if not sweeps:
         raise ValueError(f"{folder} holds no sweep (summary.csv)")
     sweep = sweeps[0]
+    if sweep.scenario != "density":
+        raise ValueError(
+            f"is a {sweep.scenario} sweep: `size` plans density sweeps (their runs' paired event tables)"
+        )
     ok = finished_runs(sweep.summary)
     rows = []
     for c in COMPARISONS:
