@@ -128,6 +128,54 @@ def write_series(out_dir: Path, run_id: str, series: pd.DataFrame) -> Path:
     return path
 
 
+SERIES_FILE = "series.parquet"
+"""Every run's series in one file, with its run_id (a published folder's run-level data)."""
+
+
+def write_all_series(out_dir: Path, run_ids: Iterable[str]) -> Path:
+    """Write out_dir/series.parquet: the series of each of `run_ids` (from runs/, or from the
+    series.parquet there already: a published folder has no runs/), each row with its run_id
+    first, atomically; compact enough to publish beside a report."""
+    frames = []
+    for run_id in run_ids:
+        frame = read_run_series(out_dir, run_id)
+        if frame is not None:
+            frame.insert(0, "run_id", run_id)
+            frames.append(frame)
+    table = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"run_id": []})
+    target = out_dir / SERIES_FILE
+    atomic_write(target, lambda tmp: table.to_parquet(tmp, index=False, compression="zstd"))
+    return target
+
+
+def read_run_series(out_dir: Path, run_id: str) -> pd.DataFrame | None:
+    """A run's series: runs/<run_id>.parquet, or else its rows of the folder's series.parquet (a
+    published folder ships that one file); None if neither has it."""
+    path = series_path(out_dir, run_id)
+    if path.is_file():
+        return pd.read_parquet(path)
+    table = _all_series(out_dir / SERIES_FILE)
+    if table is None:
+        return None
+    part = table[table["run_id"] == run_id]
+    return part.drop(columns="run_id").reset_index(drop=True) if len(part) else None
+
+
+_ALL_SERIES: dict[Path, tuple[float, pd.DataFrame]] = {}
+
+
+def _all_series(path: Path) -> pd.DataFrame | None:
+    """series.parquet, read once per file version (a report reads it for every run)."""
+    try:
+        stamp = path.stat().st_mtime
+    except OSError:
+        return None
+    cached = _ALL_SERIES.get(path)
+    if cached is None or cached[0] != stamp:
+        cached = _ALL_SERIES[path] = (stamp, pd.read_parquet(path))
+    return cached[1]
+
+
 def sumo_log_path(out_dir: Path, run_id: str) -> Path:
     """Where what SUMO wrote to its error log in a run lives (only if it wrote anything)."""
     return out_dir / RUNS_DIR / f"{run_id}.sumo.log"

@@ -726,3 +726,29 @@ def test_a_sweep_and_its_its_g5_twin_state_how_the_answer_changes(tmp_path) -> N
         " resolved; on its_g5 -5.56 points per paired unit (0 / 2 discordant of 36, exact McNemar"
         " p = 0.500), not resolved: resolved on the ideal link only."
     )
+
+
+def test_a_published_folder_recomputes_its_findings_from_series_parquet(tmp_path) -> None:
+    """The density family writes series.parquet (every finished run's event table, with its run_id)
+    beside the summary; a folder holding that file and no runs/ gives the same findings, and the
+    file holds each run's table as runs/ did."""
+    import shutil
+
+    from scenarios.families import FAMILIES
+
+    folder = _no_discordance_sweep(tmp_path)
+    write_findings(folder)
+    before = _headlines(folder)
+    assert any("bounded: the valid interval is at most 0.5 points wide" in h for h in before)
+    (written,) = FAMILIES["density"].figures(folder)
+    assert written == folder / "series.parquet"
+    table = pd.read_parquet(written)
+    assert len(table) == 40 * 100 and table["run_id"].nunique() == 40
+    one = table["run_id"].iloc[0]
+    pd.testing.assert_frame_equal(
+        table[table["run_id"] == one].drop(columns="run_id").reset_index(drop=True),
+        pd.read_parquet(folder / "runs" / f"{one}.parquet"),
+    )
+    shutil.rmtree(folder / "runs")
+    write_findings(folder)
+    assert _headlines(folder) == before

@@ -55,6 +55,14 @@ class DensityFamily(ScenarioFamily):
         check_speeds(config)
         require_insertable(config.density, config.scene.av_speed_mps)
 
+    def figures(self, out_dir: Path) -> list[Path]:
+        """series.parquet: every finished run's event table in one file (a few hundred kB for
+        hundreds of runs), so the folder's report can be recomputed from it, runs/ not needed."""
+        from analysis.io import read_summary, write_all_series
+        from analysis.report import finished_runs
+
+        return [write_all_series(out_dir, finished_runs(read_summary(out_dir))["run_id"])]
+
     def run(self, config: RunConfig, cache_dir: Path | None = None, **options: Any) -> RunResult:
         from scenarios.density.run import run_density
 

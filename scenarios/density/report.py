@@ -13,7 +13,7 @@ import pandas as pd
 
 from analysis import plots
 from analysis.aggregate import aggregate, clustered_rate_ci, mean_ci
-from analysis.io import series_path
+from analysis.io import read_run_series
 from analysis.paired import (
     Difference,
     count_pairs,
@@ -278,10 +278,10 @@ def run_tables(
         if known is not None and run_id in known:
             tables[run_id] = known[run_id]
             continue
-        path = series_path(sweep.folder, run_id)
-        if not path.is_file():
+        table = read_run_series(sweep.folder, run_id)
+        if table is None:
             return None
-        tables[run_id] = pd.read_parquet(path)
+        tables[run_id] = table
     return tables
 
 
