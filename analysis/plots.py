@@ -40,8 +40,14 @@ def _zoom(series: pd.DataFrame) -> pd.DataFrame:
 
 
 def figure7(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float, path: Path) -> Path:
-    """The paper's Figure 7: TTC over time for both strategies (top, whole run, 10000 s = no valid
-    TTC), and each strategy's TTC after its first detection (bottom, own scales).
+    """The paper's Figure 7 (figure7_figure), saved to `path`."""
+    return _save(figure7_figure(series_by_strategy, speed_mph), path)
+
+
+def figure7_figure(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float) -> Figure:
+    """The paper's Figure 7: TTC over time for both strategies (top, whole run; where a strategy has
+    no valid TTC its line has a gap and a tick under the axis, where the paper plots 10000 s, which
+    would flatten the rest), and each strategy's TTC after its first detection (bottom, own scales).
     """
     figure = Figure(figsize=(11, 7.5))
     grid = figure.add_gridspec(2, 2, height_ratios=[1.0, 1.0], hspace=0.35, wspace=0.25)
@@ -50,16 +56,23 @@ def figure7(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float, path:
         series = series_by_strategy.get(strategy)
         if series is None:
             continue
+        valid = series["ttc_s"] < NO_TTC_S
         top.plot(
             series["t_s"],
-            series["ttc_s"],
+            series["ttc_s"].where(valid),
             looks(strategy).line_style,
             color=looks(strategy).colour,
             label=looks(strategy).shown_as,
         )
+        none = series.loc[~valid, "t_s"]
+        top.plot(
+            none, np.zeros(len(none)), "|", color=looks(strategy).colour, markersize=4, alpha=0.4,
+            transform=top.get_xaxis_transform(), clip_on=False,
+        )  # fmt: skip
     top.set_xlabel("time (s)")
     top.set_ylabel("TTC (s)")
-    top.set_title(f"TTC over time at {speed_mph:g} mph (10000 s = no valid TTC)")
+    top.set_ylim(bottom=0.0)
+    top.set_title(f"TTC over time at {speed_mph:g} mph (ticks on the axis: no valid TTC)")
     top.legend(loc="lower left")
     for column, strategy in enumerate(("v2v", "no_v2v")):
         axis = figure.add_subplot(grid[1, column])
@@ -89,7 +102,7 @@ def figure7(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float, path:
         axis.set_xlabel("time (s)")
         axis.set_ylabel("TTC (s)")
         axis.set_title(f"{looks(strategy).shown_as}: after first detection")
-    return _save(figure, path)
+    return figure
 
 
 def speed_pressure(series_by_strategy: dict[str, pd.DataFrame], speed_mph: float, path: Path) -> Path:

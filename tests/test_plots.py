@@ -36,3 +36,21 @@ def test_a_rare_rate_is_drawn_on_its_own_scale(monkeypatch) -> None:
 
 def test_a_large_rate_keeps_the_whole_unit_scale(monkeypatch) -> None:
     assert _ylim(monkeypatch, _table([0.6, 0.4], [0.7, 0.5])) == pytest.approx((-0.03, 1.03))
+
+
+def test_figure7_plots_no_value_where_there_is_no_ttc() -> None:
+    """A strategy with no valid TTC (10000 s, NO_TTC_S) at most steps: its top line has gaps there,
+    so the valid TTCs (a few seconds) set the scale."""
+    import numpy as np
+
+    from v2v_controller.ttc import NO_TTC_S
+
+    t = np.arange(0.0, 10.0, 0.02)
+    ttc = np.where((t > 6.0) & (t < 8.0), 3.0 - 0.2 * (t - 6.0), NO_TTC_S)
+    series = pd.DataFrame({"t_s": t, "ttc_s": ttc, "contact": False})
+    figure = plots.figure7_figure({"v2v": series, "no_v2v": series}, 45.0)
+    top = figure.axes[0]
+    drawn = np.concatenate([np.asarray(line.get_ydata(), dtype=float) for line in top.lines])
+    assert np.nanmax(drawn) <= 3.0 and top.get_ylim()[1] < 10.0
+    line = np.asarray(top.lines[0].get_ydata(), dtype=float)
+    assert np.isnan(line[ttc >= NO_TTC_S]).all() and np.isfinite(line[ttc < NO_TTC_S]).all()
