@@ -276,7 +276,17 @@ def inside(root: Path, path: Path) -> Path:
 def package_versions() -> dict[str, str]:
     """Versions of Python and of every package that can change a result."""
     found = {"python": platform.python_version()}
-    for name in ("v2v-sim", "eclipse-sumo", "libsumo", "sumolib", "numpy", "pandas", "pyarrow", "matplotlib"):
+    for name in (
+        "v2v-sim",
+        "eclipse-sumo",
+        "sumo-data",
+        "libsumo",
+        "sumolib",
+        "numpy",
+        "pandas",
+        "pyarrow",
+        "matplotlib",
+    ):
         try:
             found[name] = version(name)
         except PackageNotFoundError:
