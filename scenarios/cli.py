@@ -401,6 +401,14 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
         "--frame-step", type=_int_at_least("--frame-step", 1), default=2, help="simulation steps per frame"
     )
     animate.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    fcd = commands.add_parser(
+        "fcd",
+        help="one saved run's trajectories as SUMO FCD XML (what sumo --fcd-output writes)",
+        epilog="example: v2v-sim fcd results/one 60mph_no_v2v_XXXXXXXX --out fcd.xml",
+    )
+    fcd.add_argument("dir", type=Path, help="an output folder of run or sweep")
+    fcd.add_argument("run_id", help="the run's id (summary.csv, column run_id); its trajectories are needed")
+    fcd.add_argument("-o", "--out", type=Path, help="output file (default: DIR/<run_id>.fcd.xml)")
     for listed in commands._choices_actions:  # each command's --help opens with its line in the list
         chosen = commands.choices[listed.dest]
         chosen.description = chosen.description or listed.help
@@ -763,6 +771,25 @@ def _animate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _fcd(args: argparse.Namespace) -> int:
+    from analysis.io import SAFE_TOKEN, trajectories_path, write_text_atomic
+    from scenarios.trajectories import fcd_xml
+
+    if not SAFE_TOKEN.fullmatch(args.run_id):
+        raise ConfigError("run_id", args.run_id, "a run id is letters, digits, '.', '_' and '-'")
+    source = trajectories_path(args.dir, args.run_id)
+    if not source.is_file():
+        raise ConfigError(
+            "run_id", args.run_id, f"has no trajectories in {args.dir} (run it with --trajectories)"
+        )
+    import pandas as pd
+
+    out = args.out if args.out is not None else args.dir / f"{args.run_id}.fcd.xml"
+    write_text_atomic(out, fcd_xml(pd.read_parquet(source)))
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `v2v-sim` console script; returns the exit code."""
     tokens = list(sys.argv[1:] if argv is None else argv)
@@ -776,7 +803,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_OK
     handlers = {
         "run": _run, "sweep": _sweep, "report": _report, "bench": _bench, "animate": _animate, "size": _size,
-        "config": _config_show, "export": _export, "channel": _channel,
+        "config": _config_show, "export": _export, "channel": _channel, "fcd": _fcd,
     }  # fmt: skip
     previous = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
     clear_stop()

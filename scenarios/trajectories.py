@@ -114,3 +114,39 @@ class TrajectoryRecorder:
         frame.insert(2, "kind", pd.Categorical(columns["kind"], categories=KINDS))
         frame.insert(3, "role", pd.Categorical(columns["role"], categories=ROLES))
         return frame[list(TRAJECTORY_COLUMNS)]
+
+
+def fcd_xml(trajectories: pd.DataFrame) -> str:
+    """The trajectories in SUMO's FCD format (`sumo --fcd-output`): one <timestep> per step, a
+    <vehicle> or <person> per body with x, y, angle, speed and type (its role). Positions go back to
+    SUMO's convention: a vehicle at its front bumper (the table holds footprint centres), a person
+    where SUMO puts it. sumolib's readers (sumolib.xml.parse_fast, traceExporter) read it."""
+    from xml.sax.saxutils import quoteattr
+
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<fcd-export>"]
+    frame = trajectories.sort_values(["t_s", "kind", "id"], kind="stable")
+    vehicle = (frame["kind"] == "vehicle").to_numpy()
+    heading = np.radians(frame["heading_deg"].to_numpy(dtype=float))
+    half = np.where(vehicle, frame["length_m"].to_numpy(dtype=float) / 2.0, 0.0)
+    x = frame["x_m"].to_numpy(dtype=float) + half * np.sin(heading)
+    y = frame["y_m"].to_numpy(dtype=float) + half * np.cos(heading)
+    rows = zip(
+        frame["t_s"].to_numpy(dtype=float), frame["kind"], frame["id"], frame["role"], x, y,
+        frame["heading_deg"].to_numpy(dtype=float), frame["speed_mps"].to_numpy(dtype=float), strict=True,
+    )  # fmt: skip
+    current: float | None = None
+    for t, kind, body, role, bx, by, angle, speed in rows:
+        if t != current:
+            if current is not None:
+                lines.append("    </timestep>")
+            lines.append(f'    <timestep time="{t:.2f}">')
+            current = t
+        tag = "vehicle" if kind == "vehicle" else "person"
+        lines.append(
+            f'        <{tag} id={quoteattr(str(body))} x="{bx:.2f}" y="{by:.2f}" angle="{angle:.2f}"'
+            f' type={quoteattr(str(role))} speed="{speed:.2f}"/>'
+        )
+    if current is not None:
+        lines.append("    </timestep>")
+    lines.append("</fcd-export>")
+    return "\n".join(lines) + "\n"
