@@ -27,6 +27,20 @@ def _headlines(root: Path) -> list[str]:
     return [line[2:] for line in block.splitlines() if line.startswith("- ")]
 
 
+def _paired_row(root: Path, a: str, b: str, cell: str = "all") -> dict[str, str]:
+    """A paired comparison's table row (its pooled one by default), read from report.md: the
+    numbers behind its one-sentence finding."""
+    text = (root / "report.md").read_text()
+    block = text.split(f"Paired comparison, `{a}` against `{b}`", 1)[1].split("\n\n", 2)[1]
+    lines = [line.strip("|").split(" | ") for line in block.splitlines() if line.startswith("|")]
+    header, rows = [h.strip() for h in lines[0]], [[c.strip() for c in r] for r in lines[2:]]
+    for row in rows:
+        named = dict(zip(header, row, strict=True))
+        if cell in row[: len(header) - 12] or (cell == "all" and len(header) == 12):
+            return named
+    raise AssertionError(f"no row {cell!r} in {block}")
+
+
 def _manifest(folder: Path, name: str, grid: dict, replications: int) -> None:
     manifest = {"sweep": name, "description": "planted", "replications": replications, "grid": grid}
     (folder / "manifest.json").write_text(json.dumps(manifest))
@@ -223,9 +237,16 @@ def test_density_strategies_are_compared_speed_by_speed(tmp_path) -> None:
     # sqrt(3.11^2 + 5.60^2) = -10.3.
     assert paired == (
         "Random traffic, AV-pedestrian collisions per encounter, paired on 8 runs matched by seed, `v2v` minus"
-        " `no_v2v`, all speeds pooled: the rates differ by -16.7 points [-16.7, -16.7] (bootstrap over the"
-        " matched runs, within each speed), [-24.3, -10.3] were the two independent; not decided: the"
+        " `no_v2v`, all speeds pooled: the rates differ by -16.7 points; not decided: the"
         " pairing by planned pedestrian and AV needs every matched run's event table."
+    )
+    row = _paired_row(folder, "v2v", "no_v2v")
+    assert (row["paired bootstrap 95 % (pp)"], row["independent 95 % (pp)"]) == (
+        "[-16.7, -16.7]",
+        "[-24.3, -10.3]",
+    )
+    assert (
+        row["discordant pairs"] == "n/a"
     )  # no run files: the encounters cannot pair, and the bootstrap alone does not decide (a reviewer
     # found one missing file turned 'not resolved' into 'resolved' by falling back to it)
 
@@ -274,19 +295,18 @@ def test_encounters_pair_by_planned_pedestrian_and_av_for_mcnemar(tmp_path) -> N
     # [0.0521, 0.5098]: [0.0007 - 0.5098, 0.3059 - 0.0521] = [-50.91, +25.38] points.
     # Sign flips over the runs: seeds 1-4 each -1, seed 5 +1 (seed 0 both collide): |sum| >= 3 in
     # 12 of the 32 patterns, 0.375 (each run holds one discordant pair, so McNemar's p again).
-    assert paired.endswith(
-        "; paired by planned pedestrian and AV (18 encounters), 1 collided only with `v2v` and 4 only with"
-        " `no_v2v`: a difference of -16.67 points per paired unit, [-27.50, +12.02] conditional on the discordant"
-        " pairs (exact McNemar p = 0.375); valid whatever the discordance, [-50.91, +25.38] (76.29 points wide;"
-        " Bonferroni over the two discordant shares' exact intervals); over the seeds, a sign-flip test"
-        " gives p = 0.375; not resolved: McNemar p >= 0.05;"
-        " not bounded: the valid interval is wider than 0.5 points; the smallest difference this"
-        " size detects (80 % power, 5 % two-sided) is 62.87 points."
-    )
-    assert paired.startswith(
+    assert paired == (
         "Random traffic, AV-pedestrian collisions per encounter, paired on 6 runs matched by seed, `v2v` minus"
-        " `no_v2v`, all speeds pooled: the rates differ by -16.7 points"
-    )  # (2 - 5) / 18
+        " `no_v2v`, all speeds pooled: 1 collided only with `v2v` and 4 only with `no_v2v` of 18 encounters"
+        " paired by planned pedestrian and AV, -16.67 points per paired unit (exact McNemar p = 0.375);"
+        " not resolved: McNemar p >= 0.05; not bounded: the valid interval is wider than 0.5 points."
+    )
+    row = _paired_row(folder, "v2v", "no_v2v")
+    assert row["rate difference (pp)"] == "-16.7"  # (2 - 5) / 18
+    assert row["discordant pairs"] == "1 / 4 of 18" and row["McNemar p"] == "0.375"
+    assert row["conditional exact 95 % (pp)"] == "[-27.50, +12.02]"
+    assert row["valid 95 % (pp)"] == "[-50.91, +25.38]"
+    assert row["seed sign-flip p"] == "0.375" and row["detectable (pp)"] == "62.87"
 
 
 def test_counts_never_get_negative_intervals(tmp_path) -> None:
@@ -510,18 +530,18 @@ def test_a_swept_traffic_key_gets_its_paired_comparison(tmp_path) -> None:
     )
     write_findings(folder)
     (paired,) = [h for h in _headlines(folder) if "paired on" in h]
-    assert paired.startswith(
+    assert paired == (
         "f: Random traffic, AV-pedestrian collisions per encounter, paired on 6 runs matched by seed, `v2v` minus"
-        " `no_v2v`, the whole sweep pooled: the rates differ by -11.1 points"
-    )  # (0 - 2) / 18
-    assert "(bootstrap over the matched runs, within each flow (veh/h/lane))" in paired
-    assert (
-        "paired by planned pedestrian and AV (18 encounters), 0 collided only with `v2v` and 2 only with"
-        " `no_v2v`: a difference of -11.11 points per paired unit, [-11.11, +7.60] conditional on the discordant"
-        " pairs (exact McNemar p = 0.500); valid whatever the discordance, [-38.09, +20.66] (58.75 points wide;"
-        " Bonferroni over the two discordant shares' exact intervals); over the seeds, a sign-flip test"
-        " gives p = 0.500; pooled over cells that share their seeds, only the seed-level test holds" in paired
+        " `no_v2v`, the whole sweep pooled: 0 collided only with `v2v` and 2 only with `no_v2v` of 18 encounters"
+        " paired by planned pedestrian and AV, -11.11 points per paired unit (exact McNemar p = 0.500);"
+        " not resolved by the seeds' sign-flip test (the cells share their seeds)."
     )
+    text = (folder / "report.md").read_text()
+    assert "runs matched by seed, per flow (veh/h/lane)." in text  # the bootstrap resamples within each
+    row = _paired_row(folder, "v2v", "no_v2v")
+    assert row["rate difference (pp)"] == "-11.1"  # (0 - 2) / 18
+    assert row["conditional exact 95 % (pp)"] == "[-11.11, +7.60]" and row["McNemar p"] == "0.500"
+    assert row["valid 95 % (pp)"] == "[-38.09, +20.66]" and row["seed sign-flip p"] == "0.500"
 
 
 def test_braking_episodes_pair_by_av_and_order_for_the_rear_end_question(tmp_path) -> None:
@@ -558,13 +578,14 @@ def test_braking_episodes_pair_by_av_and_order_for_the_rear_end_question(tmp_pat
     # Valid bounds (scipy's beta quantiles, apart): 2/8 at 97.5 % is [0.0221, 0.6942], 1/8 is
     # [0.0016, 0.5755]: [0.0221 - 0.5755, 0.6942 - 0.0016] = [-55.34, +69.26] points.
     assert (
-        "; paired by braking AV and its k-th braking episode (8 followed episodes), 2 had a rear-end conflict only"
-        " with `v2v` and 1 only with `v2v_full_brake`: a difference of +12.50 points"
+        ": 2 had a rear-end conflict only with `v2v` and 1 only with `v2v_full_brake` of 8 followed episodes"
+        " paired by braking AV and its k-th braking episode, +12.50 points per paired unit (exact McNemar"
+        " p = 1.000); not resolved: McNemar p >= 0.05; not bounded"
     ) in rear
-    assert "McNemar p = 1.000); valid whatever the discordance, [-55.34, +69.26]" in rear
-    assert "not resolved: McNemar p >= 0.05; not bounded" in rear
+    row = _paired_row(folder, "v2v", "v2v_full_brake")
+    assert row["valid 95 % (pp)"] == "[-55.34, +69.26]"
     # Over the runs: seeds 1, 2 each +1, seed 3 -1: an odd sum of three +-1, |sum| >= 1 always.
-    assert "a sign-flip test gives p = 1.000" in rear
+    assert row["seed sign-flip p"] == "1.000"
 
 
 def _no_discordance_sweep(tmp_path: Path) -> Path:
@@ -594,11 +615,11 @@ def test_a_difference_is_bounded_when_the_valid_interval_is_narrow(tmp_path) -> 
     folder = _no_discordance_sweep(tmp_path)
     write_findings(folder)
     (paired,) = [h for h in _headlines(folder) if "paired on" in h and "collisions" in h]
-    assert (
-        "(2000 encounters), none collided under one strategy only; valid whatever the discordance,"
-        " [-0.22, +0.22] (0.44 points wide; Bonferroni over the two discordant shares' exact intervals);"
-        " not resolved: no discordant pair; bounded: the valid interval is at most 0.5 points wide"
-    ) in paired
+    assert paired.endswith(
+        ": none of 2000 encounters paired by planned pedestrian and AV collided under one strategy only;"
+        " not resolved: no discordant pair; bounded: the valid interval is at most 0.5 points wide."
+    )
+    assert _paired_row(folder, "v2v", "no_v2v")["valid 95 % (pp)"] == "[-0.22, +0.22]"
 
 
 def test_a_pilot_sizes_the_replications(tmp_path) -> None:
@@ -625,8 +646,8 @@ def test_cells_that_share_seeds_are_not_counted_twice(tmp_path) -> None:
     (paired,) = [h for h in _headlines(folder) if "paired on" in h]
     assert "0 collided only with `v2v` and 8 only with `no_v2v`" in paired
     assert "(exact McNemar p = 0.008)" in paired
-    assert "over the seeds, a sign-flip test gives p = 0.125" in paired
-    assert paired.split("; the smallest")[0].endswith("as independent): not resolved")
+    assert paired.endswith("; not resolved by the seeds' sign-flip test (the cells share their seeds).")
+    assert _paired_row(folder, "v2v", "no_v2v")["seed sign-flip p"] == "0.125"
 
 
 def test_a_sweep_on_its_g5_states_its_channel_load_pdr_and_dcc(tmp_path) -> None:

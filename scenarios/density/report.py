@@ -504,52 +504,39 @@ def _paired_comparisons(
                 )
             continue
         group_cols, rows, pooled = _paired_cells(sweep, c, matched, groups, events)
-        paired, independent, pairs, exact, bounds, detectable = pooled
+        paired, independent, pairs, exact, bounds, _ = pooled
         if independent is None:  # no trials on one side: nothing to compare
             blocks.append(
                 Para(f"No paired comparison of `{c.a}` and `{c.b}` on {c.trials}: none in one of them.")
             )
             continue
-        text = (
-            f"{c.what}, paired on {len(matched)} runs matched by seed, `{c.a}` minus `{c.b}`,"
-            f" {'all speeds pooled' if group_cols in (['speed_mph'], []) else 'the whole sweep pooled'}:"
-            f" the rates differ by {_pp(paired.difference)} points {_span(paired)} (bootstrap over the matched runs,"
-            f" within each {_group_text(group_cols)})"
-        )
-        text += f", {_span(independent)} were the two independent"
+        # One finding per sentence: the paired answer and its verdict. Every interval, the seeds'
+        # test and the detectable difference are in the table below it (its "all" row).
+        scope = "all speeds pooled" if group_cols in (["speed_mph"], []) else "the whole sweep pooled"
+        text = f"{c.what}, paired on {len(matched)} runs matched by seed, `{c.a}` minus `{c.b}`, {scope}: "
         if pairs is not None and bounds is not None:
             assert c.pairs is not None
             p_value = mcnemar_exact(pairs.b, pairs.c)
             if exact is None:
-                text += f"; paired by {c.pairs.unit} ({pairs.n} {c.trials_noun}), none {c.verb} under one strategy only"
+                text += f"none of {pairs.n} {c.trials_noun} paired by {c.pairs.unit} {c.verb} under one strategy only"
             else:
                 text += (
-                    f"; paired by {c.pairs.unit} ({pairs.n} {c.trials_noun}), {pairs.b} {c.verb} only with"
-                    f" `{c.a}` and {pairs.c} only with `{c.b}`: a difference of {_pp(exact.difference, 2)} points"
-                    f" per paired unit, {_span(exact, 2)} conditional on the discordant pairs (exact McNemar p"
-                    f" {_p_text(p_value, '= ')})"
+                    f"{pairs.b} {c.verb} only with `{c.a}` and {pairs.c} only with `{c.b}` of {pairs.n}"
+                    f" {c.trials_noun} paired by {c.pairs.unit}, {_pp(exact.difference, 2)} points per paired"
+                    f" unit (exact McNemar p {_p_text(p_value, '= ')})"
                 )
             width = bounds.high - bounds.low
-            text += (
-                f"; valid whatever the discordance, {_span(bounds, 2)} ({100.0 * width:.2f} points wide;"
-                " Bonferroni over the two discordant shares' exact intervals)"
-            )
-            # The test decides (the conditional interval excludes 0 exactly when p < 0.05, but it is
-            # no 95 % interval of the difference: it ignores that the discordant count varies).
-            flip = _flip_p(pairs, matched["seed"])
             resolved = is_resolved(pairs, exact, matched["seed"])
-            if exact is not None:
-                text += f"; over the seeds, a sign-flip test gives p {_p_text(flip, '= ')}"
             if matched["seed"].duplicated().any():
                 # Pooled over grid cells that share their seeds (and so their traffic): McNemar's test
                 # and the valid interval count the cells' units as independent, which they are not.
                 text += (
-                    "; pooled over cells that share their seeds, only the seed-level test holds (McNemar's p and"
-                    " the valid interval count the cells' alike units as independent):"
-                    + (" resolved" if resolved else " not resolved")
+                    "; resolved by the seeds' sign-flip test (the cells share their seeds)"
+                    if resolved
+                    else "; not resolved by the seeds' sign-flip test (the cells share their seeds)"
                 )
             elif resolved:
-                text += f"; resolved: both p < {ALPHA:g}"
+                text += f"; resolved: McNemar's and the seeds' p < {ALPHA:g}"
             else:
                 if exact is None:
                     text += "; not resolved: no discordant pair"
@@ -565,14 +552,16 @@ def _paired_comparisons(
         elif c.pairs:
             # The runs' outcomes pair up, but not here: the bootstrap over runs alone cannot decide
             # (the two rates have different denominators).
-            text += f"; not decided: the pairing by {c.pairs.unit} needs every matched run's event table"
+            text += f"the rates differ by {_pp(paired.difference)} points; not decided: the pairing by {c.pairs.unit} needs every matched run's event table"
             if c.pairs is EPISODE_PAIRS:
                 text += " with its episodes' conflict flags (written since issue 15)"
         else:
             resolved = paired.low > 0.0 or paired.high < 0.0
-            text += f"; {'resolved' if resolved else 'not resolved'}: the paired interval {'excludes' if resolved else 'contains'} 0"
-        if math.isfinite(detectable):
-            text += f"; the smallest difference this size detects (80 % power, 5 % two-sided) is {100.0 * detectable:.2f} points"
+            text += (
+                f"the rates differ by {_pp(paired.difference)} points {_span(paired)} (bootstrap over the matched"
+                f" runs); {'resolved' if resolved else 'not resolved'}: the paired interval"
+                f" {'excludes' if resolved else 'contains'} 0"
+            )
         headlines.append(text + ".")
         blocks += [
             Para(f"Paired comparison, `{c.a}` against `{c.b}` ({md_unescape(c.what)}): runs matched by seed, per {_group_text(group_cols)}."),
