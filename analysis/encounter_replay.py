@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +39,8 @@ from analysis.animation import (
 from analysis.io import MANIFEST_FILE, atomic_write, read_series, series_path, trajectories_path
 from sumo_net import build_network, read_geometry
 from sumo_net.geometry import RoadGeometry
+from v2v_controller.controller import TTCConfig
+from v2v_controller.ttc import NO_TTC_S, time_to_collision_many
 from v2v_controller.validation import ConfigError
 
 LEAD_IN_S, TAIL_S = 3.0, 2.0
@@ -65,6 +67,46 @@ class Encounter:
     trajectories: pd.DataFrame
     geometry: RoadGeometry
     strategy: str
+    ttc: TTCConfig = field(default_factory=TTCConfig)
+    """The run's TTC spheres and rule, for the strip's TTC from the true trajectories."""
+
+
+def true_ttc(encounter: Encounter, times: np.ndarray) -> np.ndarray:
+    """The sphere TTC (eq. 1-15, the run's radii and rule) between the encounter's AV and pedestrian at
+    each of `times`, from their true positions and velocities in the trajectories (footprint centres;
+    speed along heading); NO_TTC_S where there is none or either is absent. What the AV's own
+    estimate converges to: its sensor and V2V see the same bodies with latency and noise."""
+    av_id, ped_id = encounter.encounter_id.split(":", 1)
+    frame = encounter.trajectories.set_index(["id", "t_s"])
+
+    def kinematics(body: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        rows = frame.loc[body].reindex(times) if body in frame.index.get_level_values(0) else None
+        if rows is None:
+            nan = np.full((len(times), 2), np.nan)
+            return nan, nan, np.full(len(times), np.nan)
+        heading = np.radians(rows["heading_deg"].to_numpy(dtype=float))
+        speed = rows["speed_mps"].to_numpy(dtype=float)
+        xy = rows[["x_m", "y_m"]].to_numpy(dtype=float)
+        return (
+            xy,
+            np.column_stack([speed * np.sin(heading), speed * np.cos(heading)]),
+            rows["length_m"].to_numpy(dtype=float),
+        )
+
+    av_xy, av_v, av_length = kinematics(av_id)
+    ped_xy, ped_v, _ = kinematics(ped_id)
+    radius = np.array([encounter.ttc.av_radius_for(length) for length in av_length])
+    ttc = time_to_collision_many(
+        av_xy,
+        av_v,
+        ped_xy,
+        ped_v,
+        np.nan_to_num(radius, nan=1.0),
+        encounter.ttc.ped_radius_m,
+        encounter.ttc.overlap,
+    )
+    present = np.isfinite(av_xy).all(axis=1) & np.isfinite(ped_xy).all(axis=1)
+    return np.where(present, ttc, NO_TTC_S)
 
 
 def encounter_ids(events: pd.DataFrame) -> list[str]:
@@ -127,7 +169,9 @@ def load_encounter(
     rows = events[events["kind"] == "encounter"]
     row = rows.iloc[known.index(encounter_id)]
     geometry = read_geometry(build_network(config.road, cache_dir))
-    return Encounter(run_id, encounter_id, row, pd.read_parquet(path), geometry, config.run.strategy)
+    return Encounter(
+        run_id, encounter_id, row, pd.read_parquet(path), geometry, config.run.strategy, config.ttc
+    )
 
 
 def default_window_s(encounter: Encounter) -> tuple[float, float]:
@@ -207,6 +251,43 @@ def _draw_road(axis: Any, geometry: RoadGeometry, x0: float, x1: float) -> tuple
     return low - 1.0, high + 1.0
 
 
+def _draw_legend(axis: Any, av_id: str, ped_id: str) -> None:
+    """Which colour is which role; the encounter's AV and pedestrian are outlined in black."""
+    from matplotlib.patches import Patch
+
+    axis.set_axis_off()
+    shown = (
+        ("av", "AV"), ("equipped", "V2V-equipped"), ("plain", "other vehicle"),
+        ("parked", "parked car"), ("pedestrian", "pedestrian"),
+    )  # fmt: skip
+    handles = [Patch(facecolor=ROLE_COLOURS[role], edgecolor="#555555", label=text) for role, text in shown]
+    handles.append(
+        Patch(facecolor="white", edgecolor="black", linewidth=1.8, label="this encounter's\nAV and pedestrian")
+    )
+    axis.legend(handles=handles, loc="upper left", fontsize=7, frameon=False, borderaxespad=0.0)
+
+
+def _draw_ttc_strip(axis: Any, encounter: Encounter, shown: np.ndarray) -> Any:
+    """The encounter's TTC over the window (true trajectories; gaps where there is none), the
+    collision's time if there was one, and a cursor at the frame's time (returned)."""
+    ttc_max = 10.0
+    ttc = true_ttc(encounter, shown)
+    axis.plot(
+        shown, np.where(ttc < NO_TTC_S, np.minimum(ttc, ttc_max), np.nan), color=AV_COLOUR, linewidth=1.2
+    )
+    collision = float(encounter.row["collision_s"])
+    if math.isfinite(collision):
+        axis.axvline(collision, color="red", linewidth=1, label="collision")
+        axis.legend(loc="upper right", fontsize=7)
+    axis.set_xlim(float(shown[0]), float(shown[-1]) if len(shown) > 1 else float(shown[0]) + 1.0)
+    axis.set_ylim(0.0, ttc_max * 1.05)
+    axis.set_xlabel("time (s)", fontsize=8)
+    axis.set_ylabel(f"TTC (s; to {ttc_max:g})", fontsize=8)
+    axis.set_title("sphere TTC of this AV and pedestrian from the true trajectories (gap: none)", fontsize=8)
+    axis.tick_params(labelsize=7)
+    return axis.axvline(float(shown[0]), color="black", linewidth=0.8)
+
+
 def animate_encounter(
     out_dir: Path,
     run_id: str,
@@ -249,10 +330,13 @@ def animate_encounter(
     )
     x0, x1 = centre_x - HALF_VIEW_M, centre_x + HALF_VIEW_M
 
-    size_in, rect = (12.0, 4.4), (0.03, 0.1, 0.94, 0.76)
+    size_in, rect = (12.0, 6.0), (0.03, 0.38, 0.80, 0.52)
     figure = Figure(figsize=size_in, dpi=dpi, facecolor="white")
     FigureCanvasAgg(figure)
     axis = figure.add_axes(rect)
+    _draw_legend(figure.add_axes((0.845, 0.38, 0.15, 0.52)), av_id, ped_id)
+    strip = figure.add_axes((0.06, 0.07, 0.77, 0.22))
+    cursor = _draw_ttc_strip(strip, encounter, shown)
     low, high = _draw_road(axis, encounter.geometry, x0, x1)
     # Equal scale: the y span the panel's shape gives to the x span, at least the road's width.
     half = max((x1 - x0) * rect[3] * size_in[1] / (rect[2] * size_in[0]), high - low) / 2
@@ -292,6 +376,7 @@ def animate_encounter(
             side = "" if x0 <= x <= x1 else f", {x - centre_x:+.0f} m from the crossing (off the view)"
             where = f"{float(av['speed_mps'].iloc[0]):5.2f} m/s{side}"
         label.set_text(f"t = {t:6.2f} s   AV {av_id}: {where}")
+        cursor.set_xdata([t, t])
 
     def render(tmp: Path) -> None:
         writer = PillowWriter(fps=fps)

@@ -110,3 +110,29 @@ def test_a_paper_run_has_no_encounters_to_choose(tmp_path, capsys) -> None:
     run_id = pd.read_csv(out / "summary.csv")["run_id"].iloc[0]
     assert main(["animate", str(out), run_id, "--encounter", "av:ped"]) == 2
     assert "paper run" in _one_error_line(capsys)
+
+
+def test_the_strips_ttc_is_the_closed_form_on_a_straight_approach() -> None:
+    """An AV (4.45 m long, centre at x = 10 t) driving east at 10 m/s at a pedestrian standing at
+    x = 50: the spheres (2.225 m and 1.524 m, the paper's) touch when 50 - 10 t = 3.749, so the TTC
+    at time t is (46.251 - 10 t) / 10; once the pedestrian is gone there is none."""
+    from analysis.encounter_replay import Encounter, true_ttc
+    from v2v_controller.ttc import NO_TTC_S
+
+    times = [0.0, 1.0, 2.0, 3.0]
+    rows = [
+        {"t_s": t, "id": "av", "kind": "vehicle", "role": "av", "x_m": 10.0 * t, "y_m": 0.0,
+         "heading_deg": 90.0, "speed_mps": 10.0, "accel_mps2": 0.0, "length_m": 4.45, "width_m": 1.8}
+        for t in times
+    ] + [
+        {"t_s": t, "id": "p", "kind": "person", "role": "pedestrian", "x_m": 50.0, "y_m": 0.0,
+         "heading_deg": 0.0, "speed_mps": 0.0, "accel_mps2": float("nan"), "length_m": 0.215,
+         "width_m": 0.478}
+        for t in times[:3]
+    ]  # fmt: skip
+    encounter = Encounter(
+        "r", "av:p", pd.Series({"collision_s": float("nan")}), pd.DataFrame(rows), None, "v2v"
+    )
+    ttc = true_ttc(encounter, __import__("numpy").array(times))
+    assert ttc[:3] == pytest.approx([(46.251 - 10.0 * t) / 10.0 for t in times[:3]], abs=1e-3)
+    assert ttc[3] == NO_TTC_S
