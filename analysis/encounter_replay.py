@@ -262,7 +262,9 @@ def _draw_legend(axis: Any, av_id: str, ped_id: str) -> None:
     )  # fmt: skip
     handles = [Patch(facecolor=ROLE_COLOURS[role], edgecolor="#555555", label=text) for role, text in shown]
     handles.append(
-        Patch(facecolor="white", edgecolor="black", linewidth=1.8, label="this encounter's\nAV and pedestrian")
+        Patch(
+            facecolor="white", edgecolor="black", linewidth=1.8, label="this encounter's\nAV and pedestrian"
+        )
     )
     axis.legend(handles=handles, loc="upper left", fontsize=7, frameon=False, borderaxespad=0.0)
 
