@@ -338,7 +338,11 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
         epilog="example: v2v-sim bench --json bench.json",
     )
     bench.add_argument("--json", type=Path, help="also write the measurements to this JSON file")
-    bench.add_argument("--quick", action="store_true", help="a few-second smoke check (numbers mean little)")
+    bench.add_argument(
+        "--quick",
+        action="store_true",
+        help="a smoke check of every measurement, each cut short: about a minute on 2 cores (numbers mean little)",
+    )
     bench.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
 
     channel = commands.add_parser(
