@@ -341,7 +341,8 @@ def _parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     bench.add_argument(
         "--quick",
         action="store_true",
-        help="a smoke check of every measurement, each cut short: about a minute on 2 cores (numbers mean little)",
+        help="a smoke check of every measurement, each cut short: about a minute on 2 cores"
+        " (numbers mean little)",
     )
     bench.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
 
