@@ -23,15 +23,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-
-from v2v_controller.strategy import ordered
-
-if TYPE_CHECKING:  # pragma: no cover - types only
-    from analysis.metrics import Metric
 
 Z_95 = 1.959963984540054
 """The standard normal's 97.5 % quantile (scipy.stats.norm.ppf(0.975); tests hold them equal).
@@ -123,40 +117,6 @@ def clustered_rate_ci(events: Sequence[float], trials: Sequence[float]) -> tuple
     effective = total_t / deff
     _, low, high = wilson_ci(p * effective, effective)
     return p, low, high, deff
-
-
-_KIND_ORDER = {"rate": 0, "mean": 1, "count": 2}
-
-
-def aggregate(summary: pd.DataFrame, by: Sequence[str], metrics: Sequence[Metric]) -> pd.DataFrame:
-    """One row per group of `by` (e.g. speed, strategy, latency): the runs (ok and failed), then
-    each declared measure's numbers (analysis.metrics: every pooled rate as `<rate>`, `_low`,
-    `_high` with its events and trials, then every mean and count as `<measure>_mean`, `_low`,
-    `_high`). Failed runs (a non-empty error) are left out of the numbers.
-    """
-    ok = summary[summary["error"].fillna("").astype(str) == ""]
-    shown = sorted(
-        (m for m in metrics if m.aggregation in _KIND_ORDER), key=lambda m: _KIND_ORDER[m.aggregation]
-    )
-    rows = []
-    for key, group in summary.groupby(list(by), sort=True, dropna=False):
-        key = key if isinstance(key, tuple) else (key,)
-        runs = ok.loc[ok.index.intersection(group.index)]
-        row: dict[str, Any] = dict(zip(by, key, strict=True))
-        row["runs"] = len(group)
-        row["failed"] = len(group) - len(runs)
-        for metric in shown:
-            row.update(metric.aggregate(runs))
-        rows.append(row)
-    table = pd.DataFrame(rows)
-    if "strategy" in by and not table.empty:  # strategies in the registry's order, not alphabetical
-        rank = {name: i for i, name in enumerate(ordered(set(table["strategy"].dropna())))}
-        table = table.sort_values(
-            list(by),
-            key=lambda column: column.map(rank) if column.name == "strategy" else column,
-            kind="mergesort",
-        ).reset_index(drop=True)
-    return table
 
 
 IDENTITY_COLUMNS = ("run_id", "seed")

@@ -1,7 +1,7 @@
 """Declared measures: a summary column's name, unit, meaning and how it aggregates over seeds.
 
 A family declares its measures once (scenarios.density.measures.MEASURES, for example); its
-summary columns, the aggregated table (analysis.aggregate.aggregate) and the documentation of the
+summary columns, the aggregated table (aggregate) and the documentation of the
 measures follow from the declarations, so no second list is kept in step by hand. How a measure
 aggregates is itself a registry (AGGREGATIONS): a mean with a Student-t interval, a count with a
 quasi-Poisson interval, a pooled rate with a (design-effect corrected) Wilson interval.
@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.aggregate import clustered_rate_ci, count_ci, mean_ci
+from v2v_controller.strategy import ordered
 
 
 class Aggregation(Protocol):
@@ -184,3 +185,37 @@ def with_table(text: str, family: str, metrics: Sequence[Metric]) -> str:
     head, rest = text.split(begin, 1)
     _, tail = rest.split(end, 1)
     return f"{head}{begin}\n{docs_table(metrics)}{end}{tail}"
+
+
+_KIND_ORDER = {"rate": 0, "mean": 1, "count": 2}
+
+
+def aggregate(summary: pd.DataFrame, by: Sequence[str], metrics: Sequence[Metric]) -> pd.DataFrame:
+    """One row per group of `by` (e.g. speed, strategy, latency): the runs (ok and failed), then
+    each declared measure's numbers (analysis.metrics: every pooled rate as `<rate>`, `_low`,
+    `_high` with its events and trials, then every mean and count as `<measure>_mean`, `_low`,
+    `_high`). Failed runs (a non-empty error) are left out of the numbers.
+    """
+    ok = summary[summary["error"].fillna("").astype(str) == ""]
+    shown = sorted(
+        (m for m in metrics if m.aggregation in _KIND_ORDER), key=lambda m: _KIND_ORDER[m.aggregation]
+    )
+    rows = []
+    for key, group in summary.groupby(list(by), sort=True, dropna=False):
+        key = key if isinstance(key, tuple) else (key,)
+        runs = ok.loc[ok.index.intersection(group.index)]
+        row: dict[str, Any] = dict(zip(by, key, strict=True))
+        row["runs"] = len(group)
+        row["failed"] = len(group) - len(runs)
+        for metric in shown:
+            row.update(metric.aggregate(runs))
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    if "strategy" in by and not table.empty:  # strategies in the registry's order, not alphabetical
+        rank = {name: i for i, name in enumerate(ordered(set(table["strategy"].dropna())))}
+        table = table.sort_values(
+            list(by),
+            key=lambda column: column.map(rank) if column.name == "strategy" else column,
+            kind="mergesort",
+        ).reset_index(drop=True)
+    return table

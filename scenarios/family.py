@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
+from scenarios.sumo_adapter import SUMO_LOG_COLUMNS
+
 if TYPE_CHECKING:  # pragma: no cover - types only
     import numpy as np
     import pandas as pd
@@ -28,10 +30,6 @@ if TYPE_CHECKING:  # pragma: no cover - types only
     from scenarios.sumo_adapter import SumoSession
     from v2v_controller.cosim import ControllerSetup, CoSimulation, StepOutcome
     from v2v_controller.world import WorldSnapshot
-
-
-SUMO_LOG_COLUMNS: tuple[str, ...] = ("sumo_warnings", "sumo_dropped", "sumo_teleported")
-"""SumoLog.counts()'s keys, in the row's order."""
 
 
 def sumo_log_measures() -> tuple[Metric, ...]:

@@ -24,7 +24,6 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
 
-from scenarios.family import SUMO_LOG_COLUMNS
 from v2v_controller.validation import ConfigError
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 
@@ -52,6 +51,9 @@ _CONTEXT_VARS = (_VAR_POSITION, _VAR_ANGLE)
 class SumoError(RuntimeError):
     """SUMO refused or failed a run (bad input it rejects, an aborted simulation)."""
 
+
+SUMO_LOG_COLUMNS: tuple[str, ...] = ("sumo_warnings", "sumo_dropped", "sumo_teleported")
+"""SumoLog.counts()'s keys, in the summary row's order (scenarios.family.sumo_log_measures)."""
 
 _DROPPED = re.compile(
     r"ignoring '|discard|could not be inserted|will not (be able to )?depart|has no valid route|"

@@ -4,7 +4,8 @@ v2v_controller (the pure core) imports nothing of ours but itself; sumo_net buil
 the core's validation and units, and imports nothing above it; analysis (aggregation, plots, reports)
 imports no scenario code; scenarios (families, runs, sweeps, CLI) may import all of them. Every
 import counts, including those inside functions (deferred only to keep start-up light); the cycle
-check is over module-level imports (a deferred import is how a registry may look back up).
+check is over module-level imports, those for type checking included (a deferred import is how a
+registry may look back up).
 """
 
 from __future__ import annotations
@@ -36,9 +37,9 @@ def _imports(path: Path, module_level_only: bool) -> set[str]:
     tree = ast.parse(path.read_text(), str(path))
     nodes = []
     if module_level_only:
-        for node in tree.body:  # top-level statements only, and not `if TYPE_CHECKING:`
-            if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-                continue
+        # Top-level statements only, `if TYPE_CHECKING:` included: a circle of type imports is a
+        # circle of concepts (analysis.aggregate and analysis.metrics were one).
+        for node in tree.body:
             nodes.extend(ast.walk(node) if not isinstance(node, ast.FunctionDef | ast.ClassDef) else ())
     else:
         nodes = list(ast.walk(tree))
@@ -93,3 +94,11 @@ def test_the_checker_sees_a_planted_wrong_import(tmp_path) -> None:
     planted.write_text("def f():\n    from scenarios.config import RunConfig\n")
     assert "scenarios.config" in _imports(planted, module_level_only=False)
     assert _imports(planted, module_level_only=True) == set()
+
+
+def test_the_cycle_check_counts_type_only_imports(tmp_path) -> None:
+    planted = tmp_path / "typed.py"
+    planted.write_text(
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from analysis.metrics import Metric\n"
+    )
+    assert "analysis.metrics" in _imports(planted, module_level_only=True)

@@ -14,8 +14,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.aggregate import Z_95, aggregate, clustered_rate_ci, mean_ci, t_975, wilson_ci
+from analysis.aggregate import Z_95, clustered_rate_ci, mean_ci, t_975, wilson_ci
 from analysis.io import write_summary
+from analysis.metrics import aggregate
 from analysis.report import find_sweeps
 from scenarios.density.measures import declared
 from scenarios.paper.report import tolerance

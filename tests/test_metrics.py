@@ -9,8 +9,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from analysis.aggregate import aggregate
-from analysis.metrics import Metric, columns, with_table
+from analysis.metrics import Metric, aggregate, columns, with_table
 from scenarios.density import measures
 
 ROOT = Path(__file__).resolve().parents[1]

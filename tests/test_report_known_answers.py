@@ -361,7 +361,7 @@ def test_figures_are_named_after_the_folder_never_a_files_name(tmp_path) -> None
 
 
 def test_shares_are_pooled_rates_and_non_negative_means_stay_non_negative() -> None:
-    from analysis.aggregate import aggregate
+    from analysis.metrics import aggregate
 
     # V2V first in 0 of 10 encounters in one run and 3 of 10 in the other: pooled 3/20, never below 0.
     summary = pd.DataFrame(

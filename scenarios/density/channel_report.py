@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import plots
-from analysis.aggregate import aggregate
+from analysis.metrics import aggregate
 from analysis.report import (
     NAMES,
     Block,

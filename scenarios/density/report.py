@@ -12,8 +12,9 @@ import numpy as np
 import pandas as pd
 
 from analysis import plots
-from analysis.aggregate import aggregate, clustered_rate_ci, mean_ci
+from analysis.aggregate import clustered_rate_ci, mean_ci
 from analysis.io import read_run_series
+from analysis.metrics import aggregate
 from analysis.paired import (
     Difference,
     count_pairs,

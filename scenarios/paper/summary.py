@@ -9,9 +9,10 @@ from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
-from scenarios.family import SUMO_LOG_COLUMNS, identity
+from scenarios.family import identity
 from scenarios.paper.measures import MEASURE_SET
 from scenarios.recheck import same
+from scenarios.sumo_adapter import SUMO_LOG_COLUMNS
 from v2v_controller.collision import MOVING_MPS
 from v2v_controller.controller import INFO_NONE
 from v2v_controller.ttc import NO_TTC_S
