@@ -53,6 +53,7 @@ def _python(args: list[str], stdin: str | None = None) -> subprocess.CompletedPr
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("style", ["script", "stdin", "-c", "dask-script"])
 def test_a_parallel_api_sweep_works_however_it_is_called(style, cli_summary, tmp_path) -> None:
     definition, expected = cli_summary
@@ -73,6 +74,7 @@ def test_a_parallel_api_sweep_works_however_it_is_called(style, cli_summary, tmp
     assert (out / "summary.csv").read_bytes() == expected
 
 
+@pytest.mark.slow
 def test_a_parallel_api_sweep_works_in_a_notebook(cli_summary, tmp_path) -> None:
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")

@@ -12,6 +12,7 @@ from scenarios.crowd import CrowdSpec, run_crowd
 pytestmark = pytest.mark.sumo  # runs real SUMO
 
 
+@pytest.mark.slow
 def test_bench_quick_writes_every_documented_field(tmp_path, capsys) -> None:
     out = tmp_path / "bench.json"
     assert main(["bench", "--quick", "--quiet", "--json", str(out)]) == 0

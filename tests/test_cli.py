@@ -92,6 +92,7 @@ def _sweep(out: Path, jobs: int) -> subprocess.CompletedProcess[str]:
     return subprocess.run(command, capture_output=True, text=True, check=False, timeout=300)
 
 
+@pytest.mark.slow
 def test_sweep_end_to_end_is_deterministic_and_rebuilds(tmp_path) -> None:
     first, second = tmp_path / "a", tmp_path / "b"
     result = _sweep(first, jobs=2)

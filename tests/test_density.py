@@ -340,6 +340,7 @@ def test_strategies_share_the_scene() -> None:
     assert a["avs_planned"] == b["avs_planned"]
 
 
+@pytest.mark.slow
 def test_sensor_realism_runs_seeded_in_traffic() -> None:
     # Noisy, unreliable sensors (issue 5's sensor realism) on the same scene: fewer reports, other
     # positions, and the same again with the same seed.
@@ -368,6 +369,7 @@ def test_a_failed_density_run_keeps_its_identity_columns() -> None:
     assert row["error"] == "RuntimeError: boom" and math.isnan(row["collisions"])
 
 
+@pytest.mark.slow
 def test_messages_do_not_depend_on_the_region_read_around_pedestrians() -> None:
     # Two crossings: vehicles that saw a pedestrian at one leave the region read around the
     # pedestrians and come back to it. Reading every vehicle (watch=False) must give the same run,

@@ -60,6 +60,7 @@ def _one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
     return lines[0]
 
 
+@pytest.mark.slow
 def test_an_encounter_replays_from_the_trajectories(density_out, tmp_path) -> None:
     out, run_id = density_out
     events = pd.read_parquet(out / "runs" / f"{run_id}.parquet")

@@ -21,6 +21,7 @@ strategy = ["v2v", "no_v2v"]
 """
 
 
+@pytest.mark.slow
 def test_jobs_1_jobs_2_and_dask_local_give_the_same_summary(tmp_path) -> None:
     pytest.importorskip("distributed")
     definition = tmp_path / "grid.toml"
@@ -38,6 +39,7 @@ def test_jobs_1_jobs_2_and_dask_local_give_the_same_summary(tmp_path) -> None:
     assert outputs["one"].count(b"\n") == 1 + 8
 
 
+@pytest.mark.slow
 def test_an_unreachable_scheduler_is_a_usage_error(tmp_path, capsys) -> None:
     pytest.importorskip("distributed")
     definition = tmp_path / "grid.toml"

@@ -149,6 +149,7 @@ def test_report_refuses_a_folder_without_sweeps(tmp_path: Path) -> None:
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1 and "dir" in done.stderr
 
 
+@pytest.mark.slow
 def test_density_sweep_through_the_cli_and_its_report(tmp_path: Path) -> None:
     definition = tmp_path / "tiny.toml"
     definition.write_text(

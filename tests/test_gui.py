@@ -84,6 +84,7 @@ def _config() -> RunConfig:
     return apply_overrides(RunConfig(), {"scene": {"av_speed_mph": 45.0}, "run": {"strategy": "v2v"}}, "test")
 
 
+@pytest.mark.slow
 def test_gui_run_gives_the_libsumo_results(display: str, tmp_path: Path) -> None:
     gui_out, plain_out = tmp_path / "gui", tmp_path / "plain"
     assert main([*RUN_ARGS, "--out", str(gui_out), "--gui", "--gui-delay-ms", "0"]) == 0
@@ -156,6 +157,7 @@ class _CheckingObserver:
             self.message_checks += 1
 
 
+@pytest.mark.slow
 def test_overlay_draws_what_the_av_knows(display: str, tmp_path: Path) -> None:
     config = _config()
     checker = _CheckingObserver(GuiOverlay(), tmp_path / "view.png")

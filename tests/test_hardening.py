@@ -402,6 +402,7 @@ def _alive(pid: int) -> bool:
     return "\nState:\tZ" not in status
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("signum", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_a_signal_ends_the_workers_and_keeps_whole_records(tmp_path, signum, code) -> None:
     out = tmp_path / "o"
@@ -431,6 +432,7 @@ def test_a_signal_ends_the_workers_and_keeps_whole_records(tmp_path, signum, cod
     assert main(["sweep", "paper", "--jobs", "2", "--quiet", "--out", str(out)]) == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_a_stop_whose_exception_was_lost_still_stops_the_sweep(tmp_path, jobs) -> None:
     # The handler's KeyboardInterrupt can be cleared by C code that checks for signals; the request
@@ -445,6 +447,7 @@ def test_a_stop_whose_exception_was_lost_still_stops_the_sweep(tmp_path, jobs) -
     assert len(run_many(_configs(), tmp_path / "o", jobs=jobs)) == 2  # resumed, nothing in the way
 
 
+@pytest.mark.slow
 def test_a_run_past_its_time_limit_is_recorded_as_failed(tmp_path) -> None:
     configs = _configs()
     for jobs in (1, 2):
@@ -458,6 +461,7 @@ def test_a_run_past_its_time_limit_is_recorded_as_failed(tmp_path) -> None:
         assert all(not row["error"] for row in rows)
 
 
+@pytest.mark.slow
 def test_a_stopped_worker_does_not_stall_the_sweep(tmp_path) -> None:
     out = tmp_path / "o"
     process = subprocess.Popen(

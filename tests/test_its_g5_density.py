@@ -44,6 +44,7 @@ def _json(row: dict) -> str:
     return json.dumps(row, sort_keys=True, default=str)
 
 
+@pytest.mark.slow
 def test_the_summary_shows_the_radio_layer(loaded) -> None:
     row = loaded.summary
     assert row["error"] == "" and row["v2v_model"] == "its_g5"
@@ -61,6 +62,7 @@ def test_the_summary_shows_the_radio_layer(loaded) -> None:
     assert row["messages_too_old"] == 0
 
 
+@pytest.mark.slow
 def test_it_repeats_exactly_and_the_read_region_changes_nothing(loaded) -> None:
     """Same seed, same summary; reading every vehicle every step (watch=False) gives the same run:
     the radio layer reads the whole fleet at its checks either way."""
@@ -68,6 +70,7 @@ def test_it_repeats_exactly_and_the_read_region_changes_nothing(loaded) -> None:
     assert _json(run_density(_config(), watch=False).summary) == _json(loaded.summary)
 
 
+@pytest.mark.slow
 def test_dcc_holds_the_cbr_below_what_the_road_would_load_without_it(loaded) -> None:
     free = run_density(_config(dcc="off")).summary
     held = loaded.summary

@@ -15,6 +15,7 @@ pytestmark = pytest.mark.sumo  # runs real SUMO
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
+@pytest.mark.slow
 def test_the_readmes_example_sweep_reports_the_70_mph_failure(tmp_path) -> None:
     found = re.search(r"```toml\n(name = \"latency\".*?)```", README.read_text(), re.S)
     assert found is not None, "the README's example sweep definition"
@@ -35,6 +36,7 @@ def test_the_readmes_example_sweep_reports_the_70_mph_failure(tmp_path) -> None:
     assert "`no_v2v`, paper scene, V2V latency (s) 0.1-1:" in text
 
 
+@pytest.mark.slow
 def test_the_readmes_python_example_runs_as_written(tmp_path) -> None:
     """As a plain script (no main guard, as written), its jobs=2 sweep gives the CLI's summary."""
     found = re.search(r"## Python API\n\n```python\n(.*?)```", README.read_text(), re.S)

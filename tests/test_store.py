@@ -73,6 +73,7 @@ def _sweep(definition: Path, out: Path, jobs: int) -> subprocess.Popen[str]:
     return subprocess.Popen(command, text=True, start_new_session=True, stderr=subprocess.PIPE)
 
 
+@pytest.mark.slow
 def test_a_sweep_killed_mid_way_resumes_to_the_summary_of_one_never_killed(tmp_path) -> None:
     definition = tmp_path / "grid.toml"
     definition.write_text(GRID)
@@ -116,6 +117,7 @@ def _workers_of(pid: int) -> list[int]:
     return workers
 
 
+@pytest.mark.slow
 def test_a_worker_that_dies_is_replaced_and_its_runs_rerun(tmp_path) -> None:
     definition = tmp_path / "grid.toml"
     definition.write_text(GRID)
@@ -181,6 +183,7 @@ def _injected_sweep(tmp_path: Path, mode: str, *options: str) -> tuple[int, pd.D
     return done.returncode, pd.read_csv(out / "summary.csv"), calls.read_text().split()
 
 
+@pytest.mark.slow
 def test_a_run_that_kills_its_worker_fails_alone(tmp_path) -> None:
     code, summary, calls = _injected_sweep(tmp_path, "exit", "--jobs", "2")
     assert code == 1
@@ -190,6 +193,7 @@ def test_a_run_that_kills_its_worker_fails_alone(tmp_path) -> None:
     assert calls.count("30") >= 2  # it was run again on its own to find out
 
 
+@pytest.mark.slow
 def test_retries_run_a_failed_run_again(tmp_path) -> None:
     code, summary, calls = _injected_sweep(tmp_path, "raise", "--jobs", "1", "--retries", "2")
     assert code == 1
