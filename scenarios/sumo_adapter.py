@@ -63,8 +63,8 @@ _DROPPED = re.compile(
 _TELEPORTED = re.compile(r"teleporting", re.IGNORECASE)
 _TEARDOWN = re.compile(r"was removed though being controlled by TraCI")
 """What libsumo says of the previous simulation's TraCI-moved persons when a process starts its
-next one: it lands in whichever run comes next in that worker, so it is no run's message (kept,
-the logs and counts would depend on how runs were scheduled)."""
+next one: it lands in whichever run comes next in that worker, so it is no run's message (were it
+kept, the logs and counts would depend on how the runs were scheduled)."""
 
 
 @dataclass(frozen=True)
