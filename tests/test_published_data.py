@@ -11,12 +11,15 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "report" / "density_power_channels"
+REPORTS = Path(__file__).resolve().parents[1] / "docs" / "report"
+PUBLISHED = REPORTS / "density_power_channels"
 SWEEPS = ("density_power", "density_power_its_g5")
+CELL = ["seed", "equipped_share", "flow_veh_per_h_per_lane"]
+"""What matches two strategies' runs: the seed and the grid cell (the runs' traffic)."""
 
 
-def _runs(sweep: str) -> tuple[pd.DataFrame, pd.DataFrame]:
-    folder = PUBLISHED / sweep
+def _runs(sweep: str | Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    folder = sweep if isinstance(sweep, Path) else PUBLISHED / sweep
     summary = pd.read_csv(folder / "summary.csv")
     series = pd.read_parquet(folder / "series.parquet")
     failed = summary["error"].notna() & (summary["error"].astype(str) != "")
@@ -29,7 +32,7 @@ def _discordant(
     """(units, event under a only, event under b only) over runs matched by seed and penetration.
     Encounters pair on (AV, pedestrian); braking episodes on (AV, its k-th episode by time), a
     trial when followed on either side. A unit one side lacks counts as no event there."""
-    keyed = summary[["run_id", "strategy", "seed", "equipped_share"]]
+    keyed = summary[["run_id", "strategy", *CELL]]
     rows = series[series["kind"] == kind].merge(keyed, on="run_id")
     if kind == "encounter":
         rows = rows.assign(unit=rows["other_id"], hit=rows["collision_s"].notna(), trial=True)
@@ -40,7 +43,7 @@ def _discordant(
             hit=rows["rear_end_conflict"].astype(bool),
             trial=rows["samples"].astype(float) > 0,
         )
-    key = ["seed", "equipped_share", "av_id", "unit"]
+    key = [*CELL, "av_id", "unit"]
     side_a = rows[rows["strategy"] == a][[*key, "hit", "trial"]]
     side_b = rows[rows["strategy"] == b][[*key, "hit", "trial"]]
     both = side_a.merge(side_b, on=key, how="outer", suffixes=("_a", "_b"))
@@ -53,8 +56,8 @@ def _discordant(
     return len(both), int((hit_a & ~hit_b).sum()), int((~hit_a & hit_b).sum())
 
 
-def _findings() -> list[str]:
-    text = (PUBLISHED / "report.md").read_text()
+def _findings(root: Path = PUBLISHED) -> list[str]:
+    text = (root / "report.md").read_text()
     block = text.split("## Findings\n\n", 1)[1].split("\n\n## ", 1)[0]
     return [line[2:] for line in block.splitlines() if line.startswith("- ")]
 
@@ -120,3 +123,16 @@ def test_the_published_folder_rebuilds_its_report(tmp_path) -> None:
     report(copy)
     ours, theirs = (copy / "report.md").read_text(), (PUBLISHED / "report.md").read_text()
     assert ours.split("## Findings", 1)[1] == theirs.split("## Findings", 1)[1]
+
+
+def test_density_channels_paired_headline_recomputes_from_its_files() -> None:
+    """docs/report/density_channel (one sweep, its files beside its report): the V2V headline's
+    discordant pairs over runs matched by seed, penetration and flow."""
+    folder = REPORTS / "density_channel"
+    n, only_a, only_b = _discordant(*_runs(folder), "v2v", "no_v2v", "encounter")
+    (sentence,) = [f for f in _findings(folder) if "`v2v` minus `no_v2v`" in f and "paired on" in f]
+    stated = re.search(
+        r"(\d+) collided only with `v2v` and (\d+) only with `no_v2v` of (\d+) encounters", sentence
+    )
+    assert stated is not None, sentence
+    assert tuple(map(int, stated.groups())) == (only_a, only_b, n)
