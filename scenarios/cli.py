@@ -68,15 +68,15 @@ class _Parser(argparse.ArgumentParser):
     def _mistyped(self) -> str | None:
         """'unrecognized argument --x' (with the nearest option, if one is close) for the first
         option given that this parser does not know."""
-        import difflib
+        from v2v_controller.validation import nearest
 
         known = [o for o in self._option_string_actions if o.startswith("--")]
         for token in getattr(self, "_given", []):
             name = token.split("=", 1)[0]
             if not name.startswith("--") or any(o.startswith(name) for o in known):
                 continue
-            near = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
-            return f"unrecognized argument {name}" + (f"; did you mean {near[0]}?" if near else "")
+            near = nearest(name, known)
+            return f"unrecognized argument {name}" + (f"; did you mean {near}?" if near else "")
         return None
 
 
@@ -745,12 +745,19 @@ def _channel(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _check_run_id(run_id: str) -> None:
+    """ConfigError unless `run_id` can name a run's files (no path is built from anything else)."""
+    from analysis.io import SAFE_TOKEN
+
+    if not SAFE_TOKEN.fullmatch(run_id):
+        raise ConfigError("run_id", run_id, "a run id is letters, digits, '.', '_' and '-'")
+
+
 def _animate(args: argparse.Namespace) -> int:
     from analysis.io import SAFE_TOKEN
     from scenarios.replay import animate_encounter, animate_run, is_encounter_run
 
-    if not SAFE_TOKEN.fullmatch(args.run_id):
-        raise ConfigError("run_id", args.run_id, "a run id is letters, digits, '.', '_' and '-'")
+    _check_run_id(args.run_id)
     if args.encounter is not None and not all(SAFE_TOKEN.fullmatch(p) for p in args.encounter.split(":", 1)):
         raise ConfigError("--encounter", args.encounter, "must be AV_ID:PEDESTRIAN_ID")
 
@@ -777,11 +784,10 @@ def _animate(args: argparse.Namespace) -> int:
 
 
 def _fcd(args: argparse.Namespace) -> int:
-    from analysis.io import SAFE_TOKEN, trajectories_path, write_text_atomic
+    from analysis.io import trajectories_path, write_text_atomic
     from scenarios.trajectories import fcd_xml
 
-    if not SAFE_TOKEN.fullmatch(args.run_id):
-        raise ConfigError("run_id", args.run_id, "a run id is letters, digits, '.', '_' and '-'")
+    _check_run_id(args.run_id)
     source = trajectories_path(args.dir, args.run_id)
     if not source.is_file():
         raise ConfigError(

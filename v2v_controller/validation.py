@@ -81,15 +81,21 @@ def require_int(field: str, value: Any, minimum: int, maximum: int | None = None
     return value
 
 
-def unknown(what: str, name: str, choices: Iterable[str]) -> str:
-    """The reason for an unknown key or table: the nearest name if one is close (difflib), else
-    every name there is."""
+def nearest(name: str, choices: Iterable[str]) -> str | None:
+    """The one of `choices` close enough to `name` to be what was meant (difflib), if any."""
     import difflib
 
+    near = difflib.get_close_matches(name, sorted(choices), n=1, cutoff=0.6)
+    return near[0] if near else None
+
+
+def unknown(what: str, name: str, choices: Iterable[str]) -> str:
+    """The reason for an unknown key or table: the nearest name if one is close, else every name
+    there is."""
     names = sorted(choices)
-    near = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
-    if near:
-        return f"unknown {what}; did you mean {near[0]!r}?"
+    near = nearest(name, names)
+    if near is not None:
+        return f"unknown {what}; did you mean {near!r}?"
     return f"unknown {what}; expected one of " + ", ".join(names)
 
 
