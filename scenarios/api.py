@@ -2,9 +2,9 @@
 and prints). `scenarios.run` and `scenarios.sweep` are these functions.
 
     import scenarios
-    from scenarios.config import RunConfig
+    from scenarios.config import from_dict
 
-    result = scenarios.run(RunConfig.from_dict({"scene": {"av_speed_mph": 60}}))
+    result = scenarios.run(from_dict({"scene": {"av_speed_mph": 60}}))
     result.summary["collision"], result.series.head()
 
     swept = scenarios.sweep("paper", "results/paper", jobs=2)
@@ -29,9 +29,10 @@ if TYPE_CHECKING:  # pragma: no cover - types only
 
 def check(config: RunConfig) -> None:
     """ConfigError for a configuration its family cannot run (before SUMO starts)."""
+    from scenarios.config import resolve
     from scenarios.families import family_of
 
-    family_of(config.run.scenario).check(config)
+    family_of(config.run.scenario).check(resolve(config))
 
 
 def run(
@@ -46,9 +47,11 @@ def run(
     series (the paper: per step; density: its event table) and, with `trajectories`, every body's
     trajectory. ConfigError for a configuration its family cannot run; SumoError if SUMO fails.
     Nothing is written (`v2v-sim run` writes the result into a folder)."""
+    from scenarios.config import resolve
     from scenarios.families import family_of
 
     family = family_of(config.run.scenario)
+    config = resolve(config)  # a RunConfig built by hand gets its family's default tables
     family.check(config)
     return family.run(config, cache_dir, backend=backend, trajectories=trajectories, **options)
 

@@ -11,7 +11,9 @@ import inspect
 import sys
 from pathlib import Path
 
-from scenarios.config import TABLES, RunConfig, _toml_value, is_tables, table_entry_toml
+from scenarios.config import from_dict, known_tables
+from scenarios.families import FAMILIES
+from scenarios.run_config import _toml_value, is_tables, table_entry_toml
 
 DOC_PATH = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
 
@@ -23,7 +25,10 @@ def _type_name(annotation: object) -> str:
 
 def render() -> str:
     """The text of docs/configuration.md."""
-    defaults = RunConfig().to_dict()
+    defaults = from_dict({}).to_dict()
+    for family in FAMILIES.values():  # each family's own tables at their defaults
+        held = from_dict({"run": {"scenario": family.name}}).to_dict()
+        defaults.update((name, held[name]) for name in family.tables)
     out = [
         "# Configuration: every table, key, default and its source",
         "",
@@ -32,7 +37,7 @@ def render() -> str:
         "`v2v-sim config show` prints a resolved configuration in this form.",
         "",
     ]
-    for table, cls in TABLES.items():
+    for table, cls in known_tables().items():
         hints = cls.__annotations__
         out += [f"## [{table}]", "", "| key | type | default |", "|---|---|---|"]
         for item in dataclasses.fields(cls):

@@ -24,7 +24,7 @@ import sumolib
 
 from analysis.io import atomic_write, write_text_atomic
 from analysis.version import package_version
-from scenarios.config import RunConfig
+from scenarios.run_config import RunConfig
 from scenarios.sumo_adapter import SumoError, SumoOptions
 from sumo_net.geometry import CrossingInfo, RoadGeometry
 

@@ -14,8 +14,10 @@ and report code is imported inside the methods that need it.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Protocol
 
 from scenarios.sumo_adapter import SUMO_LOG_COLUMNS
@@ -26,7 +28,7 @@ if TYPE_CHECKING:  # pragma: no cover - types only
 
     from analysis.metrics import Metric
     from analysis.report import Section, SweepData
-    from scenarios.config import RunConfig
+    from scenarios.run_config import RunConfig
     from scenarios.sumo_adapter import SumoSession
     from v2v_controller.cosim import ControllerSetup, CoSimulation, StepOutcome
     from v2v_controller.world import WorldSnapshot
@@ -73,7 +75,7 @@ class StepObserver(Protocol):
 
 def controller_side(config: RunConfig, setup: ControllerSetup, rng: np.random.Generator) -> CoSimulation:
     """The co-simulation's controller side for `setup`: the run's strategy, sensor, V2V channel
-    (built by its model's registry entry, v2v_controller.channel.CHANNEL_MODELS), braking, TTC
+    (built by its model's registry entry, v2v_controller.channels.CHANNEL_MODELS), braking, TTC
     settings and step, drawing from the run's `rng`.
     """
     from v2v_controller.cosim import CoSimulation
@@ -117,6 +119,9 @@ class ScenarioFamily:
 
     name: str = ""
     description: str = ""
+    tables: Mapping[str, type] = MappingProxyType({})
+    """The family's own configuration tables (name -> frozen dataclass; the density family's
+    [density]): a RunConfig of this family holds them (RunConfig.table), the loader fills them."""
     columns: tuple[str, ...] = ()
     """The summary row's columns in order (the first ones are identity(config)'s, the last "error")."""
     metrics: tuple[Metric, ...] = ()
@@ -130,16 +135,6 @@ class ScenarioFamily:
     """Whether `v2v-sim animate` replays one encounter of a run (many AVs and pedestrians) rather
     than the whole run."""
 
-    @property
-    def run_id_prefix(self) -> str:
-        """What a run id starts with (the paper's run ids have none: they predate the families)."""
-        return f"{self.name}_"
-
-    def digest_content(self, content: dict[str, Any]) -> dict[str, Any]:
-        """The part of RunConfig.to_dict() a run's digest hashes: all of it, unless the family's run
-        ids predate some table (then it drops what it does not read)."""
-        return content
-
     def identity(self, config: RunConfig) -> dict[str, Any]:
         """The summary row's leading columns (see scenarios.family.identity)."""
         return identity(config)
@@ -147,7 +142,7 @@ class ScenarioFamily:
     def check(self, config: RunConfig) -> None:
         """ConfigError for a configuration this family cannot run; called by every entry point
         (run, sweep, the Python API) before SUMO starts, and by the family's run."""
-        from scenarios.config import check_speeds
+        from scenarios.run_config import check_speeds
 
         check_speeds(config)
 

@@ -41,7 +41,8 @@ from typing import Any
 
 import numpy as np
 
-from scenarios.config import TABLES, RunConfig, apply_overrides, read_toml
+from scenarios.config import RunConfig, apply_overrides, known_tables, read_toml
+from scenarios.run_config import _hints, _typed
 from v2v_controller.validation import ConfigError, unknown
 
 _TOP_KEYS = {"name", "description", "replications", "base", "grid"}
@@ -196,12 +197,13 @@ def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
             "grid", grid_tables, "must be tables of lists, e.g. [grid.scene] av_speed_mph = [...]"
         )
     grid: list[tuple[GridKey, tuple[Any, ...]]] = []
+    tables = known_tables()
     for table, fields in grid_tables.items():
         if table == "linked":
             grid += _linked(fields, base, source)
             continue
-        if table not in TABLES:
-            raise ConfigError(f"grid.{table}", fields, unknown("table", table, TABLES))
+        if table not in tables:
+            raise ConfigError(f"grid.{table}", fields, unknown("table", table, tables))
         if not isinstance(fields, dict):
             raise ConfigError(f"grid.{table}", fields, "must be a table of lists")
         for field, values in fields.items():
@@ -209,10 +211,10 @@ def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
                 raise ConfigError(f"grid.{table}.{field}", values, "must be a non-empty list of values")
             # Compare the values as the configuration holds them (45 and 45.0 are the same speed);
             # points that differ only in values a run does not read are found as runs are listed.
-            held = [
-                repr(getattr(getattr(apply_overrides(base, {table: {field: value}}, source), table), field))
-                for value in values
-            ]
+            held = []
+            for value in values:
+                apply_overrides(base, {table: {field: value}}, source)  # each value checked, named
+                held.append(repr(_typed(value, _hints(tables[table]).get(field), f"grid.{table}.{field}")))
             if len(set(held)) != len(held):
                 raise ConfigError(f"grid.{table}.{field}", values, "lists the same value twice")
             grid.append((f"{table}.{field}", tuple(values)))
@@ -235,7 +237,7 @@ def _linked(tables: Any, base: RunConfig, source: str) -> list[tuple[GridKey, tu
         lengths = set()
         for key, values in fields.items():
             table, _, field = key.partition(".")
-            if table not in TABLES or not field:
+            if table not in known_tables() or not field:
                 raise ConfigError(f"{where}.{key}", values, "must be a dotted key of a table, e.g. scene.x")
             if not isinstance(values, list) or not values:
                 raise ConfigError(f"{where}.{key}", values, "must be a non-empty list of values")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from scenarios.config import MPH_TO_MPS, RunConfig, apply_overrides, load_config
+from scenarios.config import MPH_TO_MPS, RunConfig, apply_overrides, from_dict, from_toml, load_config
 from v2v_controller.ttc import AV_RADIUS_M
 from v2v_controller.validation import ConfigError
 
@@ -34,10 +34,51 @@ def test_defaults() -> None:
     assert config.sensor.detection_latency_s == 0.1
 
 
-def test_to_dict_has_every_table() -> None:
+def test_to_dict_has_every_table_of_its_family() -> None:
+    core = {"run", "scene", "road", "sensor", "v2v", "braking", "ttc"}
     tables = RunConfig().to_dict()
-    assert set(tables) == {"run", "scene", "road", "sensor", "v2v", "braking", "ttc", "density"}
+    assert set(tables) == core  # the paper scene reads no family table
     assert tables["scene"]["av_speed_mph"] == 45.0
+    density = from_dict({"run": {"scenario": "density"}})
+    assert list(density.to_dict()) == [*sorted(core, key=list(tables).index), "density"]
+    assert density.table("density") == from_dict({"run": {"scenario": "density"}, "density": {}}).table(
+        "density"
+    )
+
+
+def test_a_family_table_of_another_family_is_checked_then_left_out() -> None:
+    # A paper run reads no [density] table: it is validated (a typo still fails) and not held.
+    paper = from_dict({"density": {"av_share": 0.5}})
+    assert "density" not in paper.to_dict() and paper.run_id() == RunConfig().run_id()
+    with pytest.raises(ConfigError) as info:
+        from_dict({"density": {"av_shar": 0.5}})
+    assert info.value.field == "density.av_shar" and "av_share" in str(info.value)
+    with pytest.raises(ConfigError) as info:
+        RunConfig().table("density")
+    assert info.value.field == "density"
+
+
+def test_a_hand_built_config_runs_with_its_familys_default_tables() -> None:
+    from scenarios.config import resolve
+    from scenarios.run_config import RunSettings
+
+    by_hand = RunConfig(run=RunSettings(scenario="density"))
+    assert by_hand.family_tables == ()
+    assert resolve(by_hand) == from_dict({"run": {"scenario": "density"}})
+    with pytest.raises(ConfigError) as info:
+        resolve(RunConfig(run=RunSettings(scenario="densty")))
+    assert info.value.field == "run.scenario"
+
+
+def test_the_run_configuration_knows_no_family() -> None:
+    # The next family must not edit the run configuration: it imports no family and no registry.
+    import ast
+
+    import scenarios.run_config as module
+
+    tree = ast.parse(Path(module.__file__).read_text())
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    assert not {m for m in imported if m.startswith("scenarios")}
 
 
 def test_digest_is_stable_and_short() -> None:
@@ -295,10 +336,10 @@ def test_toml_rejected_with_field(tmp_path: Path, name: str, text: str, field: s
     ],
 )
 def test_to_toml_reads_back_to_the_same_configuration(tmp_path, data) -> None:
-    config = RunConfig.from_dict(data)
+    config = from_dict(data)
     path = tmp_path / "c.toml"
     path.write_text(config.to_toml())
-    again = RunConfig.from_toml(path)
+    again = from_toml(path)
     assert again == config and again.run_id() == config.run_id()
     assert again.to_toml() == config.to_toml()
 
@@ -307,7 +348,7 @@ def test_the_shipped_examples_read_back_through_to_toml(tmp_path) -> None:
     for example in sorted((Path(__file__).parents[1] / "examples").glob("*.toml")):
         config = load_config(example)
         (tmp_path / example.name).write_text(config.to_toml())
-        assert RunConfig.from_toml(tmp_path / example.name) == config
+        assert from_toml(tmp_path / example.name) == config
 
 
 def test_docs_configuration_md_is_current() -> None:

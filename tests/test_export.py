@@ -102,7 +102,7 @@ def test_density_export_runs_in_plain_sumo(tmp_path: Path) -> None:
     )
     paths = export_density(config, tmp_path / "out")
     geometry = read_geometry(build_network(config.road))
-    density, scene = config.density, config.scene
+    density, scene = config.table("density"), config.scene
     rng = np.random.default_rng(config.run.seed)
     plan = plan_density(density, geometry, scene.av_speed_mps, scene.ped_speed_mps, rng)
     assert plan.av_ids and plan.pedestrians

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from v2v_controller.channel import CHANNEL_MODELS, ChannelConfig, GeneratingChannel, make_channel
+from v2v_controller.channel import ChannelConfig, GeneratingChannel
+from v2v_controller.channels import CHANNEL_MODELS, make_channel
 from v2v_controller.its_g5 import RadioConfig, access_delay_s, channel_busy_ratio, pdr_table
 from v2v_controller.its_g5_channel import LINK_COLUMNS, ItsG5Channel, MessageSizes, link_values
 from v2v_controller.sensor import Detection

@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import pandas as pd
@@ -18,7 +20,7 @@ from analysis.metrics import Metric
 from scenarios.density import measures
 from scenarios.families import FAMILIES, register
 from scenarios.family import RunResult, ScenarioFamily
-from v2v_controller import channel as channel_models
+from v2v_controller import channels as channel_models
 from v2v_controller import strategy as strategies
 from v2v_controller.channel import ChannelStats, Message
 from v2v_controller.units import MPH_TO_MPS
@@ -39,11 +41,19 @@ def _report(out: Path) -> str:
 # A toy family -------------------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class ApproachTable:
+    """[toy_approach]: the family's own table, declared by the family alone."""
+
+    distance_m: float = 500.0
+
+
 class ApproachFamily(ScenarioFamily):
     """A test's family: when an unbraked AV reaches the crossing, in closed form (no SUMO)."""
 
     name = "toy_approach"
     description = "an unbraked AV's arrival at the crossing"
+    tables = MappingProxyType({"toy_approach": ApproachTable})
     columns = (
         "run_id", "scenario", "speed_mph", "strategy", "latency_s", "latency_distribution",
         "loss_probability", "seed", "arrival_s", "error",
@@ -51,8 +61,9 @@ class ApproachFamily(ScenarioFamily):
     metrics = (Metric("arrival_s", "s", "mean", "time for an unbraked AV to reach the crossing"),)
 
     def run(self, config: Any, cache_dir: Path | None = None, **options: Any) -> RunResult:
-        arrival_s = config.scene.av_start_distance_m / config.scene.av_speed_mps
-        series = pd.DataFrame({"t_s": [0.0, arrival_s], "av_x_m": [0.0, config.scene.av_start_distance_m]})
+        distance_m = config.table("toy_approach").distance_m
+        arrival_s = distance_m / config.scene.av_speed_mps
+        series = pd.DataFrame({"t_s": [0.0, arrival_s], "av_x_m": [0.0, distance_m]})
         row = {**self.identity(config), "arrival_s": arrival_s, "error": ""}
         return RunResult(config.run_id(), config, series, row)
 
@@ -71,18 +82,18 @@ def test_a_toy_family_runs_through_a_sweep_and_into_the_report(tmp_path, toy_fam
     spec = _sweep_file(
         tmp_path,
         'name = "toy"\ndescription = "a toy family"\n[base.run]\nscenario = "toy_approach"\n'
-        "[grid.scene]\nav_speed_mph = [20, 40]\n",
+        "[base.toy_approach]\ndistance_m = 250\n[grid.scene]\nav_speed_mph = [20, 40]\n",
     )
     result = scenarios.sweep(spec, tmp_path / "out", jobs=1)
     assert result.ok and list(result.summary.columns) == list(toy_family.columns)
     arrivals = dict(zip(result.summary["speed_mph"], result.summary["arrival_s"], strict=True))
-    # Known answer: 500 m at 20 mph (8.9408 m/s) and at 40 mph.
-    assert arrivals[20.0] == pytest.approx(500.0 / (20 * 0.44704)) and arrivals[40.0] == pytest.approx(
-        27.96, abs=0.01
+    # Known answer: its own table's 250 m at 20 mph (8.9408 m/s) and at 40 mph.
+    assert arrivals[20.0] == pytest.approx(250.0 / (20 * 0.44704)) and arrivals[40.0] == pytest.approx(
+        13.98, abs=0.01
     )
     assert all(run_id.startswith("toy_approach_") for run_id in result.summary["run_id"])
     report = _report(tmp_path / "out")
-    assert "toy: a toy family" in report and "arrival_s" in report and "55.92" in report
+    assert "toy: a toy family" in report and "arrival_s" in report and "27.96" in report
     again = scenarios.sweep(spec, tmp_path / "out", jobs=1)  # resumed: every record trusted
     assert again.ran == 0 and again.reused == 2
 

@@ -97,7 +97,8 @@ class ChannelConfig:
       random latency the messages that arrive too old are counted (ChannelStats.too_old).
     - extrapolate = false: use the received state as is; true moves it forward by its age at its
       reported velocity (latency compensation).
-    - model = "abstract": the channel model (CHANNEL_MODELS): "abstract" is the paper's idealised
+    - model = "abstract": the channel model (v2v_controller.channels.CHANNEL_MODELS, checked when
+      the run's configuration is loaded and when its channel is built): "abstract" is the paper's idealised
       link (every message independently lost with loss_probability, else delayed by a latency
       drawn from latency_distribution, within range_m); "its_g5" is IEEE 802.11p with ETSI's
       message rules (v2v_controller.its_g5_channel; docs/channel.md): loss by distance and channel
@@ -149,7 +150,8 @@ class ChannelConfig:
         require_positive("v2v.interval_s", self.interval_s)
         require_positive("v2v.max_age_s", self.max_age_s)
         require_bool("v2v.extrapolate", self.extrapolate)
-        require_choice("v2v.model", self.model, CHANNEL_MODELS)
+        if not isinstance(self.model, str) or not self.model:  # a registered name: v2v_controller.channels
+            raise ConfigError("v2v.model", self.model, "must name a channel model")
         require_in_range("v2v.tx_power_dbm", self.tx_power_dbm, -10.0, 44.8)
         require_in_range("v2v.data_rate_mbps", self.data_rate_mbps, 3.0, 27.0)
         require_choice("v2v.messages", self.messages, MESSAGE_SETS)
@@ -398,36 +400,6 @@ class GeneratingChannel(Protocol):
         sender_ids: Sequence[str],
         receivers: list[VehicleState],
     ) -> None: ...
-
-
-def _its_g5(config: ChannelConfig, rng: np.random.Generator) -> Channel:
-    from v2v_controller.its_g5_channel import ItsG5Channel  # it builds on V2VChannel (this module)
-
-    return ItsG5Channel(config, rng)
-
-
-ChannelModel = Callable[[ChannelConfig, np.random.Generator], Channel]
-"""Builds a run's channel from its configuration and the run's generator (from which it spawns its
-own streams, before the sensors draw: see CoSimulation)."""
-
-CHANNEL_MODELS: dict[str, ChannelModel] = {
-    "abstract": V2VChannel,
-    "its_g5": _its_g5,
-}
-"""v2v.model -> its channel model; a new model is one class and one entry (register_channel_model)."""
-
-
-def register_channel_model(name: str, model: ChannelModel) -> ChannelModel:
-    """Add a channel model (a plug-in's, or a test's); ValueError if the name is taken."""
-    if name in CHANNEL_MODELS:
-        raise ValueError(f"channel model {name!r} is already registered")
-    CHANNEL_MODELS[name] = model
-    return model
-
-
-def make_channel(config: ChannelConfig, rng: np.random.Generator) -> Channel:
-    """The run's channel, by its model's registry entry."""
-    return CHANNEL_MODELS[config.model](config, rng)
 
 
 def usable_state(payload: Detection, time_s: float, config: ChannelConfig) -> Detection | None:

@@ -11,14 +11,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from v2v_controller.braking import BrakingConfig
-from v2v_controller.channel import (
-    Channel,
-    ChannelConfig,
-    ChannelModel,
-    GeneratingChannel,
-    Message,
-    make_channel,
-)
+from v2v_controller.channel import Channel, ChannelConfig, GeneratingChannel, Message
+from v2v_controller.channels import ChannelModel, make_channel
 from v2v_controller.collision import Contact, ContactMonitor
 from v2v_controller.controller import AVController, AVDecision, TTCConfig
 from v2v_controller.sensing import SensorSet

@@ -8,8 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.io import check_out_dir
-from scenarios.config import RunConfig, check_speeds
-from scenarios.density.plan import SIDEWALK_INSET_M, density_routes_xml, plan_density
+from scenarios.density.plan import SIDEWALK_INSET_M, density_of, density_routes_xml, plan_density
 from scenarios.export import (
     CONTROL_NOTE,
     HOLD_NOTE,
@@ -20,6 +19,7 @@ from scenarios.export import (
     persons_xml,
     write_scene,
 )
+from scenarios.run_config import RunConfig, check_speeds
 from scenarios.sumo_adapter import SumoOptions
 from sumo_net import build_network, read_geometry
 from v2v_controller.units import PED_LENGTH_M, PED_WIDTH_M
@@ -32,7 +32,7 @@ def export_density(config: RunConfig, out_dir: Path, cache_dir: Path | None = No
     check_speeds(config)
     net_path = build_network(config.road, cache_dir)
     geometry = read_geometry(net_path)
-    density = config.density
+    density = density_of(config)
     # The plan is the run's first draw from its Generator, made as the run makes it: same seed, same scene.
     rng = np.random.default_rng(config.run.seed)
     plan = plan_density(density, geometry, config.scene.av_speed_mps, config.scene.ped_speed_mps, rng)

@@ -3,32 +3,19 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 from scenarios.density import measures
-from scenarios.family import RunResult, ScenarioFamily, identity
+from scenarios.density.plan import DensityConfig
+from scenarios.family import RunResult, ScenarioFamily
 
 if TYPE_CHECKING:  # pragma: no cover - types only
     import pandas as pd
 
     from analysis.metrics import Metric
     from analysis.report import Section, SweepData
-    from scenarios.config import RunConfig
-
-
-def density_identity(config: RunConfig) -> dict[str, Any]:
-    """The row's leading columns (measures.IDENTITY): the run's identity and its traffic keys."""
-    density = config.density
-    return identity(
-        config,
-        flow_veh_per_h_per_lane=density.flow_veh_per_h_per_lane,
-        equipped_share=density.equipped_share,
-        av_share=density.av_share,
-        ped_rate_per_h=density.ped_rate_per_h,
-        parked_per_side=density.parked_per_side,
-        height_aware=config.sensor.mount_height_m is not None,
-        v2v_model=config.v2v.model,
-    )
+    from scenarios.run_config import RunConfig
 
 
 class DensityFamily(ScenarioFamily):
@@ -36,6 +23,7 @@ class DensityFamily(ScenarioFamily):
     replay_by_encounter = True
     measures_doc = "docs/traffic-experiments.md"
     description = "random multilane traffic, AVs and V2V-equipped vehicles, pedestrians at crossings"
+    tables = MappingProxyType({"density": DensityConfig})
 
     @property
     def columns(self) -> tuple[str, ...]:  # type: ignore[override]
@@ -46,14 +34,14 @@ class DensityFamily(ScenarioFamily):
         return measures.declared()
 
     def identity(self, config: RunConfig) -> dict[str, Any]:
-        return density_identity(config)
+        return measures.density_identity(config)
 
     def check(self, config: RunConfig) -> None:
-        from scenarios.config import check_speeds
-        from scenarios.density.plan import require_insertable
+        from scenarios.density.plan import density_of, require_insertable
+        from scenarios.run_config import check_speeds
 
         check_speeds(config)
-        require_insertable(config.density, config.scene.av_speed_mps)
+        require_insertable(density_of(config), config.scene.av_speed_mps)
 
     def figures(self, out_dir: Path) -> list[Path]:
         """series.parquet: every finished run's event table in one file (a few hundred kB for

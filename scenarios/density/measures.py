@@ -8,8 +8,14 @@ Definitions: scenarios.density.metrics (module docstring) and docs/traffic-exper
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 from analysis.metrics import MeasureSet, Metric
-from scenarios.family import sumo_log_measures
+from scenarios.density.plan import density_of
+from scenarios.family import identity, sumo_log_measures
+
+if TYPE_CHECKING:  # pragma: no cover - types only
+    from scenarios.run_config import RunConfig
 
 IDENTITY: tuple[str, ...] = (
     "run_id", "scenario", "speed_mph", "strategy", "latency_s", "latency_distribution",
@@ -136,3 +142,18 @@ EXTRA = MEASURE_SET.extra
 declared = MEASURE_SET.declared
 all_columns = MEASURE_SET.columns
 register_measure = MEASURE_SET.register
+
+
+def density_identity(config: RunConfig) -> dict[str, Any]:
+    """The row's leading columns (measures.IDENTITY): the run's identity and its traffic keys."""
+    density = density_of(config)
+    return identity(
+        config,
+        flow_veh_per_h_per_lane=density.flow_veh_per_h_per_lane,
+        equipped_share=density.equipped_share,
+        av_share=density.av_share,
+        ped_rate_per_h=density.ped_rate_per_h,
+        parked_per_side=density.parked_per_side,
+        height_aware=config.sensor.mount_height_m is not None,
+        v2v_model=config.v2v.model,
+    )

@@ -15,7 +15,7 @@ at the road's start as the process goes on.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -32,6 +32,9 @@ from v2v_controller.validation import (
     require_positive,
 )
 from v2v_controller.world import VehicleState
+
+if TYPE_CHECKING:  # pragma: no cover - types only
+    from scenarios.run_config import RunConfig
 
 
 class VehicleType(NamedTuple):
@@ -157,6 +160,10 @@ class DensityConfig:
     lane_changes: bool = False
     lane_change_duration_s: float = 5.0
 
+    ADDED_KEYS: ClassVar[dict[str, Any]] = {"lane_changes": True, "lane_change_duration_s": 0.0}
+    """Keys added after results were published, with the value that behaves as before they existed
+    (left out of the digest while they hold it: scenarios.run_config.RunConfig.inert_keys)."""
+
     def __post_init__(self) -> None:
         flow = require_positive("density.flow_veh_per_h_per_lane", self.flow_veh_per_h_per_lane)
         headway = require_positive("density.min_headway_s", self.min_headway_s)
@@ -194,6 +201,12 @@ class DensityConfig:
         require_positive("density.rear_drac_mps2", self.rear_drac_mps2)
         require_bool("density.lane_changes", self.lane_changes)
         require_positive("density.lane_change_duration_s", self.lane_change_duration_s)
+
+
+def density_of(config: RunConfig) -> DensityConfig:
+    """The [density] table of a density run's configuration."""
+    table: DensityConfig = config.table("density")
+    return table
 
 
 class PlannedVehicle(NamedTuple):

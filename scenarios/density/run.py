@@ -21,7 +21,6 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
-from scenarios.config import RunConfig, check_speeds
 from scenarios.density.metrics import DensityMetrics
 from scenarios.density.plan import (
     PED_LENGTH_M,
@@ -29,6 +28,7 @@ from scenarios.density.plan import (
     VEHICLE_TYPES,
     DensityPlan,
     PlannedPedestrian,
+    density_of,
     density_routes_xml,
     pedestrian_at,
     plan_density,
@@ -36,6 +36,7 @@ from scenarios.density.plan import (
 from scenarios.density.summary import summary_row
 from scenarios.family import RunResult, controller_side
 from scenarios.loop import ControlWhileBraking, NoHandover, StepTimer, run_loop
+from scenarios.run_config import RunConfig, check_speeds
 from scenarios.sumo_adapter import FOLLOWING_SPEED_MODE, Backend, SumoOptions, SumoSession
 from scenarios.trajectories import TrajectoryRecorder
 from sumo_net import build_network, read_geometry
@@ -95,7 +96,7 @@ class _DensitySteps:
 
     def after_step(self, sim: SumoSession, time_s: float) -> None:
         self._departed = sim.departures()
-        if not self.config.density.lane_changes:
+        if not density_of(self.config).lane_changes:
             for vehicle_id, _ in self._departed:
                 sim.hold_lane(vehicle_id)
 
@@ -148,7 +149,7 @@ def _scene(config: RunConfig, cache_dir: Path | None) -> _Scene:
     geometry = read_geometry(net_path)
     rng = np.random.default_rng(config.run.seed)
     speed_mps = config.scene.av_speed_mps
-    plan = plan_density(config.density, geometry, speed_mps, config.scene.ped_speed_mps, rng)
+    plan = plan_density(density_of(config), geometry, speed_mps, config.scene.ped_speed_mps, rng)
     cosim = controller_side(
         config,
         ControllerSetup(
@@ -159,14 +160,14 @@ def _scene(config: RunConfig, cache_dir: Path | None) -> _Scene:
         ),
         rng,
     )
-    density = config.density
+    density = density_of(config)
     continuous = density.lane_change_duration_s if density.lane_changes else 0.0
     options = SumoOptions(config.run.step_length_s, config.run.seed, lane_change_duration_s=continuous)
     return _Scene(net_path, geometry, plan, cosim, options)
 
 
 def _metrics(config: RunConfig, scene: _Scene) -> DensityMetrics:
-    density, geometry, plan = config.density, scene.geometry, scene.plan
+    density, geometry, plan = density_of(config), scene.geometry, scene.plan
     return DensityMetrics(
         av_ids=frozenset(plan.av_ids),
         ped_ids=frozenset(p.ped_id for p in plan.pedestrians),
@@ -211,7 +212,7 @@ def run_density(
         roles.update((parked.vehicle_id, "parked") for parked in plan.parked)
         recorder = TrajectoryRecorder(roles)
     hooks = _DensitySteps(config, scene.geometry, plan, metrics, recorder, cosim)
-    density = config.density
+    density = density_of(config)
     handover = ControlWhileBraking(
         cosim,
         FOLLOWING_SPEED_MODE,
@@ -263,7 +264,7 @@ def run_sumo_alone(
             hooks,
             NoHandover(),
             step_s=config.run.step_length_s,
-            until_s=config.density.duration_s,
+            until_s=density_of(config).duration_s,
             timer=timer,
         )
     return ended.steps

@@ -10,13 +10,13 @@ import pandas as pd
 
 from analysis.metrics import columns
 from scenarios.density import measures
-from scenarios.density.family import density_identity
+from scenarios.density.plan import density_of
 from scenarios.recheck import same
 
 if TYPE_CHECKING:  # pragma: no cover - types only
-    from scenarios.config import RunConfig
     from scenarios.density.metrics import DensityMetrics
     from scenarios.density.plan import DensityPlan
+    from scenarios.run_config import RunConfig
     from v2v_controller.channel import Channel
 
 
@@ -51,7 +51,7 @@ def summary_row(
         **measures.MEASURE_SET.computed(metrics),
     }
     return {
-        **density_identity(config),
+        **measures.density_identity(config),
         **{name: values[name] for name in columns(measures.declared())},
         "error": "",
     }
@@ -77,7 +77,7 @@ def recheck_row(config: RunConfig, series: pd.DataFrame, row: dict[str, Any]) ->
     n = len(encounters)
     episodes = series[kind == "episode"]
     followed = episodes[episodes["samples"].astype(float) > 0] if len(episodes) else episodes
-    rear = config.density
+    rear = density_of(config)
     conflicted = (
         (followed["follower_min_ttc_s"].astype(float) <= rear.rear_ttc_s)
         | (followed["follower_max_drac_mps2"].astype(float) > rear.rear_drac_mps2)

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from analysis.io import check_out_dir
-from scenarios.config import RunConfig, check_speeds
 from scenarios.export import (
     CONTROL_NOTE,
     HOLD_NOTE,
@@ -17,6 +16,7 @@ from scenarios.export import (
     write_scene,
 )
 from scenarios.paper.timeline import PED_ID, paper_routes_xml, paper_timeline
+from scenarios.run_config import RunConfig, check_speeds
 from scenarios.sumo_adapter import SumoOptions
 from sumo_net import build_network, read_geometry
 

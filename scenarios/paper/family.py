@@ -14,7 +14,7 @@ if TYPE_CHECKING:  # pragma: no cover - types only
 
     from analysis.metrics import Metric
     from analysis.report import Section, SweepData
-    from scenarios.config import RunConfig
+    from scenarios.run_config import RunConfig
 
 
 class PaperFamily(ScenarioFamily):
@@ -30,16 +30,6 @@ class PaperFamily(ScenarioFamily):
     @property
     def metrics(self) -> tuple[Metric, ...]:  # type: ignore[override]
         return MEASURE_SET.declared()
-
-    @property
-    def run_id_prefix(self) -> str:
-        return ""  # the paper scene's run ids predate the scenario families
-
-    def digest_content(self, content: dict[str, Any]) -> dict[str, Any]:
-        # The paper scene reads no [density] table; its run ids predate the scenario families.
-        del content["density"]
-        del content["run"]["scenario"]
-        return content
 
     def identity(self, config: RunConfig) -> dict[str, Any]:
         return identity(config, with_scenario=False)

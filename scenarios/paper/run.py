@@ -15,7 +15,6 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
-from scenarios.config import RunConfig
 from scenarios.family import RunResult, StepObserver, controller_side
 from scenarios.loop import AlwaysInControl, Combined, ControlHandover, run_loop
 from scenarios.paper.summary import summarise
@@ -27,6 +26,7 @@ from scenarios.paper.timeline import (
     paper_routes_xml,
     paper_timeline,
 )
+from scenarios.run_config import RunConfig
 from scenarios.sumo_adapter import Backend, GuiOptions, SumoOptions, SumoSession, heading_of
 from scenarios.trajectories import TrajectoryRecorder
 from sumo_net import build_network, read_geometry

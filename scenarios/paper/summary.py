@@ -18,7 +18,7 @@ from v2v_controller.controller import INFO_NONE
 from v2v_controller.ttc import NO_TTC_S
 
 if TYPE_CHECKING:  # pragma: no cover - types only
-    from scenarios.config import RunConfig
+    from scenarios.run_config import RunConfig
 
 
 def _first(series: pd.DataFrame, mask: pd.Series, column: str) -> float:

@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
-from scenarios.config import RunConfig, blame, check_speeds
+from scenarios.run_config import RunConfig, blame, check_speeds
 from sumo_net.geometry import RoadGeometry
 from v2v_controller.validation import ConfigError
 
