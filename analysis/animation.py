@@ -114,7 +114,7 @@ class Replay:
 
 ReadConfig = Callable[[dict[str, Any], str], Any]
 """Turns a run's configuration tables (as its manifest holds them) into its validated configuration;
-`source` names where they came from. Given by the caller (scenarios.replay): analysis reads no
+`source` names where they came from. Given by the caller (scenarios.sweeps.replay): analysis reads no
 scenario code."""
 
 

@@ -5,7 +5,7 @@ states each finding with its numbers, as Markdown and as self-contained HTML.
 manifest.json) or holds several of them (e.g. one per shipped sweep), and writes root/report.md,
 root/report.html (figures embedded) and root/figures/*.png, each figure named after its sweep's
 folder (a safe slug), never after a name read from a file. This module knows no scenario family:
-each sweep's section comes from `section_for` (scenarios.report hands it each family's analysis,
+each sweep's section comes from `section_for` (scenarios.sweeps.report hands it each family's analysis,
 scenarios/paper/report.py and scenarios/density/report.py). What each sweep yields depends on its
 family and grid:
 - paper scene x speed x strategy (the paper's Table 2): our Table 2 beside the paper's, its
@@ -546,7 +546,7 @@ def write_report(
     across: Callable[[list[SweepData], Path], list[Section]] | None = None,
 ) -> list[Path]:
     """Write root/report.md, root/report.html and their figures; return the paths written. Each
-    sweep's section comes from `section_for` (scenarios.report gives each family's analysis; the
+    sweep's section comes from `section_for` (scenarios.sweeps.report gives each family's analysis; the
     default is generic_section); `across` adds sections that read several sweeps together, after
     them. Raises FileNotFoundError when `root` holds no sweep output.
     """

@@ -23,8 +23,8 @@ if TYPE_CHECKING:  # pragma: no cover - types only
 
     from scenarios.config import RunConfig
     from scenarios.family import RunResult
-    from scenarios.sweep_engine import SweepProgress
-    from scenarios.sweep_spec import SweepSpec
+    from scenarios.sweeps.engine import SweepProgress
+    from scenarios.sweeps.spec import SweepSpec
 
 
 def check(config: RunConfig) -> None:
@@ -120,9 +120,9 @@ def sweep(
     """
     from analysis.io import check_out_dir, write_manifest
     from analysis.store import consolidate
-    from scenarios.report import report
-    from scenarios.sweep_engine import RUN_TIMEOUT_S, SweepProgress, default_jobs, run_many
-    from scenarios.sweep_spec import MAX_RUNS, SweepSpec, resolve_sweep
+    from scenarios.sweeps.engine import RUN_TIMEOUT_S, SweepProgress, default_jobs, run_many
+    from scenarios.sweeps.report import report
+    from scenarios.sweeps.spec import MAX_RUNS, SweepSpec, resolve_sweep
     from v2v_controller.validation import ConfigError
 
     spec = spec if isinstance(spec, SweepSpec) else resolve_sweep(str(spec))
@@ -183,14 +183,14 @@ def sweep(
 
 def _outputs(out: Path) -> list[Path]:
     """A sweep with no finished run: its family's outputs (the paper's Table 2 lists the failures)."""
-    from scenarios.report import family_outputs
+    from scenarios.sweeps.report import family_outputs
 
     return family_outputs(out)
 
 
 def report(root: Path | str, progress: Callable[[str], None] | None = None) -> list[Path]:
     """Rebuild the report of a sweep folder, or of a folder of sweep folders (`v2v-sim report`)."""
-    from scenarios.report import report as write
+    from scenarios.sweeps.report import report as write
 
     return write(Path(root), progress)
 

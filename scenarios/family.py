@@ -20,7 +20,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Protocol
 
-from scenarios.sumo_adapter import SUMO_LOG_COLUMNS
+from scenarios.sumo.adapter import SUMO_LOG_COLUMNS
 
 if TYPE_CHECKING:  # pragma: no cover - types only
     import numpy as np
@@ -29,7 +29,7 @@ if TYPE_CHECKING:  # pragma: no cover - types only
     from analysis.metrics import Metric
     from analysis.report import Section, SweepData
     from scenarios.run_config import RunConfig
-    from scenarios.sumo_adapter import SumoSession
+    from scenarios.sumo.adapter import SumoSession
     from v2v_controller.cosim import ControllerSetup, CoSimulation, StepOutcome
     from v2v_controller.world import WorldSnapshot
 
@@ -128,7 +128,7 @@ class ScenarioFamily:
     """The family's declared measures (analysis.metrics): how its columns aggregate over seeds."""
     measures_doc: str | None = None
     """The document (a path from the repository's root) that holds the family's measures table,
-    generated from `metrics` by `python -m scenarios.measures_doc`."""
+    generated from `metrics` by `python -m scenarios.docgen.measures`."""
     gui: bool = False
     """Whether `v2v-sim run --gui` can draw this family in sumo-gui."""
     replay_by_encounter: bool = False

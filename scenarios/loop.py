@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from scenarios.family import StepObserver
-from scenarios.sumo_adapter import SumoSession
+from scenarios.sumo.adapter import SumoSession
 from v2v_controller.cosim import CoSimulation, StepOutcome
 from v2v_controller.world import WorldSnapshot
 

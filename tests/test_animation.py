@@ -14,8 +14,8 @@ from PIL import Image
 from analysis.animation import LEAD_IN_S, ROAD_AXES_RECT, frame_rows
 from analysis.io import MANIFEST_FILE, read_series, series_path, write_manifest, write_summary
 from scenarios.config import RunConfig, apply_overrides
-from scenarios.replay import animate_run, load_replay
-from scenarios.sweep_engine import execute_run
+from scenarios.sweeps.engine import execute_run
+from scenarios.sweeps.replay import animate_run, load_replay
 from v2v_controller.validation import ConfigError
 
 pytestmark = pytest.mark.sumo  # runs real SUMO

@@ -102,3 +102,18 @@ def test_the_cycle_check_counts_type_only_imports(tmp_path) -> None:
         "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from analysis.metrics import Metric\n"
     )
     assert "analysis.metrics" in _imports(planted, module_level_only=True)
+
+
+def test_the_readme_lists_every_room_of_scenarios() -> None:
+    # A newcomer must be able to tell the SUMO boundary from the sweep machinery from the command
+    # line: every folder and every top-floor module of scenarios/ is named in README's layers.
+    readme = (ROOT / "README.md").read_text()
+    layers = readme[readme.index("## How it is built") :].split("\n## ", 1)[0]
+    rooms = sorted(
+        p.name + ("/" if p.is_dir() else "")
+        for p in (ROOT / "scenarios").iterdir()
+        if (p.is_dir() and (p / "__init__.py").is_file())
+        or (p.suffix == ".py" and not p.name.startswith("__"))
+    )
+    missing = [room for room in rooms if f"`{room}`" not in layers]
+    assert not missing, f"README's layers section does not name: {', '.join(missing)}"

@@ -7,7 +7,7 @@ import pytest
 
 from scenarios.config import RunConfig, apply_overrides
 from scenarios.paper.run import run_paper_scene
-from scenarios.sumo_adapter import GuiOptions, SumoSession
+from scenarios.sumo.adapter import GuiOptions, SumoSession
 from v2v_controller.validation import ConfigError
 
 pytestmark = pytest.mark.sumo  # runs real SUMO
@@ -40,7 +40,7 @@ def test_unknown_backend_and_gui_without_traci_are_config_errors(tmp_path) -> No
 
 def test_a_replication_seed_above_2_31_starts_sumo() -> None:
     # Replications derive 32-bit seeds; SUMO's --seed is a signed 32-bit integer.
-    from scenarios.sumo_adapter import SumoOptions, SumoSession
+    from scenarios.sumo.adapter import SumoOptions, SumoSession
     from sumo_net import RoadSpec, build_network
 
     options = SumoOptions(0.02, 3031610183)

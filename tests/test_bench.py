@@ -6,8 +6,8 @@ import json
 
 import pytest
 
+from scenarios.bench.crowd import CrowdSpec, run_crowd
 from scenarios.cli import main
-from scenarios.crowd import CrowdSpec, run_crowd
 
 pytestmark = pytest.mark.sumo  # runs real SUMO
 

@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from scenarios.channel_curve import curve_record, parse_distances
 from scenarios.cli import main
+from scenarios.cli.channel import curve_record, parse_distances
 
 # Through the console script's entry point (which can start SUMO for other commands; this one does not).
 pytestmark = pytest.mark.sumo

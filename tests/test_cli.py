@@ -11,7 +11,7 @@ import pytest
 
 from scenarios.cli import main, parse_speeds
 from scenarios.config import RunConfig, apply_overrides
-from scenarios.sweep_engine import run_many
+from scenarios.sweeps.engine import run_many
 from v2v_controller.validation import ConfigError
 
 pytestmark = pytest.mark.sumo  # runs real SUMO
@@ -180,7 +180,7 @@ def test_debug_shows_the_traceback_a_failure_otherwise_hides(monkeypatch, capsys
     def boom(args):
         raise RuntimeError("planted")
 
-    monkeypatch.setattr(cli, "_report", boom)
+    monkeypatch.setattr(cli.report, "handle", boom)
     assert cli.main(["report", "x"]) == 1
     err = capsys.readouterr().err
     assert "Traceback" not in err and "RuntimeError: planted" in err

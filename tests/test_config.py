@@ -352,6 +352,6 @@ def test_the_shipped_examples_read_back_through_to_toml(tmp_path) -> None:
 
 
 def test_docs_configuration_md_is_current() -> None:
-    from scenarios.config_doc import DOC_PATH, render
+    from scenarios.docgen.configuration import DOC_PATH, render
 
-    assert DOC_PATH.read_text() == render(), "run: python -m scenarios.config_doc"
+    assert DOC_PATH.read_text() == render(), "run: python -m scenarios.docgen.configuration"

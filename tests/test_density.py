@@ -23,7 +23,7 @@ from scenarios.density.plan import (
     plan_density,
 )
 from scenarios.density.run import run_density
-from scenarios.sumo_adapter import SumoOptions, SumoSession
+from scenarios.sumo.adapter import SumoOptions, SumoSession
 from scenarios.trajectories import TRAJECTORY_COLUMNS
 from sumo_net import RoadSpec, build_network, read_geometry
 from v2v_controller.braking import BrakingConfig
@@ -356,7 +356,7 @@ def test_sensor_realism_runs_seeded_in_traffic() -> None:
 
 def test_a_failed_density_run_keeps_its_identity_columns() -> None:
     # A failed run must still group with its grid point in the report (penetration, flow, ...).
-    from scenarios.sweep_engine import failed_row
+    from scenarios.sweeps.engine import failed_row
 
     config = _config(equipped_share=0.25, flow_veh_per_h_per_lane=900.0)
     row = failed_row(config, RuntimeError("boom"))

@@ -20,7 +20,7 @@ from analysis.metrics import aggregate
 from analysis.report import find_sweeps
 from scenarios.density.measures import declared
 from scenarios.paper.report import tolerance
-from scenarios.report import report as write_findings
+from scenarios.sweeps.report import report as write_findings
 
 pytestmark = pytest.mark.sumo  # runs real SUMO
 

@@ -21,10 +21,10 @@ import pytest
 
 from scenarios.cli import main
 from scenarios.config import RunConfig, apply_overrides
-from scenarios.gui_overlay import RAY_BLOCKED, RAY_VISIBLE, GuiOverlay
 from scenarios.paper.run import run_paper_scene
 from scenarios.paper.timeline import AV_ID, PED_ID, TRANSMITTER_ID
-from scenarios.sumo_adapter import GuiOptions
+from scenarios.sumo.adapter import GuiOptions
+from scenarios.sumo.gui import RAY_BLOCKED, RAY_VISIBLE, GuiOverlay
 from v2v_controller.geometry import outline_points, pedestrian_box
 from v2v_controller.sensor import sensor_origin
 

@@ -22,10 +22,10 @@ from analysis.io import TEMP_MARK, atomic_write, read_summary
 from analysis.store import STORE_DIR, read_records, run_key
 from scenarios.cli import main
 from scenarios.config import RunConfig, SceneConfig, apply_overrides, load_config
-from scenarios.interrupts import clear_stop, request_stop
 from scenarios.paper.run import run_paper_scene
-from scenarios.sweep_engine import SweepProgress, run_many
-from scenarios.sweep_spec import parse_sweep
+from scenarios.sweeps.engine import SweepProgress, run_many
+from scenarios.sweeps.interrupts import clear_stop, request_stop
+from scenarios.sweeps.spec import parse_sweep
 from sumo_net.build import build_network, cache_key, verify_geometry
 from sumo_net.spec import RoadSpec
 from v2v_controller.validation import ConfigError
@@ -268,7 +268,7 @@ def stored(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _configs() -> list[RunConfig]:
-    from scenarios.sweep_spec import resolve_sweep
+    from scenarios.sweeps.spec import resolve_sweep
 
     return resolve_sweep("paper").with_values("scene.av_speed_mph", (45.0,)).configs()
 

@@ -8,7 +8,8 @@ from pathlib import Path
 
 SUMO_ENTRY_POINTS = re.compile(
     r"run_paper_scene|run_density|run_many|run_crowd|run_bench|execute_run|build_network|SumoSession"
-    r"|read_geometry|scenarios\.cli|subprocess"
+    # scenarios.cli, but not its pure parts (ranges, channel, parsing)
+    r"|read_geometry|scenarios\.cli(?!\.(?:ranges|channel|parsing)\b)|subprocess"
 )
 
 

@@ -49,13 +49,13 @@ def test_a_metric_names_its_mistake() -> None:
 
 
 def test_each_familys_measures_table_is_generated_from_its_declarations() -> None:
+    from scenarios.docgen.measures import rendered
     from scenarios.families import FAMILIES
-    from scenarios.measures_doc import rendered
 
     texts = rendered()
     assert len(texts) == 2  # docs/model.md (paper), docs/traffic-experiments.md (density)
     for path, text in texts.items():
-        assert path.read_text() == text, "run: python -m scenarios.measures_doc"
+        assert path.read_text() == text, "run: python -m scenarios.docgen.measures"
     for family in FAMILIES.values():
         assert all(f"`{m.name}`" in texts[ROOT / family.measures_doc] for m in family.metrics)
 

@@ -116,7 +116,7 @@ def test_the_published_folder_rebuilds_its_report(tmp_path) -> None:
     writes the same findings and sections."""
     import shutil
 
-    from scenarios.report import report
+    from scenarios.sweeps.report import report
 
     copy = tmp_path / "published"
     shutil.copytree(PUBLISHED, copy, ignore=shutil.ignore_patterns("report.md", "figures"))

@@ -1,10 +1,10 @@
-"""Number lists on the command line (scenarios.ranges): each malformed range names its reason."""
+"""Number lists on the command line (scenarios.cli.ranges): each malformed range names its reason."""
 
 from __future__ import annotations
 
 import pytest
 
-from scenarios.ranges import parse_values
+from scenarios.cli.ranges import parse_values
 from v2v_controller.validation import ConfigError
 
 

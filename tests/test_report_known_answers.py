@@ -17,7 +17,7 @@ from analysis.io import write_summary
 from analysis.report import find_sweeps, safe_slug
 from scenarios.density.measures import declared
 from scenarios.families import FAMILIES
-from scenarios.report import report as write_findings
+from scenarios.sweeps.report import report as write_findings
 
 
 def _headlines(root: Path) -> list[str]:

@@ -17,7 +17,7 @@ import pytest
 from analysis.io import TEMP_MARK
 from analysis.store import STORE_DIR, read_records, run_key
 from scenarios.config import RunConfig, apply_overrides
-from scenarios.sweep_engine import SweepProgress, run_many
+from scenarios.sweeps.engine import SweepProgress, run_many
 
 pytestmark = pytest.mark.sumo  # runs real SUMO
 

@@ -10,8 +10,8 @@ import sys
 import pandas as pd
 import pytest
 
-from scenarios.sumo_adapter import SumoLog, SumoOptions, SumoSession
-from scenarios.sweep_engine import sumo_notice
+from scenarios.sumo.adapter import SumoLog, SumoOptions, SumoSession
+from scenarios.sweeps.engine import sumo_notice
 from sumo_net import build_network
 from sumo_net.spec import RoadSpec
 

@@ -7,7 +7,7 @@ import pytest
 
 from scenarios.cli import main
 from scenarios.config import RunConfig, apply_overrides
-from scenarios.sweep_spec import builtin_sweeps, parse_sweep, replication_seed, resolve_sweep
+from scenarios.sweeps.spec import builtin_sweeps, parse_sweep, replication_seed, resolve_sweep
 from v2v_controller.validation import ConfigError
 
 pytestmark = pytest.mark.sumo  # runs real SUMO

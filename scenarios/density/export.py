@@ -1,4 +1,4 @@
-"""The density scene (the run's seeded plan) as plain SUMO inputs (scenarios.export has what every
+"""The density scene (the run's seeded plan) as plain SUMO inputs (scenarios.sumo.export has what every
 family's export shares)."""
 
 from __future__ import annotations
@@ -9,7 +9,9 @@ import numpy as np
 
 from analysis.io import check_out_dir
 from scenarios.density.plan import SIDEWALK_INSET_M, density_of, density_routes_xml, plan_density
-from scenarios.export import (
+from scenarios.run_config import RunConfig, check_speeds
+from scenarios.sumo.adapter import SumoOptions
+from scenarios.sumo.export import (
     CONTROL_NOTE,
     HOLD_NOTE,
     PERSONS_FILE,
@@ -19,8 +21,6 @@ from scenarios.export import (
     persons_xml,
     write_scene,
 )
-from scenarios.run_config import RunConfig, check_speeds
-from scenarios.sumo_adapter import SumoOptions
 from sumo_net import build_network, read_geometry
 from v2v_controller.units import PED_LENGTH_M, PED_WIDTH_M
 

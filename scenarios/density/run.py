@@ -37,7 +37,7 @@ from scenarios.density.summary import summary_row
 from scenarios.family import RunResult, controller_side
 from scenarios.loop import ControlWhileBraking, NoHandover, StepTimer, run_loop
 from scenarios.run_config import RunConfig, check_speeds
-from scenarios.sumo_adapter import FOLLOWING_SPEED_MODE, Backend, SumoOptions, SumoSession
+from scenarios.sumo.adapter import FOLLOWING_SPEED_MODE, Backend, SumoOptions, SumoSession
 from scenarios.trajectories import TrajectoryRecorder
 from sumo_net import build_network, read_geometry
 from sumo_net.geometry import RoadGeometry

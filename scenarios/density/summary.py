@@ -11,7 +11,7 @@ import pandas as pd
 from analysis.metrics import columns
 from scenarios.density import measures
 from scenarios.density.plan import density_of
-from scenarios.recheck import same
+from scenarios.sweeps.recheck import same
 
 if TYPE_CHECKING:  # pragma: no cover - types only
     from scenarios.density.metrics import DensityMetrics

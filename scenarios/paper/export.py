@@ -1,11 +1,14 @@
-"""The paper scene as plain SUMO inputs (scenarios.export has what every family's export shares)."""
+"""The paper scene as plain SUMO inputs (scenarios.sumo.export has what every family's export shares)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from analysis.io import check_out_dir
-from scenarios.export import (
+from scenarios.paper.timeline import PED_ID, paper_routes_xml, paper_timeline
+from scenarios.run_config import RunConfig, check_speeds
+from scenarios.sumo.adapter import SumoOptions
+from scenarios.sumo.export import (
     CONTROL_NOTE,
     HOLD_NOTE,
     PERSONS_FILE,
@@ -15,9 +18,6 @@ from scenarios.export import (
     persons_xml,
     write_scene,
 )
-from scenarios.paper.timeline import PED_ID, paper_routes_xml, paper_timeline
-from scenarios.run_config import RunConfig, check_speeds
-from scenarios.sumo_adapter import SumoOptions
 from sumo_net import build_network, read_geometry
 
 

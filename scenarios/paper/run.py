@@ -27,7 +27,7 @@ from scenarios.paper.timeline import (
     paper_timeline,
 )
 from scenarios.run_config import RunConfig
-from scenarios.sumo_adapter import Backend, GuiOptions, SumoOptions, SumoSession, heading_of
+from scenarios.sumo.adapter import Backend, GuiOptions, SumoOptions, SumoSession, heading_of
 from scenarios.trajectories import TrajectoryRecorder
 from sumo_net import build_network, read_geometry
 from sumo_net.geometry import RoadGeometry

@@ -11,8 +11,8 @@ import pandas as pd
 
 from scenarios.family import identity
 from scenarios.paper.measures import MEASURE_SET
-from scenarios.recheck import same
-from scenarios.sumo_adapter import SUMO_LOG_COLUMNS
+from scenarios.sumo.adapter import SUMO_LOG_COLUMNS
+from scenarios.sweeps.recheck import same
 from v2v_controller.collision import MOVING_MPS
 from v2v_controller.controller import INFO_NONE
 from v2v_controller.ttc import NO_TTC_S

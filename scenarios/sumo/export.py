@@ -25,7 +25,7 @@ import sumolib
 from analysis.io import atomic_write, write_text_atomic
 from analysis.version import package_version
 from scenarios.run_config import RunConfig
-from scenarios.sumo_adapter import SumoError, SumoOptions
+from scenarios.sumo.adapter import SumoError, SumoOptions
 from sumo_net.geometry import CrossingInfo, RoadGeometry
 
 # Fixed names (never built from the configuration), referenced from the .sumocfg by name.

@@ -1,7 +1,7 @@
 """docs/configuration.md, generated from the configuration's dataclasses: every table, every key
 with its type and default, and each table's own account of its defaults' sources (its docstring).
 
-`python -m scenarios.config_doc` rewrites the file; a test checks it is current.
+`python -m scenarios.docgen.configuration` rewrites the file; a test checks it is current.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from scenarios.config import from_dict, known_tables
 from scenarios.families import FAMILIES
 from scenarios.run_config import _toml_value, is_tables, table_entry_toml
 
-DOC_PATH = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
+DOC_PATH = Path(__file__).resolve().parents[2] / "docs" / "configuration.md"
 
 
 def _type_name(annotation: object) -> str:
@@ -32,7 +32,8 @@ def render() -> str:
     out = [
         "# Configuration: every table, key, default and its source",
         "",
-        "Generated from the dataclasses by `python -m scenarios.config_doc` (a test keeps it current).",
+        "Generated from the dataclasses by `python -m scenarios.docgen.configuration`"
+        " (a test keeps it current).",
         "A `--config` file holds any of these tables; a key left out keeps its default;",
         "`v2v-sim config show` prints a resolved configuration in this form.",
         "",

@@ -1,4 +1,4 @@
-"""Batch runs: a process-pool executor with fault isolation (sweep definitions: `sweep_spec`).
+"""Batch runs: a process-pool executor with fault isolation (sweep definitions: scenarios.sweeps.spec).
 
 The pool is loky's: its workers are fresh interpreters (fork + exec) that never run the caller's
 `__main__` again, so a sweep started at module level in a script, from stdin, from `python -c` or
@@ -51,7 +51,7 @@ from analysis.store import (
     write_record,
 )
 from scenarios.config import RunConfig, same_configuration
-from scenarios.interrupts import raise_if_stopped
+from scenarios.sweeps.interrupts import raise_if_stopped
 from v2v_controller.validation import ConfigError
 
 RUN_TIMEOUT_S = 3600.0

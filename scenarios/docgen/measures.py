@@ -1,5 +1,5 @@
 """Writes each family's measures table into its document (ScenarioFamily.measures_doc) from its
-declarations: `python -m scenarios.measures_doc`. A test holds the documents current."""
+declarations: `python -m scenarios.docgen.measures`. A test holds the documents current."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 from analysis.metrics import with_table
 from scenarios.families import FAMILIES
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def rendered() -> dict[Path, str]:

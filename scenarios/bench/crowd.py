@@ -17,7 +17,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from scenarios.loop import run_loop
-from scenarios.sumo_adapter import Backend, SumoOptions, SumoSession
+from scenarios.sumo.adapter import Backend, SumoOptions, SumoSession
 from sumo_net import RoadSpec, build_network, read_geometry
 from sumo_net.geometry import CrossingInfo, RoadGeometry, edge_at
 from v2v_controller.braking import BrakingConfig

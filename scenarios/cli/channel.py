@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
 import itertools
 import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from scenarios.ranges import parse_values
+from scenarios.cli.parsing import EXIT_OK, Parser, number
+from scenarios.cli.ranges import parse_values
 from v2v_controller.its_g5 import (
     RadioConfig,
     access_delay_s,
@@ -19,6 +22,7 @@ from v2v_controller.its_g5 import (
 )
 from v2v_controller.validation import ConfigError
 
+NAME = "channel"
 MAX_DISTANCES = 10_000
 
 HELP = (
@@ -91,3 +95,68 @@ def curve_record(
 
 def to_json(record: dict[str, Any]) -> str:
     return json.dumps(record, indent=1) + "\n"
+
+
+def add(commands: Any, argv: list[str]) -> None:
+    """Add `channel` (and its `curve`) to the command parsers."""
+    channel = commands.add_parser(
+        "channel",
+        help="the ITS-G5 link model: packet delivery against distance, CBR and latency",
+        description=(
+            "ITS-G5 link of Sepulcre et al., IEEE TVT 2022, doi 10.1109/TVT.2021.3124708: PDR(d) = 1"
+            " - losses below sensing, receiver busy, noise, collisions; CBR from the offered load;"
+            " latency = MAC access delay + airtime."
+        ),
+        epilog="example: v2v-sim channel curve --density-veh-per-km 120 --rate-hz 10 --payload-bytes 190"
+        " --json curve.json --png curve.png",
+    )
+    channel_commands = channel.add_subparsers(dest="channel_command", parser_class=Parser, metavar="WHAT")
+    channel_commands.required = True
+    curve = channel_commands.add_parser(
+        "curve",
+        help="PDR and its four losses against distance on a uniform highway, with CBR and latency",
+        description=HELP,
+        epilog="example: v2v-sim channel curve --density-veh-per-km 120 --rate-hz 10 --payload-bytes 190"
+        " --distances 0:500:25 --json curve.json --png curve.png",
+    )
+    curve.add_argument(
+        "--density-veh-per-km", type=number("--density-veh-per-km"), required=True,
+        help="vehicles per km, every one broadcasting",
+    )  # fmt: skip
+    curve.add_argument(
+        "--rate-hz", type=number("--rate-hz"), required=True, help="packets a second per vehicle"
+    )
+    curve.add_argument(
+        "--payload-bytes", type=number("--payload-bytes"), required=True, help="packet size (bytes)"
+    )
+    curve.add_argument("--power-dbm", type=number("--power-dbm"), default=23.0, help="transmit power (dBm)")
+    curve.add_argument(
+        "--data-rate-mbps", type=number("--data-rate-mbps"), default=6.0, help="PHY rate (Mb/s)"
+    )
+    curve.add_argument("--distances", default="0:500:25", help="start:stop:step or a list, metres")
+    curve.add_argument("--json", type=Path, required=True, help="write the curve to this JSON file")
+    curve.add_argument("--png", type=Path, help="also draw it (PDR and the four losses against distance)")
+
+
+def handle(args: argparse.Namespace) -> int:
+    from analysis.io import write_text_atomic
+
+    for option, path in (("--json", args.json), ("--png", args.png)):
+        if path is not None and not path.parent.is_dir():
+            raise ConfigError(option, str(path), "its folder does not exist")
+    distances = parse_distances(args.distances)
+    record = curve_record(
+        args.density_veh_per_km,
+        args.rate_hz,
+        args.payload_bytes,
+        distances,
+        args.power_dbm,
+        args.data_rate_mbps,
+    )
+    write_text_atomic(args.json, to_json(record))
+    print(f"CBR {record['cbr']:.3f}, latency {record['latency_ms']:.3f} ms; wrote {args.json}")
+    if args.png is not None:
+        from analysis.plots import channel_curve
+
+        print(f"wrote {channel_curve(record, args.png)}")
+    return EXIT_OK

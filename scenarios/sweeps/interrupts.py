@@ -3,7 +3,7 @@
 The CLI's SIGINT and SIGTERM handlers raise KeyboardInterrupt or Terminated in the main thread,
 and also remember the request here. CPython can clear a handler's exception where C code checks
 for signals (measured in this project for SIGALRM while the compiler ran: see
-sweep_engine._time_limit), and a lost Ctrl-C would let a sweep run to its end. Every finished
+scenarios.sweeps.engine._time_limit), and a lost Ctrl-C would let a sweep run to its end. Every finished
 run checks the request (raise_if_stopped), so such a sweep still stops at its next run.
 Light on purpose: the CLI imports it at start.
 """

@@ -21,12 +21,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from scenarios.bench.crowd import CrowdSpec, run_crowd
 from scenarios.config import MPH_TO_MPS, RunConfig, apply_overrides
-from scenarios.crowd import CrowdSpec, run_crowd
 from scenarios.loop import StepTimer
 from scenarios.paper.run import run_paper_scene
 from scenarios.paper.timeline import AV_ID, paper_routes_xml, paper_timeline
-from scenarios.sumo_adapter import SumoOptions, SumoSession
+from scenarios.sumo.adapter import SumoOptions, SumoSession
 from sumo_net import build_network, read_geometry
 from v2v_controller.units import LANE_WIDTH_12FT_M, PED_SPEED_MPS
 from v2v_controller.world import WorldSnapshot
@@ -423,7 +423,7 @@ def profile_density_run(config: RunConfig) -> dict[str, float]:
     """Where a step of one density run goes (ms per step over the whole run, warm-up included):
     SUMO's step (with its context subscriptions), reading the snapshot, sensing, V2V send and
     receive, the AVs' decisions, the run's measures, and the rest. For a sweep's run: one of
-    `resolve_sweep("density_power").configs()` (scenarios.sweep_spec).
+    `resolve_sweep("density_power").configs()` (scenarios.sweeps.spec).
     """
     from scenarios.density.metrics import DensityMetrics
     from scenarios.density.run import run_density

@@ -1,0 +1,1 @@
+"""The benchmark behind `v2v-sim bench` (measure) and its crowded road (crowd)."""
