@@ -6,7 +6,7 @@ manifest.json) or holds several of them (e.g. one per shipped sweep), and writes
 root/report.html (figures embedded) and root/figures/*.png, each figure named after its sweep's
 folder (a safe slug), never after a name read from a file. This module knows no scenario family:
 each sweep's section comes from `section_for` (scenarios.sweeps.report hands it each family's analysis,
-scenarios/paper/report.py and scenarios/density/report.py). What each sweep yields depends on its
+scenarios/paper/report/ and scenarios/density/report/). What each sweep yields depends on its
 family and grid:
 - paper scene x speed x strategy (the paper's Table 2): our Table 2 beside the paper's, its
   figures, and per strategy where it collides and how early V2V informs the AV;

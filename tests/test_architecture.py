@@ -3,9 +3,9 @@
 v2v_controller (the pure core) imports nothing of ours but itself; sumo_net builds networks with
 the core's validation and units, and imports nothing above it; analysis (aggregation, plots, reports)
 imports no scenario code; scenarios (families, runs, sweeps, CLI) may import all of them. Every
-import counts, including those inside functions (deferred only to keep start-up light); the cycle
-check is over module-level imports, those for type checking included (a deferred import is how a
-registry may look back up).
+import counts, in both checks: those inside functions (deferred only to keep start-up light) and
+those for type checking. A registry sits above what it lists, and a configuration below what reads
+it, so no import, deferred or not, goes round in a circle.
 """
 
 from __future__ import annotations
@@ -63,10 +63,10 @@ def test_each_layer_imports_only_what_is_below_it() -> None:
     assert not wrong, "\n".join(wrong)
 
 
-def test_there_is_no_import_cycle_at_module_level() -> None:
+def test_there_is_no_import_cycle() -> None:
     modules = _modules()
     graph = {
-        module: {m for m in _imports(path, module_level_only=True) if m in modules and m != module}
+        module: {m for m in _imports(path, module_level_only=False) if m in modules and m != module}
         for module, path in modules.items()
     }
     state: dict[str, int] = {}
@@ -93,7 +93,6 @@ def test_the_checker_sees_a_planted_wrong_import(tmp_path) -> None:
     planted = tmp_path / "planted.py"
     planted.write_text("def f():\n    from scenarios.config import RunConfig\n")
     assert "scenarios.config" in _imports(planted, module_level_only=False)
-    assert _imports(planted, module_level_only=True) == set()
 
 
 def test_the_cycle_check_counts_type_only_imports(tmp_path) -> None:

@@ -19,7 +19,7 @@ from analysis.io import write_summary
 from analysis.metrics import aggregate
 from analysis.report import find_sweeps
 from scenarios.density.measures import declared
-from scenarios.paper.report import tolerance
+from scenarios.paper.report.sensitivity import tolerance
 from scenarios.sweeps.report import report as write_findings
 
 pytestmark = pytest.mark.sumo  # runs real SUMO

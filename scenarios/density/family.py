@@ -67,7 +67,7 @@ class DensityFamily(ScenarioFamily):
         return section_for(sweep, figures)
 
     def across_sections(self, sweeps: list[SweepData], figures: Path) -> list[Section]:
-        from scenarios.density.channel_report import twin_sections
+        from scenarios.density.report.twins import twin_sections
 
         return twin_sections(sweeps)
 

@@ -24,8 +24,8 @@ import pandas as pd
 
 from analysis.paired import pairs_for_power, pairs_for_width, pilot_discordance
 from analysis.report import SweepData, find_sweeps, finished_runs, value_text
-from scenarios.density.report import (
-    COMPARISONS,
+from scenarios.density.report.comparisons import COMPARISONS
+from scenarios.density.report.pairing import (
     TARGET_WIDTH,
     event_pairs,
     matched_runs,

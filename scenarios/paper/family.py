@@ -56,7 +56,7 @@ class PaperFamily(ScenarioFamily):
         return section_for(sweep, figures)
 
     def figures(self, out_dir: Path) -> list[Path]:
-        from scenarios.paper.report import build_paper_outputs
+        from scenarios.paper.report.outputs import build_paper_outputs
 
         return build_paper_outputs(out_dir)
 

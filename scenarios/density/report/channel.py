@@ -1,12 +1,11 @@
-"""The density report's section for a sweep run on the its_g5 channel (docs/channel.md): the
-channel's load against traffic and V2V penetration, the delivery ratio against distance at the
-loads the packets met, the findings per cell and the paired comparisons on shared seeds."""
+"""The section of a density sweep run on the its_g5 channel (docs/channel.md): the channel's load
+against traffic and V2V penetration, the delivery ratio against distance at the loads the packets
+met, the findings per cell and the paired comparisons on shared seeds."""
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -23,7 +22,6 @@ from analysis.report import (
     Table,
     failed_note,
     finished_runs,
-    md_unescape,
     mean_text,
     num,
     pct,
@@ -32,12 +30,14 @@ from analysis.report import (
     value_text,
 )
 from scenarios.density.measures import declared
-
-if TYPE_CHECKING:  # pragma: no cover - types only
-    from scenarios.density.report import Comparison
+from scenarios.density.report.pairing import paired_comparisons
 
 PENETRATION = "equipped_share"
+
+
 FLOW = "flow_veh_per_h_per_lane"
+
+
 PDR_DISTANCES_M = np.arange(0.0, 501.0, 10.0)
 """Where the report draws each cell's PDR curve (m)."""
 
@@ -106,7 +106,6 @@ def pdr_curves(table: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
 
 def channel_section(sweep: SweepData, figures: Path) -> Section:
     """The section of a density sweep on its_g5."""
-    from scenarios.density.report import _paired_comparisons
 
     ok = finished_runs(sweep.summary)
     section = Section(sweep.title)
@@ -120,7 +119,7 @@ def channel_section(sweep: SweepData, figures: Path) -> Section:
         return section
     headlines = load_headlines(sweep.name, pooled, keys)
     by = {s: ok[ok["strategy"] == s] for s in strategies_in(ok)}
-    paired, paired_blocks = _paired_comparisons(sweep, ok, by, groups=cells)
+    paired, paired_blocks = paired_comparisons(sweep, ok, by, groups=cells)
     headlines += [f"{sweep.name}: {text}" for text in paired]
     section.headlines += headlines
     blocks: list[Block] = []
@@ -170,83 +169,10 @@ def channel_section(sweep: SweepData, figures: Path) -> Section:
     return section
 
 
-TWIN_SUFFIX = "_its_g5"
-"""A sweep named <name>_its_g5 is <name> again on the its_g5 channel (same grid and seeds)."""
+def applies(sweep: SweepData) -> bool:
+    """A sweep on the its_g5 channel."""
+    return is_channel_sweep(sweep)
 
 
-def _answer(sweep: SweepData, c: Comparison) -> tuple[str, bool] | None:
-    """One comparison's pooled paired answer in a sweep: its text (the difference per paired unit,
-    the discordant pairs, McNemar's p) and whether it is resolved (density.report.is_resolved);
-    None where it cannot pair (a strategy missing, no event tables, no trials)."""
-    from analysis.paired import mcnemar_exact
-    from scenarios.density.report import _p_text, _paired_cells, _pp, is_resolved, matched_runs
-
-    ok = finished_runs(sweep.summary)
-    if c.a not in set(ok["strategy"]) or c.b not in set(ok["strategy"]):
-        return None
-    matched = matched_runs(sweep, ok, c.a, c.b)
-    if matched is None or matched.empty:
-        return None
-    groups = [k for k in (PENETRATION, FLOW, "speed_mph") if k in matched]
-    _, _, pooled = _paired_cells(sweep, c, matched, groups, None)
-    pairs, exact = pooled.pairs, pooled.exact
-    if pairs is None:
-        return None
-    resolved = is_resolved(pairs, exact, matched["seed"])
-    if exact is None:
-        text = f"no difference ({pairs.n} paired units, none discordant)"
-    else:
-        text = (
-            f"{_pp(exact.difference, 2)} points per paired unit ({pairs.b} / {pairs.c} discordant of"
-            f" {pairs.n}, exact McNemar p {_p_text(mcnemar_exact(pairs.b, pairs.c), '= ')})"
-        )
-    return text + (", resolved" if resolved else ", not resolved"), resolved
-
-
-def twin_sentences(ideal: SweepData, twin: SweepData) -> list[str]:
-    """One sentence per comparison both sweeps answer: how its paired answer changes from the ideal
-    link (`ideal`) to its_g5 (`twin`)."""
-    from scenarios.density.report import COMPARISONS
-
-    sentences = []
-    for c in COMPARISONS:
-        left, right = _answer(ideal, c), _answer(twin, c)
-        if left is None or right is None:
-            continue
-        change = (
-            "the same verdict on both channels"
-            if left[1] == right[1]
-            else ("resolved on the ideal link only" if left[1] else "resolved on its_g5 only")
-        )
-        sentences.append(
-            f"{twin.name} against {ideal.name}, {c.what}, `{c.a}` minus `{c.b}`: on the ideal link {left[0]};"
-            f" on its_g5 {right[0]}: {change}."
-        )
-    return sentences
-
-
-def twin_sections(sweeps: list[SweepData]) -> list[Section]:
-    """A section per sweep <name>_its_g5 whose twin <name> (not on its_g5) is in the report: the
-    findings of the two channels side by side."""
-    by_name = {md_unescape(s.name): s for s in sweeps}  # names are Markdown-escaped for the text
-    sections = []
-    for twin in sweeps:
-        name = md_unescape(twin.name)
-        if not name.endswith(TWIN_SUFFIX) or not is_channel_sweep(twin):
-            continue
-        ideal = by_name.get(name.removesuffix(TWIN_SUFFIX))
-        if ideal is None or is_channel_sweep(ideal):
-            continue
-        section = Section(f"{twin.name} against {ideal.name}: the same runs on its_g5 and on the ideal link")
-        sentences = twin_sentences(ideal, twin)
-        section.headlines += sentences
-        section.blocks.append(
-            Para(
-                "The same runs (seeds, traffic, pedestrians) on both channels; each comparison's answer on"
-                " the two, one sentence each, is under Findings."
-            )
-            if sentences
-            else Para("No comparison pairs on both channels (a strategy or the runs' event tables missing).")
-        )
-        sections.append(section)
-    return sections
+def section(sweep: SweepData, figures: Path) -> Section:
+    return channel_section(sweep, figures)
