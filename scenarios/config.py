@@ -53,10 +53,13 @@ def known_tables() -> dict[str, type]:
     return tables
 
 
-def apply_overrides(base: RunConfig, data: dict[str, Any], source: str = "config") -> RunConfig:
+def apply_overrides(
+    base: RunConfig, data: dict[str, Any], source: str = "config", folder: Path | None = None
+) -> RunConfig:
     """A copy of `base` with the tables of `data` applied, holding exactly the family tables of its
-    run.scenario (a table left out keeps `base`'s, or the family's defaults). ConfigError on an
-    unknown table, key or scenario, or an invalid value."""
+    run.scenario (a table left out keeps `base`'s, or the family's defaults). A family table with
+    paths (`resolve_paths`) has them read from `folder` (the TOML file's; the working folder if
+    None). ConfigError on an unknown table, key or scenario, or an invalid value."""
     if not isinstance(data, dict):
         raise ConfigError(source, data, "must be a table")
     tables = known_tables()
@@ -75,7 +78,11 @@ def apply_overrides(base: RunConfig, data: dict[str, Any], source: str = "config
             if key not in names:
                 raise ConfigError(f"{table}.{key}", value, unknown("key", key, names))
             changes[key] = _typed(value, hints.get(key), f"{table}.{key}")
-        updates[table] = dataclasses.replace(current, **changes)  # checked even if not read
+        updated = dataclasses.replace(current, **changes)  # checked even if not read
+        resolve = getattr(updated, "resolve_paths", None)
+        if resolve is not None and table not in TABLES:
+            updated = resolve(folder if folder is not None else Path.cwd())
+        updates[table] = updated
     core = {table: value for table, value in updates.items() if table in TABLES}
     config = dataclasses.replace(base, **core)
     family = family_of(config.run.scenario)
@@ -139,5 +146,6 @@ def read_toml(path: Path, field: str) -> dict[str, Any]:
 
 
 def load_config(path: Path, base: RunConfig | None = None) -> RunConfig:
-    """Read a TOML file into a RunConfig (on top of `base`, defaults if None)."""
-    return apply_overrides(base or RunConfig(), read_toml(path, "--config"), str(path))
+    """Read a TOML file into a RunConfig (on top of `base`, defaults if None); paths in it are read
+    from its folder."""
+    return apply_overrides(base or RunConfig(), read_toml(path, "--config"), str(path), path.parent)

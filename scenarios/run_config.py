@@ -205,6 +205,11 @@ class RunConfig:
         ids stay valid (see inert_keys; run.scenario = "paper" is one: LEGACY_SCENARIO).
         """
         content = self.to_dict()
+        for name, table in self.family_tables:
+            # A family table may hash another form of itself (sumocfg: its files by content).
+            form = getattr(table, "digest_form", None)
+            if form is not None:
+                content[name] = form()
         for (table, key), inert in self.inert_keys().items():
             if table in content and content[table].get(key) == inert:
                 del content[table][key]

@@ -146,14 +146,15 @@ class AVController:
         if self.strategy.use_v2v:
             for object_id, payload in self._v2v.items():
                 state = usable_state(payload, time_s, self.channel)
-                if state is not None:
+                if state is not None and state.on_road:  # the relevance gate, as the sender flagged it
                     known[object_id] = _Known(
                         INFO_V2V, object_id, state.x_m, state.y_m, state.vx_mps, state.vy_mps,
                         state.measurement_time_s,
                     )  # fmt: skip
         for object_id, detection in self._own.items():
-            # Own tracks are valid until the next sensor update replaces them.
-            if time_s - detection.measurement_time_s > self._own_valid_s:
+            # Own tracks are valid until the next sensor update replaces them; a pedestrian off the
+            # road (a sidewalk, a walking area) is tracked but is no braking target.
+            if time_s - detection.measurement_time_s > self._own_valid_s or not detection.on_road:
                 continue
             held = known.get(object_id)
             if held is None or detection.measurement_time_s >= held.measurement_time_s:

@@ -69,6 +69,8 @@ class CoSimulation:
         # (misses and errors, if enabled; an ideal sensor draws nothing) from it directly, so sensor
         # realism leaves the channel's draws as they were.
         self.suite = SensorSet(sensor, setup.sensor_ids, rng=rng)
+        self._controller_args = (strategy, braking, ttc, channel, sensor)
+        self._step_length_s = step_length_s
         self.controllers = {
             av: AVController(
                 av,
@@ -82,6 +84,7 @@ class CoSimulation:
             )
             for av in setup.av_ids
         }
+        self._senders: list[str] | None = None if setup.sensor_ids is None else list(setup.sensor_ids)
         self._generating = self.channel if isinstance(self.channel, GeneratingChannel) else None
         self.contacts = ContactMonitor()
         self._latest: dict[str, list[Detection]] = {}
@@ -114,13 +117,38 @@ class CoSimulation:
         if sends:
             self.channel.broadcast_many(sends, receivers, time_s)
 
+    def add_av(self, av_id: str, cruise_speed_mps: float = 0.0) -> None:
+        """Give an AV that entered the network its controller (a scenario whose roles are given on
+        entry: scenarios.sumocfg)."""
+        if av_id not in self.controllers:
+            strategy, braking, ttc, channel, sensor = self._controller_args
+            self.controllers[av_id] = AVController(
+                av_id, strategy, braking, ttc, channel, sensor, cruise_speed_mps, self._step_length_s
+            )
+
+    def equip(self, vehicle_id: str) -> None:
+        """Equip a vehicle that entered the network: it senses and (unless transmitters are listed)
+        sends."""
+        self.suite.equip(vehicle_id)
+        if self._senders is not None and vehicle_id not in self._senders:
+            self._senders.append(vehicle_id)
+
+    def drop(self, vehicle_id: str) -> None:
+        """Forget a vehicle that has left the network: its controller, sensors and last report."""
+        self.controllers.pop(vehicle_id, None)
+        self.suite.drop(vehicle_id)
+        self._latest.pop(vehicle_id, None)
+        self._next_broadcast_s.pop(vehicle_id, None)
+        if self._senders is not None and vehicle_id in self._senders:
+            self._senders.remove(vehicle_id)
+
     def _sender_ids(self, snapshot: WorldSnapshot) -> tuple[str, ...]:
         """Who may send under a generating channel: the listed transmitters, else every sensing
         vehicle (SensorSet's list, or every vehicle of the fleet or snapshot where all sense)."""
         if self.setup.transmitter_ids is not None:
             return self.setup.transmitter_ids
-        if self.setup.sensor_ids is not None:
-            return self.setup.sensor_ids
+        if self._senders is not None:
+            return tuple(self._senders)
         return tuple(v.vehicle_id for v in (snapshot.fleet or snapshot.vehicles))
 
     def needs_fleet(self, time_s: float) -> bool:

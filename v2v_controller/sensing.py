@@ -181,9 +181,21 @@ class SensorSuite:
         require_rng(config, rng)
         self.config = config
         self.rng = rng
-        self._equipped = None if equipped is None else frozenset(equipped)
+        self._equipped = None if equipped is None else set(equipped)
         self.sensors: dict[str, PedestrianSensor] = {}
         self._tracking: set[str] = set()
+
+    def equip(self, vehicle_id: str) -> None:
+        """Equip a vehicle that entered the network (a scenario whose roles are given on entry)."""
+        if self._equipped is not None:
+            self._equipped.add(vehicle_id)
+
+    def drop(self, vehicle_id: str) -> None:
+        """Forget a vehicle that has left the network: its sensor and whether it was equipped."""
+        if self._equipped is not None:
+            self._equipped.discard(vehicle_id)
+        self.sensors.pop(vehicle_id, None)
+        self._tracking.discard(vehicle_id)
 
     def observe(
         self, snapshot: WorldSnapshot, shared: _SharedFleet | None = None
@@ -349,6 +361,17 @@ class SensorSet:
     def sensors(self) -> dict[str, PedestrianSensor]:
         """The configured (first) unit's sensor of each equipped vehicle seen so far."""
         return self.units[0].sensors
+
+    def equip(self, vehicle_id: str) -> None:
+        """Equip a vehicle that entered the network, with every unit."""
+        for suite in self.units:
+            suite.equip(vehicle_id)
+
+    def drop(self, vehicle_id: str) -> None:
+        """Forget a vehicle that has left the network, in every unit."""
+        for suite in self.units:
+            suite.drop(vehicle_id)
+        self._reports.pop(vehicle_id, None)
 
     def shares(self, vehicle_id: str) -> dict[str, float]:
         """Each pedestrian's visible share at the vehicle's last update: the largest over its units

@@ -264,6 +264,9 @@ class Detection(NamedTuple):
     vy_mps: float
     measurement_time_s: float
     visible_share: float
+    on_road: bool = True
+    """Whether the pedestrian was on the road when measured (PedestrianState.on_road): a V2V
+    message carries it, and only a pedestrian on the road is a braking target."""
 
 
 def mount_lateral_m(config: SensorConfig, width_m: float) -> float:
@@ -521,6 +524,7 @@ class PedestrianSensor:
                     vy_mps=vy_mps,
                     measurement_time_s=time_s,
                     visible_share=share,
+                    on_road=ped.on_road,
                 )
             )
         return detections

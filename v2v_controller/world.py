@@ -66,6 +66,9 @@ class PedestrianState(NamedTuple):
 
     `length_m` is the body's extent along the heading and `width_m` across it (SUMO's person
     defaults are 0.215 m and 0.478 m); `height_m` its standing height (NaN where unknown).
+    `on_road`: whether it is where a vehicle may meet it (a crossing or a vehicle lane) rather than
+    on a sidewalk or walking area; only a pedestrian on the road is a braking target (the hazard
+    relevance gate; on the generated roads every pedestrian is on a crossing).
     """
 
     ped_id: str
@@ -77,6 +80,7 @@ class PedestrianState(NamedTuple):
     length_m: float
     width_m: float
     height_m: float = math.nan
+    on_road: bool = True
 
 
 @dataclass(frozen=True)

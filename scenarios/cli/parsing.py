@@ -180,7 +180,9 @@ def config_from(args: argparse.Namespace, base: Any = None, tables: dict[str, An
     base = base if base is not None else RunConfig()
     if args.config is not None and tables is None:
         tables = read_toml(args.config, "--config")
-    config = apply_overrides(base, tables, str(args.config)) if tables is not None else base
+    config = (
+        apply_overrides(base, tables, str(args.config), args.config.parent) if tables is not None else base
+    )
     overrides: dict[str, dict[str, Any]] = {}
     if args.latency_s is not None:
         overrides.setdefault("v2v", {})["latency_s"] = args.latency_s

@@ -19,6 +19,7 @@ import shutil
 import subprocess
 import tempfile
 import warnings
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -34,6 +35,12 @@ CONTROLLED_SPEED_MODE = 34
 # car following allows behind the leader (traffic, where the AV also has a leader to mind).
 FOLLOWING_SPEED_MODE = 35
 _DEFAULT_SPEED_MODE, _DEFAULT_LANE_CHANGE_MODE = 31, 1621  # SUMO's defaults
+# Speed mode 27 = SUMO's default 31 without bit 2 (respect max deceleration): a braking AV in a
+# user's scenario keeps the safe speed behind its leader (bit 0), its acceleration limit (bit 1),
+# right of way at intersections (bit 3) and red lights (bit 4); only how hard it may brake is the
+# controller's (scenarios.sumocfg; docs/real-scenarios.md).
+SIGNAL_KEEPING_SPEED_MODE = 27
+_STAGE_WALKING = 2  # TraCI's stage type of a person walking (waiting 1, driving 3)
 
 Backend = Literal["libsumo", "traci"]
 BACKENDS: tuple[Backend, ...] = ("libsumo", "traci")
@@ -141,6 +148,34 @@ class SumoOptions:
 
 
 @dataclass(frozen=True)
+class ScenarioFileOptions:
+    """SUMO options on top of a user's `.sumocfg` (scenarios.sumocfg.scenario.OVERRIDDEN): the
+    step, the seed, the window and collision checks that warn; every other option is the file's.
+    `extra`: more options (a test's tripinfo output)."""
+
+    step_length_s: float
+    seed: int
+    begin_s: float
+    end_s: float
+    extra: tuple[str, ...] = ()
+
+    def arguments(self) -> list[str]:
+        return [
+            "--step-length", f"{self.step_length_s}",
+            "--seed", str(self.seed % SUMO_SEED_MODULUS),
+            "--begin", f"{self.begin_s}",
+            "--end", f"{self.end_s}",
+            "--collision.check-junctions", "true",
+            "--collision.action", "warn",
+            "--intermodal-collision.action", "warn",
+            "--no-step-log", "true",
+            "--no-warnings", "true",  # the console only: the session's --error-log keeps them
+            "--duration-log.disable", "true",
+            *self.extra,
+        ]  # fmt: skip
+
+
+@dataclass(frozen=True)
 class GuiOptions:
     """sumo-gui settings: `delay_ms` between steps (0 = as fast as it draws)."""
 
@@ -219,9 +254,11 @@ class SumoSession:
         self,
         net_path: Path,
         routes_xml: str,
-        options: SumoOptions,
+        options: SumoOptions | ScenarioFileOptions,
         backend: Backend = "libsumo",
         gui: GuiOptions | None = None,
+        *,
+        config_file: Path | None = None,
     ) -> None:
         if backend not in BACKENDS:
             raise ConfigError("--backend", backend, "must be one of " + ", ".join(BACKENDS))
@@ -231,6 +268,7 @@ class SumoSession:
             require_display()
         self._net_path = net_path
         self._routes_xml = routes_xml
+        self._config_file = config_file
         self._options = options
         self.backend = backend
         self.gui = gui
@@ -249,12 +287,17 @@ class SumoSession:
         self._min_gaps: dict[str, float] = {}
         self.log = SumoLog()
         """What SUMO wrote to its error log, read when the session closes."""
+        self.person_lanes: dict[str, str] = {}
+        """The lane of each pedestrian the last scenario_snapshot read."""
 
     def __enter__(self) -> SumoSession:
         self._workdir = Path(tempfile.mkdtemp(prefix="v2v-sumo-"))
-        routes = self._workdir / "scene.rou.xml"
-        routes.write_text(self._routes_xml)
-        command = ["sumo", "--net-file", str(self._net_path), "--route-files", str(routes)]
+        if self._config_file is not None:
+            command = ["sumo", "-c", str(self._config_file)]
+        else:
+            routes = self._workdir / "scene.rou.xml"
+            routes.write_text(self._routes_xml)
+            command = ["sumo", "--net-file", str(self._net_path), "--route-files", str(routes)]
         command += [*self._options.arguments(), "--error-log", str(self._workdir / "sumo.log")]
         try:
             if self.backend == "libsumo":
@@ -471,6 +514,97 @@ class SumoSession:
                     PedestrianState(pid, x, y, vx, vy, float(state[_VAR_ANGLE]), length, width, height)
                 )
         return WorldSnapshot(time_s=self._time_s, vehicles=tuple(vehicles), pedestrians=tuple(pedestrians))
+
+    @classmethod
+    def of_scenario(
+        cls,
+        config_file: Path,
+        options: ScenarioFileOptions,
+        backend: Backend = "libsumo",
+        gui: GuiOptions | None = None,
+    ) -> SumoSession:
+        """A session on a user's `.sumocfg` (its network, demand and options), with `options` on top."""
+        return cls(config_file, "", options, backend, gui, config_file=config_file)
+
+    def scenario_snapshot(
+        self, lane_on_road: Callable[[str], bool], box: tuple[float, ...] = ()
+    ) -> WorldSnapshot:
+        """The world of a user's scenario: every vehicle and every walking person (SUMO's own
+        pedestrians; those riding or waiting are skipped) inside `box` ([xmin, ymin, xmax, ymax];
+        all if empty), ordered by id. A person's velocity is its speed along its heading; it is
+        on the road where `lane_on_road` says its lane is (a crossing or a vehicle lane)."""
+        sizes = self._sizes
+        values = self._vehicle_values()
+
+        def inside(x: float, y: float) -> bool:
+            return not box or (box[0] <= x <= box[2] and box[1] <= y <= box[3])
+
+        vehicles = []
+        for vid, state in sorted(values.items()):
+            x, y = state[_VAR_POSITION]
+            if inside(x, y):
+                vehicles.append(
+                    VehicleState(
+                        vid, x, y, state[_VAR_ANGLE], state[_VAR_SPEED], state[_VAR_ACCELERATION], *sizes[vid]
+                    )
+                )
+        person = self._sumo.person
+        pedestrians = []
+        lanes: dict[str, str] = {}
+        for pid in sorted(person.getIDList()):
+            if person.getStage(pid, 0).type != _STAGE_WALKING:
+                continue
+            x, y = (float(c) for c in person.getPosition(pid))
+            if not inside(x, y):
+                continue
+            lane = lanes[pid] = str(person.getLaneID(pid))
+            size = self._ped_sizes.get(pid)
+            if size is None:
+                size = self._ped_sizes[pid] = (float(person.getLength(pid)), float(person.getWidth(pid)))
+                self._ped_heights[pid] = float(person.getHeight(pid))
+            angle, speed = float(person.getAngle(pid)), float(person.getSpeed(pid))
+            heading = math.radians(angle)
+            pedestrians.append(
+                PedestrianState(
+                    pid, x, y, speed * math.sin(heading), speed * math.cos(heading), angle, *size,
+                    self._ped_heights[pid], lane_on_road(lane),
+                )
+            )  # fmt: skip
+        self.person_lanes = lanes
+        return WorldSnapshot(time_s=self._time_s, vehicles=tuple(vehicles), pedestrians=tuple(pedestrians))
+
+    def forget_persons(self, person_ids: Iterable[str]) -> None:
+        """Drop what is kept of persons that have left the network (their sizes)."""
+        for pid in person_ids:
+            self._ped_sizes.pop(pid, None)
+            self._ped_heights.pop(pid, None)
+
+    def arrivals(self) -> tuple[str, ...]:
+        """The vehicles that left the network in the last step."""
+        return tuple(self._sumo.simulation.getArrivedIDList())
+
+    def person_arrivals(self) -> tuple[str, ...]:
+        """The persons that left the network in the last step."""
+        return tuple(self._sumo.simulation.getArrivedPersonIDList())
+
+    def vehicle_type(self, vehicle_id: str) -> tuple[str, str]:
+        """A vehicle's vType id and vehicle class."""
+        vehicle = self._sumo.vehicle
+        return str(vehicle.getTypeID(vehicle_id)), str(vehicle.getVehicleClass(vehicle_id))
+
+    def person_types(self) -> tuple[str, ...]:
+        """The ids of the vTypes of class pedestrian loaded now (SUMO's own persons' types)."""
+        types = self._sumo.vehicletype
+        return tuple(sorted(t for t in types.getIDList() if types.getVehicleClass(t) == "pedestrian"))
+
+    def ignore_pedestrians(self, vehicle_id: str, person_types: Sequence[str]) -> None:
+        """Make SUMO's driver of `vehicle_id` blind to pedestrians at junctions and crossings
+        (junctionModel.ignoreTypes): it still obeys signals and right of way among vehicles."""
+        self._sumo.vehicle.setParameter(vehicle_id, "junctionModel.ignoreTypes", " ".join(person_types))
+
+    def in_network(self, vehicle_id: str) -> bool:
+        """Whether the vehicle is in the network now."""
+        return vehicle_id in self._sumo.vehicle.getIDList()
 
     def fleet(self) -> tuple[VehicleState, ...]:
         """Every vehicle in the network now, ordered by id, read with getters (position, heading,

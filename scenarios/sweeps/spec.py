@@ -70,6 +70,8 @@ class SweepSpec:
     base: RunConfig
     grid: tuple[tuple[GridKey, tuple[Any, ...]], ...]
     replications: int = 1
+    folder: Path | None = None
+    """Where the definition file lies: relative paths in it (sumocfg.file) are read from there."""
 
     def grid_table(self) -> dict[str, list[Any]]:
         """Every swept key and its values, a linked dimension's keys each with its own list (as the
@@ -99,7 +101,7 @@ class SweepSpec:
 
     def with_base(self, base: RunConfig) -> SweepSpec:
         """The same grid on another base configuration (command-line overrides)."""
-        return SweepSpec(self.name, self.description, base, self.grid, self.replications)
+        return SweepSpec(self.name, self.description, base, self.grid, self.replications, self.folder)
 
     def with_values(self, key: str, values: tuple[Any, ...]) -> SweepSpec:
         """The grid with `key`'s values replaced (or the dimension added last)."""
@@ -109,7 +111,7 @@ class SweepSpec:
             grid[keys.index(key)] = (key, values)
         else:
             grid.append((key, values))
-        return SweepSpec(self.name, self.description, self.base, tuple(grid), self.replications)
+        return SweepSpec(self.name, self.description, self.base, tuple(grid), self.replications, self.folder)
 
     def iter_points(self) -> Iterator[dict[str, Any]]:
         """Every run's grid values and replication, in run order, one at a time."""
@@ -152,7 +154,7 @@ class SweepSpec:
                 continue
             table, field = key.split(".", 1)
             overrides.setdefault(table, {})[field] = value
-        config = apply_overrides(self.base, overrides, f"sweep {self.name}")
+        config = apply_overrides(self.base, overrides, f"sweep {self.name}", self.folder)
         if point["replication"]:
             seed = replication_seed(config.run.seed, point["replication"])
             config = apply_overrides(config, {"run": {"seed": seed}}, f"sweep {self.name}")
@@ -172,7 +174,7 @@ def replication_seed(seed: int, replication: int) -> int:
     return int(child.generate_state(1, dtype=np.uint32)[0])
 
 
-def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
+def parse_sweep(data: dict[str, Any], source: str, folder: Path | None = None) -> SweepSpec:
     """A SweepSpec from parsed TOML; ConfigError (naming the key) for anything malformed."""
     strange = set(data) - _TOP_KEYS
     if strange:
@@ -190,7 +192,7 @@ def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
     replications = data.get("replications", 1)
     if isinstance(replications, bool) or not isinstance(replications, int) or replications < 1:
         raise ConfigError("replications", replications, "must be an integer >= 1")
-    base = apply_overrides(RunConfig(), data.get("base", {}), f"{source} [base]")
+    base = apply_overrides(RunConfig(), data.get("base", {}), f"{source} [base]", folder)
     grid_tables = data.get("grid", {})
     if not isinstance(grid_tables, dict):
         raise ConfigError(
@@ -200,7 +202,7 @@ def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
     tables = known_tables()
     for table, fields in grid_tables.items():
         if table == "linked":
-            grid += _linked(fields, base, source)
+            grid += _linked(fields, base, source, folder)
             continue
         if table not in tables:
             raise ConfigError(f"grid.{table}", fields, unknown("table", table, tables))
@@ -213,17 +215,19 @@ def parse_sweep(data: dict[str, Any], source: str) -> SweepSpec:
             # points that differ only in values a run does not read are found as runs are listed.
             held = []
             for value in values:
-                apply_overrides(base, {table: {field: value}}, source)  # each value checked, named
+                apply_overrides(base, {table: {field: value}}, source, folder)  # each value checked, named
                 held.append(repr(_typed(value, _hints(tables[table]).get(field), f"grid.{table}.{field}")))
             if len(set(held)) != len(held):
                 raise ConfigError(f"grid.{table}.{field}", values, "lists the same value twice")
             grid.append((f"{table}.{field}", tuple(values)))
     # Each value was checked above against the base, naming its key; combinations are checked as
     # the runs are listed (a sweep may be too large to list here).
-    return SweepSpec(name, description, base, tuple(grid), replications)
+    return SweepSpec(name, description, base, tuple(grid), replications, folder)
 
 
-def _linked(tables: Any, base: RunConfig, source: str) -> list[tuple[GridKey, tuple[Any, ...]]]:
+def _linked(
+    tables: Any, base: RunConfig, source: str, folder: Path | None = None
+) -> list[tuple[GridKey, tuple[Any, ...]]]:
     """The linked dimensions of [grid.linked.NAME] tables (see the module)."""
     if not isinstance(tables, dict):
         raise ConfigError("grid.linked", tables, "must be tables of dotted keys and lists")
@@ -242,7 +246,7 @@ def _linked(tables: Any, base: RunConfig, source: str) -> list[tuple[GridKey, tu
             if not isinstance(values, list) or not values:
                 raise ConfigError(f"{where}.{key}", values, "must be a non-empty list of values")
             for value in values:
-                apply_overrides(base, {table: {field: value}}, source)  # each value checked, named
+                apply_overrides(base, {table: {field: value}}, source, folder)  # each value checked, named
             lengths.add(len(values))
         if len(lengths) != 1:
             raise ConfigError(where, sorted(lengths), "its lists must be as long as each other")
@@ -256,7 +260,7 @@ def _linked(tables: Any, base: RunConfig, source: str) -> list[tuple[GridKey, tu
 
 def load_sweep(path: Path) -> SweepSpec:
     """Read a sweep definition file."""
-    return parse_sweep(read_toml(path, "sweep"), str(path))
+    return parse_sweep(read_toml(path, "sweep"), str(path), path.parent)
 
 
 def builtin_sweeps() -> dict[str, str]:
