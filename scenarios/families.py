@@ -10,11 +10,13 @@ from __future__ import annotations
 from scenarios.density.family import DensityFamily
 from scenarios.family import ScenarioFamily
 from scenarios.paper.family import PaperFamily
+from scenarios.sumocfg.family import SumocfgFamily
 from v2v_controller.validation import ConfigError
 
 FAMILIES: dict[str, ScenarioFamily] = {
     "paper": PaperFamily(),
     "density": DensityFamily(),
+    "sumocfg": SumocfgFamily(),
 }
 
 

@@ -53,7 +53,9 @@ def test_each_familys_measures_table_is_generated_from_its_declarations() -> Non
     from scenarios.families import FAMILIES
 
     texts = rendered()
-    assert len(texts) == 2  # docs/model.md (paper), docs/traffic-experiments.md (density)
+    assert len(texts) == len(
+        FAMILIES
+    )  # one document each: docs/model.md, traffic-experiments.md, real-scenarios.md
     for path, text in texts.items():
         assert path.read_text() == text, "run: python -m scenarios.docgen.measures"
     for family in FAMILIES.values():

@@ -1,0 +1,179 @@
+"""One run on a user's scenario: SUMO runs the `.sumocfg` as written (with the step, seed, window
+and collision checks of scenarios.sumocfg.scenario on top); vehicles take their roles as they
+enter (scenarios.sumocfg.roles); every step the controller side sees every vehicle and every
+walking pedestrian of SUMO's own inside the region; an AV's SUMO driver is blind to pedestrians
+and the controller alone brakes for them, keeping signals and right of way (SIGNAL_KEEPING_SPEED_MODE).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from scenarios.family import RunResult, controller_side
+from scenarios.loop import ControlWhileBraking, run_loop
+from scenarios.run_config import RunConfig
+from scenarios.sumo.adapter import (
+    SIGNAL_KEEPING_SPEED_MODE,
+    Backend,
+    ScenarioFileOptions,
+    SumoSession,
+)
+from scenarios.sumocfg.measures import sumocfg_identity
+from scenarios.sumocfg.metrics import EVENT_COLUMNS, SumocfgMetrics
+from scenarios.sumocfg.network import ON_ROAD, lane_locations, location_of
+from scenarios.sumocfg.roles import role_of
+from scenarios.sumocfg.scenario import read_scenario, window_s
+from scenarios.sumocfg.table import SumocfgConfig
+from scenarios.trajectories import TrajectoryRecorder
+from v2v_controller.cosim import ControllerSetup, CoSimulation, StepOutcome
+from v2v_controller.world import WorldSnapshot
+
+RESUME_CLEAR_M = 20.0
+"""A braking AV is given back to SUMO once its path is clear this far ahead (m): the density
+family's resume_clear_m default."""
+
+
+class _Steps:
+    """The run loop's hooks (scenarios.loop): roles on entry, controllers dropped on exit, the
+    world read inside the region, every measure recorded."""
+
+    def __init__(
+        self,
+        config: RunConfig,
+        table: SumocfgConfig,
+        locations: dict[str, str],
+        cosim: CoSimulation,
+        metrics: SumocfgMetrics,
+        recorder: TrajectoryRecorder | None,
+    ) -> None:
+        self.config, self.table, self.locations = config, table, locations
+        self.cosim, self.metrics, self.recorder = cosim, metrics, recorder
+        self.person_types: tuple[str, ...] | None = None
+        self.where: dict[str, str] = {}
+
+    def before_step(self, sim: SumoSession, next_time_s: float) -> None:
+        pass
+
+    def after_step(self, sim: SumoSession, time_s: float) -> None:
+        if self.person_types is None:
+            self.person_types = sim.person_types()
+        for vehicle_id, _ in sim.departures():
+            vtype, vclass = sim.vehicle_type(vehicle_id)
+            role = role_of(self.table, self.config.run.seed, vehicle_id, vtype, vclass)
+            self.metrics.role(vehicle_id, role)
+            if role == "av":
+                self.cosim.add_av(vehicle_id)
+                sim.ignore_pedestrians(vehicle_id, self.person_types)
+            if role != "plain":
+                self.cosim.equip(vehicle_id)  # an AV senses with its own sensor and sends too
+        for vehicle_id in sim.arrivals():
+            self.cosim.drop(vehicle_id)
+        sim.forget_persons(sim.person_arrivals())
+
+    def snapshot(self, sim: SumoSession, time_s: float) -> WorldSnapshot | None:
+        locations, gate = self.locations, self.table.relevance_gate
+
+        def on_road(lane_id: str) -> bool:
+            return not gate or location_of(locations, lane_id) in ON_ROAD
+
+        snapshot = sim.scenario_snapshot(on_road, self.table.roi_box_m)
+        self.where = {pid: location_of(locations, lane) for pid, lane in sim.person_lanes.items()}
+        if self.cosim.needs_fleet(time_s):
+            snapshot = WorldSnapshot(time_s, snapshot.vehicles, snapshot.pedestrians, sim.fleet())
+        return snapshot
+
+    def record(self, sim: SumoSession, snapshot: WorldSnapshot, outcome: StepOutcome) -> None:
+        self.metrics.observe(snapshot, outcome, self.where)
+        self.metrics.sumo_contacts(
+            snapshot.time_s, [(c.collider, c.victim) for c in sim.contacts()], self.where
+        )
+        if self.recorder is not None:
+            self.recorder.record(snapshot.time_s, snapshot.vehicles, snapshot.pedestrians)
+
+    def done(self, time_s: float) -> bool:
+        return False  # the window's end is the loop's until_s
+
+
+@dataclass
+class _CityHandover:
+    """ControlWhileBraking with SIGNAL_KEEPING_SPEED_MODE, and an AV that left the region (or the
+    network) while commanded is given back to SUMO (or forgotten)."""
+
+    inner: ControlWhileBraking
+
+    def start(self, sim: SumoSession, time_s: float) -> None:
+        pass
+
+    def apply(self, sim: SumoSession, snapshot: WorldSnapshot, outcome: StepOutcome) -> None:
+        self.inner.apply(sim, snapshot, outcome)
+        present = {v.vehicle_id for v in snapshot.vehicles}
+        for av_id in sorted(self.inner.controlled - present):
+            if sim.in_network(av_id):
+                sim.release_control(av_id, True)
+            self.inner.controlled.discard(av_id)
+
+
+def run_sumocfg(
+    config: RunConfig,
+    cache_dir: Path | None = None,
+    *,
+    backend: Backend = "libsumo",
+    trajectories: bool = False,
+    sumo_args: tuple[str, ...] = (),
+    **_: Any,
+) -> RunResult:
+    """Run the configuration's scenario once; the series is its event table (metrics.EVENT_COLUMNS).
+    `sumo_args`: more SUMO options (a test's --tripinfo-output). ConfigError for a scenario that
+    cannot run, SumoError if SUMO fails."""
+    table: SumocfgConfig = config.table("sumocfg")
+    scenario = read_scenario(table.path)
+    begin_s, end_s = window_s(scenario, table.begin_s, table.end_s)
+    locations = lane_locations(scenario.net_file)
+    rng = np.random.default_rng(config.run.seed)
+    cosim = controller_side(config, ControllerSetup(av_ids=(), sensor_ids=(), transmitter_ids=None), rng)
+    metrics = SumocfgMetrics(
+        ttc_max_s=config.braking.ttc_max_s,
+        av_radius_for=config.ttc.av_radius_for,
+        ped_radius_m=config.ttc.ped_radius_m,
+        overlap=config.ttc.overlap,
+        measure_from_s=begin_s + table.warmup_s,
+    )
+    recorder = TrajectoryRecorder(metrics.roles) if trajectories else None
+    hooks = _Steps(config, table, locations, cosim, metrics, recorder)
+    handover = _CityHandover(ControlWhileBraking(cosim, SIGNAL_KEEPING_SPEED_MODE, True, RESUME_CLEAR_M))
+    options = ScenarioFileOptions(config.run.step_length_s, config.run.seed, begin_s, end_s, tuple(sumo_args))
+    with SumoSession.of_scenario(scenario.path, options, backend) as sim:
+        sim.prune_arrivals()
+        ended = run_loop(sim, cosim, hooks, handover, step_s=config.run.step_length_s, until_s=end_s)
+    stats = cosim.channel.stats
+    row = {
+        **sumocfg_identity(config),
+        **sim.log.counts(),
+        **metrics.row(),
+        "messages_sent": stats.sent,
+        "messages_delivered": stats.delivered,
+        "steps": ended.steps,
+        "end_time_s": ended.time_s,
+        "error": "",
+    }
+    events = pd.DataFrame(metrics.events(), columns=list(EVENT_COLUMNS))
+    return RunResult(
+        run_id=config.run_id(),
+        config=config,
+        series=events,
+        summary=row,
+        loop_wall_s=ended.wall_s,
+        trajectories=recorder.frame() if recorder is not None else None,
+        sumo_log=sim.log.text,
+    )
+
+
+def encounters_of(series: pd.DataFrame) -> tuple[int, int]:
+    """(encounters, collisions) counted from a stored event table (for the recheck)."""
+    rows = series[series["kind"] == "encounter"]
+    return len(rows), int(rows["collision"].astype(bool).sum()) if len(rows) else 0

@@ -1,0 +1,283 @@
+"""The sumocfg family on a real scenario: SUMO's fokr_bs_demo (one signalised junction in
+Braunschweig, shipped inside the eclipse-sumo wheel, so no network access is needed). Roles,
+SUMO's own pedestrians, the relevance gate, a brake that keeps red lights, footprint contacts
+checked with other geometry, and a run without AVs that leaves SUMO's trips exactly as SUMO alone
+drives them."""
+
+from __future__ import annotations
+
+import gzip
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import scenarios
+from scenarios.config import apply_overrides, from_dict, load_config
+from scenarios.sumocfg.roles import role_of, unit_hash
+from scenarios.sumocfg.table import SumocfgConfig, sumo_home
+from v2v_controller.validation import ConfigError
+
+pytestmark = pytest.mark.sumo
+
+ROOT = Path(__file__).resolve().parents[1]
+FOKR = ROOT / "examples" / "fokr.toml"
+WINDOW = {"begin_s": 54120.0, "warmup_s": 0.0, "end_s": 54220.0}
+"""100 s of the scenario's afternoon: its first pedestrians enter at 54,139 s."""
+
+
+def _config(**sumocfg: object):
+    base = load_config(FOKR)
+    return apply_overrides(base, {"sumocfg": {**WINDOW, **sumocfg}})
+
+
+@pytest.fixture(scope="module")
+def gated():
+    return scenarios.run(_config(), trajectories=True)
+
+
+@pytest.fixture(scope="module")
+def ungated():
+    return scenarios.run(_config(relevance_gate=False))
+
+
+# Configuration ------------------------------------------------------------------------------------
+
+
+def test_the_example_loads_with_its_file_inside_the_sumo_package() -> None:
+    config = load_config(FOKR)
+    table = config.table("sumocfg")
+    assert Path(table.file) == (sumo_home() / "tools/game/fokr_bs_demo.sumocfg").resolve()
+    assert config.run_id().startswith("sumocfg_")
+    assert "density" not in config.to_dict()
+
+
+def test_a_relative_file_is_read_from_the_toml_files_folder(tmp_path) -> None:
+    (tmp_path / "sub").mkdir()
+    source = sumo_home() / "tools/game"
+    for name in ("fokr_bs_demo.sumocfg",):
+        (tmp_path / "sub" / name).write_text((source / name).read_text())
+    (tmp_path / "sub" / "fokr_bs_demo").symlink_to(source / "fokr_bs_demo")
+    toml = tmp_path / "sub" / "run.toml"
+    toml.write_text('[run]\nscenario = "sumocfg"\n[sumocfg]\nfile = "fokr_bs_demo.sumocfg"\n')
+    config = load_config(toml)
+    assert config.table("sumocfg").file == str((tmp_path / "sub" / "fokr_bs_demo.sumocfg").resolve())
+
+
+def test_the_run_id_hashes_the_scenario_by_content_not_by_path(tmp_path) -> None:
+    here = load_config(FOKR)
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    source = sumo_home() / "tools/game"
+    (copy / "fokr_bs_demo.sumocfg").write_text((source / "fokr_bs_demo.sumocfg").read_text())
+    (copy / "fokr_bs_demo").symlink_to(source / "fokr_bs_demo")
+    toml = copy / "run.toml"
+    toml.write_text(FOKR.read_text().replace("sumo:tools/game/fokr_bs_demo.sumocfg", "fokr_bs_demo.sumocfg"))
+    assert load_config(toml).run_id() == here.run_id()
+
+
+@pytest.mark.parametrize(
+    ("content", "reason"),
+    [
+        (None, "file not found"),
+        ("<sumoConfiguration><input>", "unreadable XML"),
+        ("<routes/>", "not a SUMO configuration"),
+        ('<configuration><input><net-file value="nope.net.xml"/></input></configuration>', "does not exist"),
+        ("<configuration><input/></configuration>", "names no net-file"),
+    ],
+)
+def test_a_bad_scenario_file_is_one_line_and_exit_2(tmp_path, content, reason) -> None:
+    path = tmp_path / "bad.sumocfg"
+    if content is not None:
+        path.write_text(content)
+    toml = tmp_path / "run.toml"
+    toml.write_text(f'[run]\nscenario = "sumocfg"\n[sumocfg]\nfile = "{path.name}"\nend_s = 10.0\n')
+    with pytest.raises(ConfigError) as info:
+        load_config(toml)
+    assert info.value.field == "sumocfg.file" and reason in str(info.value)
+    done = subprocess.run(
+        [sys.executable, "-m", "scenarios", "config", "show", "--config", str(toml)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "sumocfg.file" in done.stderr
+
+
+def test_a_network_for_a_newer_sumo_is_refused(tmp_path) -> None:
+    with gzip.open(tmp_path / "n.net.xml.gz", "wt") as net:
+        net.write('<?xml version="1.0"?>\n<net version="99.0" junctionCornerDetail="5"></net>\n')
+    (tmp_path / "s.sumocfg").write_text(
+        '<configuration><input><net-file value="n.net.xml.gz"/></input></configuration>'
+    )
+    with pytest.raises(ConfigError, match="newer than the installed"):
+        from_dict({"run": {"scenario": "sumocfg"}, "sumocfg": {"file": str(tmp_path / "s.sumocfg")}})
+
+
+def test_table_checks_name_the_key() -> None:
+    for key, value in (("av_share", 1.5), ("roi_box_m", [0.0, 0.0, -1.0, 5.0]), ("warmup_s", -1.0)):
+        with pytest.raises(ConfigError) as info:
+            SumocfgConfig(**{key: value})  # type: ignore[arg-type]
+        assert info.value.field == f"sumocfg.{key}"
+
+
+# Roles ----------------------------------------------------------------------------------------------
+
+
+def test_roles_are_fixed_by_seed_and_vehicle_id_with_the_asked_shares() -> None:
+    table = SumocfgConfig(av_share=0.25, equipped_share=0.5, av_vtypes=("veh_bus",))
+    ids = [f"veh{i}" for i in range(4000)]
+    roles = [role_of(table, 7, vid, "veh_car", "passenger") for vid in ids]
+    assert roles == [role_of(table, 7, vid, "veh_car", "passenger") for vid in reversed(ids)][::-1]
+    share_av = roles.count("av") / len(roles)
+    share_eq = roles.count("equipped") / (len(roles) - roles.count("av"))
+    # Binomial: 4,000 draws give a standard error of 0.7 points at 25 %, 0.9 at 50 %.
+    assert abs(share_av - 0.25) < 0.03 and abs(share_eq - 0.5) < 0.04
+    assert role_of(table, 7, "b1", "veh_bus", "bus") == "av"
+    assert role_of(table, 7, "t1", "veh_truck", "truck") == "plain"  # not a passenger car
+    assert roles != [role_of(table, 8, vid, "veh_car", "passenger") for vid in ids]
+    assert 0.0 <= unit_hash(0, "x", "av") < 1.0
+
+
+@pytest.mark.slow
+def test_both_strategies_get_the_same_avs(gated) -> None:
+    other = scenarios.run(apply_overrides(_config(), {"run": {"strategy": "no_v2v"}}), trajectories=True)
+
+    def avs(result):
+        t = result.trajectories
+        return set(t.loc[t["role"] == "av", "id"])
+
+    assert avs(gated) == avs(other) and avs(gated)
+
+
+# SUMO's own pedestrians and the gate -------------------------------------------------------------
+
+
+def test_sumos_own_pedestrians_are_read_and_met(gated) -> None:
+    row, events = gated.summary, gated.series
+    assert row["pedestrians_seen"] > 0 and row["avs_seen"] > 0 and row["error"] == ""
+    walkers = gated.trajectories[gated.trajectories["kind"] == "person"]
+    assert walkers["id"].nunique() == row["pedestrians_seen"]
+    encounters = events[events["kind"] == "encounter"]
+    assert len(encounters) == row["encounters"] > 0
+    assert set(encounters["location"]) <= {"crossing", "lane"}  # only pedestrians on the road
+
+
+@pytest.mark.slow
+def test_the_gate_keeps_phantom_braking_under_5_percent(gated, ungated) -> None:
+    assert ungated.summary["brake_steps"] > 0 and gated.summary["brake_steps"] > 0
+    assert gated.summary["phantom_brake_share"] < 0.05
+    assert ungated.summary["phantom_brake_share"] > 2 * gated.summary["phantom_brake_share"]
+    assert ungated.summary["phantom_brake_steps"] > gated.summary["phantom_brake_steps"]
+
+
+# Footprint contacts, recomputed with other geometry -------------------------------------------------
+
+
+def _corners(x: float, y: float, heading_deg: float, length: float, width: float) -> np.ndarray:
+    """A body's rectangle around its centre (the trajectory table holds footprint centres)."""
+    h = math.radians(heading_deg)
+    fwd, left = np.array([math.sin(h), math.cos(h)]), np.array([-math.cos(h), math.sin(h)])
+    centre = np.array([x, y])
+    return np.array(
+        [
+            centre + sx * fwd * length / 2 + sy * left * width / 2
+            for sx, sy in ((1, 1), (1, -1), (-1, -1), (-1, 1))
+        ]
+    )
+
+
+def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test of two convex quadrilaterals."""
+    for poly in (a, b):
+        for i in range(4):
+            edge = poly[(i + 1) % 4] - poly[i]
+            axis = np.array([-edge[1], edge[0]])
+            pa, pb = a @ axis, b @ axis
+            if pa.max() < pb.min() - 1e-9 or pb.max() < pa.min() - 1e-9:
+                return False
+    return True
+
+
+def test_every_footprint_contact_overlaps_in_the_trajectories(gated) -> None:
+    contacts = gated.series[gated.series["kind"] == "contact"]
+    assert len(contacts) > 0
+    t = gated.trajectories
+    for _, c in contacts.iterrows():
+        at = t[np.isclose(t["t_s"], c["t_s"], rtol=0.0, atol=1e-6)]
+        v = at[at["id"] == c["av_id"]].iloc[0]
+        p = at[at["id"] == c["other_id"]].iloc[0]
+        rv = _corners(v["x_m"], v["y_m"], v["heading_deg"], v["length_m"], v["width_m"])
+        rp = _corners(p["x_m"], p["y_m"], p["heading_deg"], p["length_m"], p["width_m"])
+        assert _overlap(rv, rp), (c["av_id"], c["other_id"], c["t_s"])
+
+
+# A brake that keeps red lights ---------------------------------------------------------------------
+
+
+def test_a_commanded_av_keeps_a_red_light() -> None:
+    """A vehicle commanded to drive on at full speed (the controller's speed as an upper bound)
+    under SIGNAL_KEEPING_SPEED_MODE stops at a red light; under the paper's mode it runs it."""
+    from scenarios.sumo.adapter import (
+        CONTROLLED_SPEED_MODE,
+        SIGNAL_KEEPING_SPEED_MODE,
+        ScenarioFileOptions,
+        SumoSession,
+    )
+
+    def ran_red(mode: int) -> tuple[int, int]:
+        options = ScenarioFileOptions(0.02, 0, 54000.0, 54120.0)
+        config = sumo_home() / "tools/game/fokr_bs_demo.sumocfg"
+        commanded: set[str] = set()
+        runs = stops = 0
+        with SumoSession.of_scenario(config, options) as sim:
+            api = sim.api
+            while sim.time_s < 54120.0 - 1e-9:
+                sim.step()
+                for vid in api.vehicle.getIDList():
+                    upcoming = api.vehicle.getNextTLS(vid)
+                    if not upcoming:
+                        continue
+                    _, _, distance_m, state = upcoming[0]
+                    if vid not in commanded and state in "rR" and 5.0 < distance_m < 40.0:
+                        sim.take_control(vid, mode)
+                        sim.set_speed(vid, api.vehicle.getAllowedSpeed(vid))
+                        commanded.add(vid)
+                    elif vid in commanded and distance_m < 1.0:
+                        if state in "rRyY" and api.vehicle.getSpeed(vid) > 1.0:
+                            runs += 1
+                            commanded.discard(vid)
+                        elif api.vehicle.getSpeed(vid) < 0.1:
+                            stops += 1
+                            commanded.discard(vid)
+        return runs, stops
+
+    runs, stops = ran_red(SIGNAL_KEEPING_SPEED_MODE)
+    assert runs == 0 and stops > 0
+    runs, _ = ran_red(CONTROLLED_SPEED_MODE)
+    assert runs > 0
+
+
+# Without AVs, SUMO's trips are SUMO's alone -------------------------------------------------------
+
+
+def _trips(path: Path) -> str:
+    return re.sub(r"<!--.*?-->", "", path.read_text(), flags=re.S).strip()
+
+
+def test_without_avs_every_trip_is_as_sumo_alone_drives_it(tmp_path) -> None:
+    from scenarios.sumo.adapter import ScenarioFileOptions, SumoSession
+
+    window = {"begin_s": 54120.0, "warmup_s": 0.0, "end_s": 54180.0}
+    config = apply_overrides(load_config(FOKR), {"sumocfg": {**window, "av_share": 0.0}})
+    ours = tmp_path / "ours.xml"
+    result = scenarios.run(config, sumo_args=("--tripinfo-output", str(ours)))
+    assert result.summary["avs_seen"] == 0 and result.summary["equipped_seen"] > 0
+    alone = tmp_path / "alone.xml"
+    options = ScenarioFileOptions(0.02, config.run.seed, 54120.0, 54180.0, ("--tripinfo-output", str(alone)))
+    with SumoSession.of_scenario(sumo_home() / "tools/game/fokr_bs_demo.sumocfg", options) as sim:
+        while sim.time_s < 54180.0 - 1e-9:
+            sim.step()
+    assert _trips(ours) == _trips(alone) and "<tripinfo " in _trips(alone)
