@@ -18,6 +18,7 @@ import pytest
 
 import scenarios
 from scenarios.config import apply_overrides, from_dict, load_config
+from scenarios.sumocfg.report import headlines
 from scenarios.sumocfg.roles import role_of, unit_hash
 from scenarios.sumocfg.table import SumocfgConfig, sumo_home
 from v2v_controller.validation import ConfigError
@@ -281,3 +282,42 @@ def test_without_avs_every_trip_is_as_sumo_alone_drives_it(tmp_path) -> None:
         while sim.time_s < 54180.0 - 1e-9:
             sim.step()
     assert _trips(ours) == _trips(alone) and "<tripinfo " in _trips(alone)
+
+
+@pytest.mark.slow
+def test_a_sumocfg_sweep_stores_resumes_and_reports(tmp_path) -> None:
+    spec = tmp_path / "fokr_pair.toml"
+    spec.write_text(
+        'name = "fokr_pair"\ndescription = "fokr, both strategies"\n'
+        '[base.run]\nscenario = "sumocfg"\n'
+        '[base.sumocfg]\nfile = "sumo:tools/game/fokr_bs_demo.sumocfg"\n'
+        "begin_s = 54130.0\nend_s = 54200.0\nav_share = 0.25\n"
+        '[grid.run]\nstrategy = ["v2v", "no_v2v"]\n'
+    )
+    out = tmp_path / "out"
+    first = scenarios.sweep(spec, out, jobs=2)
+    assert first.ok and first.ran == 2 and set(first.summary["strategy"]) == {"v2v", "no_v2v"}
+    assert (first.summary["avs_seen"] > 0).all()
+    again = scenarios.sweep(spec, out, jobs=1)
+    assert again.ran == 0 and again.reused == 2
+    report = (out / "report.md").read_text()
+    assert "fokr\\_pair" in report and "phantom braking" in report
+    for line in headlines(first.summary, "fokr\\_pair"):
+        assert f"- {line}" in report
+    assert (out / "runs").is_dir() and any(p.name.endswith(".sumo.log") for p in (out / "runs").iterdir())
+
+
+def test_the_pooled_headline_is_the_known_answer() -> None:
+    import pandas as pd
+
+    runs = pd.DataFrame(
+        {"strategy": ["v2v", "v2v"], "encounters": [30, 10], "collisions": [1, 1], "conflicts": [2, 2],
+         "v2v_first_encounters": [20, 5], "brake_steps": [900, 100], "phantom_brake_steps": [9, 1],
+         "error": ["", ""]}
+    )  # fmt: skip
+    (line,) = headlines(runs, "s")
+    # 2 of 40 collided, 4 of 40 conflicted, 25 of 40 had V2V first, 10 of 1,000 brake steps were
+    # phantom (the intervals are analysis.metrics' pooled rates, tested there).
+    assert line.startswith("s, `v2v`, all grid points pooled: collisions per encounter 5.0 % [")
+    assert "(2/40)" in line and "conflicts per encounter 10.0 % [" in line and "(4/40)" in line
+    assert "V2V informed the AV first in 25 of 40 encounters; phantom braking 1.0 % of 1000" in line

@@ -17,6 +17,7 @@ if TYPE_CHECKING:  # pragma: no cover - types only
     import pandas as pd
 
     from analysis.metrics import Metric
+    from analysis.report import Section, SweepData
     from scenarios.run_config import RunConfig
 
 
@@ -62,6 +63,11 @@ class SumocfgFamily(ScenarioFamily):
         if not math.isclose(float(row.get("collisions", math.nan)), collisions):
             wrong.append("collisions")
         return wrong
+
+    def report_section(self, sweep: SweepData, figures: Path) -> Section:
+        from scenarios.sumocfg.report import section_for
+
+        return section_for(sweep, figures)
 
     def run_line(self, row: dict[str, Any]) -> str:
         return (
