@@ -321,3 +321,19 @@ def test_the_pooled_headline_is_the_known_answer() -> None:
     assert line.startswith("s, `v2v`, all grid points pooled: collisions per encounter 5.0 % [")
     assert "(2/40)" in line and "conflicts per encounter 10.0 % [" in line and "(4/40)" in line
     assert "V2V informed the AV first in 25 of 40 encounters; phantom braking 1.0 % of 1000" in line
+
+
+def test_a_pedestrian_about_to_step_onto_a_lane_is_found_in_time() -> None:
+    from scenarios.sumocfg.network import RoadShapes
+
+    road = RoadShapes(np.array([[0.0, 0.0, 10.0, 0.0, 1.5]]))  # a lane 3 m wide along the x axis
+    assert road.contains(np.array([5.0, 5.0, 11.4]), np.array([1.4, 1.6, 0.0])).tolist() == [
+        True,
+        False,
+        True,
+    ]
+    # 3 m from the centreline, 1.5 m from the lane's edge, walking towards it at 1 m/s.
+    assert road.entering(5.0, 3.0, 0.0, -1.0, 2.0)  # its edge is reached at 1.5 s
+    assert not road.entering(5.0, 3.0, 0.0, -1.0, 1.0)
+    assert not road.entering(5.0, 3.0, 0.0, 1.0, 2.0)  # walking away
+    assert not road.entering(5.0, 2.0, 0.0, -0.1, 2.0)  # standing (0.1 m/s)

@@ -9,7 +9,8 @@ from SUMO's own report. Every measure is defined for any network:
   is listed with where the pedestrian was (crossing, lane, walking area, sidewalk);
 - V2V first: an encounter whose pedestrian the AV heard of by V2V before its own sensor saw it;
   the lead time: its own first detection minus its first V2V message (s);
-- phantom braking: brake-decision steps whose target pedestrian was off the road, over all
+- phantom braking: brake-decision steps whose target pedestrian was off the road and not about
+  to step onto it (its walk reaching a crossing or lane within [sumocfg] entry_horizon_s), over all
   brake-decision steps.
 
 Nothing before begin + warmup_s counts.
@@ -69,9 +70,16 @@ class SumocfgMetrics:
     def role(self, vehicle_id: str, role: str) -> None:
         self.roles[vehicle_id] = role
 
-    def observe(self, snapshot: WorldSnapshot, outcome: StepOutcome, locations: dict[str, str]) -> None:
+    def observe(
+        self,
+        snapshot: WorldSnapshot,
+        outcome: StepOutcome,
+        locations: dict[str, str],
+        entering: set[str] | frozenset[str] = frozenset(),
+    ) -> None:
         """One step: encounters by true TTC, what informed each AV, brake targets, our contacts.
-        `locations`: each pedestrian's location class now."""
+        `locations`: each pedestrian's location class now; `entering`: those off the road whose
+        walk reaches it within the gate's horizon (a brake for them is no phantom)."""
         time_s = snapshot.time_s
         if time_s + 1e-9 < self.measure_from_s:
             return
@@ -90,7 +98,8 @@ class SumocfgMetrics:
         for decision in outcome.decisions.values():
             if decision.brake_decision and decision.target_id:
                 self.brake_steps += 1
-                if locations.get(decision.target_id) not in ON_ROAD:
+                target = decision.target_id
+                if locations.get(target) not in ON_ROAD and target not in entering:
                     self.phantom_brake_steps += 1
         for contact in outcome.contacts:
             location = locations.get(contact.ped_id, "other")

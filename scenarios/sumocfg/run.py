@@ -25,7 +25,7 @@ from scenarios.sumo.adapter import (
 )
 from scenarios.sumocfg.measures import sumocfg_identity
 from scenarios.sumocfg.metrics import EVENT_COLUMNS, SumocfgMetrics
-from scenarios.sumocfg.network import ON_ROAD, lane_locations, location_of
+from scenarios.sumocfg.network import ON_ROAD, RoadShapes, lane_locations, location_of, road_shapes
 from scenarios.sumocfg.roles import role_of
 from scenarios.sumocfg.scenario import read_scenario, window_s
 from scenarios.sumocfg.table import SumocfgConfig
@@ -50,11 +50,14 @@ class _Steps:
         cosim: CoSimulation,
         metrics: SumocfgMetrics,
         recorder: TrajectoryRecorder | None,
+        shapes: RoadShapes,
     ) -> None:
         self.config, self.table, self.locations = config, table, locations
         self.cosim, self.metrics, self.recorder = cosim, metrics, recorder
         self.person_types: tuple[str, ...] | None = None
         self.where: dict[str, str] = {}
+        self.entering: set[str] = set()
+        self.shapes = shapes
 
     def before_step(self, sim: SumoSession, next_time_s: float) -> None:
         pass
@@ -83,12 +86,23 @@ class _Steps:
 
         snapshot = sim.scenario_snapshot(on_road, self.table.roi_box_m)
         self.where = {pid: location_of(locations, lane) for pid, lane in sim.person_lanes.items()}
+        horizon_s = self.table.entry_horizon_s if gate else 0.0
+        self.entering = {
+            p.ped_id
+            for p in snapshot.pedestrians
+            if not p.on_road and self.shapes.entering(p.x_m, p.y_m, p.vx_mps, p.vy_mps, horizon_s)
+        }
+        if self.entering:  # about to step onto the road: a braking target already
+            peds = tuple(
+                p._replace(on_road=True) if p.ped_id in self.entering else p for p in snapshot.pedestrians
+            )
+            snapshot = WorldSnapshot(time_s, snapshot.vehicles, peds, snapshot.fleet)
         if self.cosim.needs_fleet(time_s):
             snapshot = WorldSnapshot(time_s, snapshot.vehicles, snapshot.pedestrians, sim.fleet())
         return snapshot
 
     def record(self, sim: SumoSession, snapshot: WorldSnapshot, outcome: StepOutcome) -> None:
-        self.metrics.observe(snapshot, outcome, self.where)
+        self.metrics.observe(snapshot, outcome, self.where, self.entering)
         self.metrics.sumo_contacts(
             snapshot.time_s, [(c.collider, c.victim) for c in sim.contacts()], self.where
         )
@@ -144,7 +158,7 @@ def run_sumocfg(
         measure_from_s=begin_s + table.warmup_s,
     )
     recorder = TrajectoryRecorder(metrics.roles) if trajectories else None
-    hooks = _Steps(config, table, locations, cosim, metrics, recorder)
+    hooks = _Steps(config, table, locations, cosim, metrics, recorder, road_shapes(scenario.net_file))
     handover = _CityHandover(ControlWhileBraking(cosim, SIGNAL_KEEPING_SPEED_MODE, True, RESUME_CLEAR_M))
     options = ScenarioFileOptions(config.run.step_length_s, config.run.seed, begin_s, end_s, tuple(sumo_args))
     with SumoSession.of_scenario(scenario.path, options, backend) as sim:

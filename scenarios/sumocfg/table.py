@@ -50,7 +50,11 @@ class SumocfgConfig:
       the density family's default.
     - relevance_gate = true: only a pedestrian on a crossing or a vehicle lane is a braking target
       (SUMO's pedestrians spend most of their time on sidewalks and walking areas; without the gate
-      nearly every brake decision targeted one of them).
+      nearly every brake decision targeted one of them), or one off it whose straight walk reaches
+      a crossing or vehicle lane within entry_horizon_s.
+    - entry_horizon_s = 2: a pedestrian at 1.3 m/s (a typical walking speed) covers 2.6 m in it,
+      about a sidewalk's width: the kerb-side one about to step out is a target; 0 gates by
+      location alone.
     """
 
     file: str = ""
@@ -63,6 +67,7 @@ class SumocfgConfig:
     av_share: float = 0.1
     equipped_share: float = 0.5
     relevance_gate: bool = True
+    entry_horizon_s: float = 2.0
 
     ADDED_KEYS: ClassVar[dict[str, Any]] = {}
 
@@ -88,6 +93,7 @@ class SumocfgConfig:
         require_in_range("sumocfg.av_share", self.av_share, 0.0, 1.0)
         require_in_range("sumocfg.equipped_share", self.equipped_share, 0.0, 1.0)
         require_bool("sumocfg.relevance_gate", self.relevance_gate)
+        require_non_negative("sumocfg.entry_horizon_s", self.entry_horizon_s)
 
     @property
     def path(self) -> Path:
