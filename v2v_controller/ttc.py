@@ -112,3 +112,76 @@ def time_to_collision_many(
     zero = valid & ((np.abs(tau_minus) <= _ZERO_S) | (np.abs(tau_plus) <= _ZERO_S))
     ttc = np.where(zero, 0.0, ttc)  # eq. 13
     return np.asarray(ttc, dtype=np.float64)
+
+
+PATH_STEP_S = 0.1
+"""The path TTC's sampling step (s); the first touch is then found by bisection to 1e-6 s."""
+
+STRAIGHT_TOLERANCE_M = 0.25
+"""A path is straight when it never leaves the AV's heading line by more than this (m): there the
+paper's sphere TTC (eqs. 1-15) is the TTC; elsewhere the TTC follows the path."""
+
+
+def path_is_straight(path_xy: npt.NDArray[np.float64], heading: Sequence[float]) -> bool:
+    """Whether the path (N, 2) stays within STRAIGHT_TOLERANCE_M of the line through its first
+    point along the unit vector `heading`."""
+    rel = path_xy - path_xy[0]
+    lateral = rel[:, 0] * heading[1] - rel[:, 1] * heading[0]
+    return bool(np.all(np.abs(lateral) <= STRAIGHT_TOLERANCE_M))
+
+
+def _along(
+    path_xy: npt.NDArray[np.float64], cumulative: npt.NDArray[np.float64], s: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]:
+    """Points at arc lengths `s` along the path; beyond its end it carries on straight along its
+    last segment."""
+    index = np.clip(np.searchsorted(cumulative, s, side="right") - 1, 0, len(cumulative) - 2)
+    start, end = path_xy[index], path_xy[index + 1]
+    length = np.maximum(cumulative[index + 1] - cumulative[index], 1e-12)
+    f = (s - cumulative[index]) / length
+    return start + (end - start) * f[:, None]
+
+
+def time_to_collision_on_path(
+    path_xy: npt.NDArray[np.float64],
+    speed_mps: float,
+    x_ped: Sequence[float],
+    v_ped: Sequence[float],
+    r_av: float = AV_RADIUS_M,
+    r_ped: float = PEDESTRIAN_RADIUS_M,
+    horizon_s: float = NO_TTC_S,
+) -> float:
+    """TTC (s) with the AV's sphere moving along its path (N >= 2 points, the first the sphere's
+    centre now) at constant speed and the pedestrian's straight at constant velocity: the first time
+    their centres come within r_av + r_ped, searched up to horizon_s; NO_TTC_S if none. For a
+    straight path it is eq. 15's tau- (tested). Spheres that touch now give 0; the caller applies
+    eqs. 13-14's overlap rule there with time_to_collision (both bodies are where they are)."""
+    path = np.asarray(path_xy, dtype=float)
+    reach = r_av + r_ped
+    px, py, pvx, pvy = float(x_ped[0]), float(x_ped[1]), float(v_ped[0]), float(v_ped[1])
+    segments = np.hypot(*(path[1:] - path[:-1]).T)
+    cumulative = np.concatenate(([0.0], np.cumsum(segments)))
+    limit = min(horizon_s, 60.0)
+    if math.hypot(px - path[0, 0], py - path[0, 1]) > (speed_mps + math.hypot(pvx, pvy)) * limit + reach:
+        return NO_TTC_S  # too far apart to meet within the horizon, whatever the path
+    times = np.arange(0.0, limit + PATH_STEP_S / 2, PATH_STEP_S)
+
+    def gap(t: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        av = _along(path, cumulative, speed_mps * t)
+        return np.asarray(np.hypot(px + pvx * t - av[:, 0], py + pvy * t - av[:, 1]) - reach)
+
+    gaps = gap(times)
+    hit = np.flatnonzero(gaps <= 0.0)
+    if not len(hit):
+        return NO_TTC_S
+    k = int(hit[0])
+    if k == 0:
+        return 0.0
+    low, high = float(times[k - 1]), float(times[k])
+    while high - low > 1e-6:
+        mid = 0.5 * (low + high)
+        if gap(np.array([mid]))[0] <= 0.0:
+            high = mid
+        else:
+            low = mid
+    return high

@@ -8,9 +8,13 @@ north (eastbound = 90). A pedestrian's position is the centre of its body.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
 
 TIME_EPS_S = 1e-9
 """Tolerance (s) for comparing simulation times, which are sums of 0.02 s steps."""
@@ -90,12 +94,18 @@ class WorldSnapshot:
     `fleet`: every vehicle in the network, read only where a channel model asks for it (the its_g5
     model's radio layer, every 100 ms; v2v_controller.its_g5_channel); None where the snapshot's
     `vehicles` are all there is or nothing asked.
+
+    `paths`: where an AV is about to drive, {AV id: (N, 2) points from its sphere's centre along its
+    route's lanes}, where a scenario knows its lanes (scenarios.sumocfg); the AV's TTC follows the
+    path where it is not straight (v2v_controller.ttc.time_to_collision_on_path). None on the
+    generated straight roads, where the sphere TTC is the TTC.
     """
 
     time_s: float
     vehicles: tuple[VehicleState, ...]
     pedestrians: tuple[PedestrianState, ...]
     fleet: tuple[VehicleState, ...] | None = None
+    paths: Mapping[str, npt.NDArray[np.float64]] | None = None
     _vehicle_index: dict[str, VehicleState] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

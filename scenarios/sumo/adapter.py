@@ -602,6 +602,14 @@ class SumoSession:
         (junctionModel.ignoreTypes): it still obeys signals and right of way among vehicles."""
         self._sumo.vehicle.setParameter(vehicle_id, "junctionModel.ignoreTypes", " ".join(person_types))
 
+    def route_ahead(self, vehicle_id: str) -> tuple[str, float, tuple[str, ...]]:
+        """Where a vehicle is about to drive: its lane, its position on it (m), and the edges of its
+        route still ahead of its current one."""
+        vehicle = self._sumo.vehicle
+        route = vehicle.getRoute(vehicle_id)
+        ahead = tuple(str(e) for e in route[int(vehicle.getRouteIndex(vehicle_id)) + 1 :])
+        return str(vehicle.getLaneID(vehicle_id)), float(vehicle.getLanePosition(vehicle_id)), ahead
+
     def in_network(self, vehicle_id: str) -> bool:
         """Whether the vehicle is in the network now."""
         return vehicle_id in self._sumo.vehicle.getIDList()
