@@ -337,3 +337,22 @@ def test_a_pedestrian_about_to_step_onto_a_lane_is_found_in_time() -> None:
     assert not road.entering(5.0, 3.0, 0.0, -1.0, 1.0)
     assert not road.entering(5.0, 3.0, 0.0, 1.0, 2.0)  # walking away
     assert not road.entering(5.0, 2.0, 0.0, -0.1, 2.0)  # standing (0.1 m/s)
+
+
+def test_an_av_in_the_junction_gets_its_turn_as_its_path() -> None:
+    """Inside fokr's junction on internal lane :38_3_0 (a left turn onto edge 3), the lanes ahead
+    go through the junction's second internal lane into edge 3, and the path turns."""
+    from scenarios.sumocfg.network import lane_graph, path_ahead
+    from scenarios.sumocfg.scenario import read_scenario
+    from v2v_controller.ttc import path_is_straight
+
+    graph = lane_graph(read_scenario(sumo_home() / "tools/game/fokr_bs_demo.sumocfg").net_file)
+    ahead = graph.lanes_ahead(":38_3_0", ("3",))
+    assert ahead[:2] == [":38_40_0", "3_3"]
+    start = graph.shapes[":38_3_0"][0]
+    path = path_ahead((start[0] + 2.0, start[1]), ":38_3_0", 0.0, ahead, graph.shapes, 60.0)
+    assert path is not None and len(path) > 3
+    heading = (path[2] - path[1]) / np.hypot(*(path[2] - path[1]))
+    assert not path_is_straight(path, (float(heading[0]), float(heading[1])))
+    run = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))))
+    assert 60.0 <= run[-1] < 60.0 + 60.0  # cut once the path is 60 m long

@@ -22,10 +22,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from scenarios.sumocfg.network import ON_ROAD
 from v2v_controller.collision import MOVING_MPS
 from v2v_controller.cosim import StepOutcome
-from v2v_controller.ttc import time_to_collision
+from v2v_controller.ttc import path_is_straight, time_to_collision, time_to_collision_on_path
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 
 CONFLICT_TTC_S = 1.5
@@ -88,7 +90,8 @@ class SumocfgMetrics:
         self.pedestrians_seen.update(p.ped_id for p in snapshot.pedestrians)
         avs = [v for v in snapshot.vehicles if self.roles.get(v.vehicle_id) == "av"]
         for av in avs:
-            self._encounters(av, road, locations, time_s)
+            path = snapshot.paths.get(av.vehicle_id) if snapshot.paths is not None else None
+            self._encounters(av, road, locations, time_s, path)
         for av_id, detections in outcome.detections.items():
             for detection in detections:
                 self.own_first_s.setdefault((av_id, detection.object_id), time_s)
@@ -111,16 +114,29 @@ class SumocfgMetrics:
                 self.encounters[pair].collision = True
 
     def _encounters(
-        self, av: VehicleState, road: list[PedestrianState], locations: dict[str, str], time_s: float
+        self,
+        av: VehicleState,
+        road: list[PedestrianState],
+        locations: dict[str, str],
+        time_s: float,
+        path: np.ndarray | None = None,
     ) -> None:
         if av.speed_mps <= MOVING_MPS:
             return
         radius = self.av_radius_for(av.length_m)
+        centre = av.centre
+        turning = path is not None and len(path) >= 2 and not path_is_straight(path, av.unit)
         for ped in road:
             ttc = time_to_collision(
-                av.centre, av.velocity, (ped.x_m, ped.y_m), (ped.vx_mps, ped.vy_mps),
+                centre, av.velocity, (ped.x_m, ped.y_m), (ped.vx_mps, ped.vy_mps),
                 radius, self.ped_radius_m, self.overlap,
             )  # fmt: skip
+            apart = math.hypot(ped.x_m - centre[0], ped.y_m - centre[1]) > radius + self.ped_radius_m
+            if turning and apart:  # the truth along the route, as the controller reckons it
+                ttc = time_to_collision_on_path(
+                    path, av.speed_mps, (ped.x_m, ped.y_m), (ped.vx_mps, ped.vy_mps),
+                    radius, self.ped_radius_m, self.ttc_max_s + 1.0,
+                )  # fmt: skip
             if ttc > self.ttc_max_s:
                 continue
             pair = (av.vehicle_id, ped.ped_id)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import itertools
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -110,3 +111,75 @@ def road_shapes(net_file: Path) -> RoadShapes:
             half = float(lane.getWidth()) / 2.0
             rows += [(*a, *b, half) for a, b in itertools.pairwise(shape)]
     return RoadShapes(np.array(rows, dtype=float).reshape(-1, 5))
+
+
+class LaneGraph(NamedTuple):
+    """Every lane's centreline (N, 2), and where each lane leads: (internal lane or "", next lane)."""
+
+    shapes: dict[str, np.ndarray]
+    successors: dict[str, tuple[tuple[str, str], ...]]
+
+    def lanes_ahead(self, lane_id: str, route_ahead: tuple[str, ...], hops: int = 6) -> list[str]:
+        """The lanes after `lane_id` along the route: at each junction the connection into the next
+        route edge still ahead (else the first), through the junction's internal lanes."""
+        lanes: list[str] = []
+        current, route = lane_id, list(route_ahead)
+        for _ in range(hops):
+            options = self.successors.get(current, ())
+            if not options:
+                break
+            edges = [to.rsplit("_", 1)[0] for _, to in options]
+            pick = next((i for i, e in enumerate(edges) if route and e == route[0]), 0)
+            via, to = options[pick]
+            if route and edges[pick] == route[0]:
+                route.pop(0)
+            lanes += [via, to] if via else [to]
+            current = to
+        return lanes
+
+
+@functools.cache
+def lane_graph(net_file: Path) -> LaneGraph:
+    """The network's lanes and connections (read once per network and process)."""
+    import sumolib
+
+    net = sumolib.net.readNet(str(net_file), withInternal=True, withPedestrianConnections=True)
+    shapes: dict[str, np.ndarray] = {}
+    successors: dict[str, tuple[tuple[str, str], ...]] = {}
+    for edge in net.getEdges(withInternal=True):
+        for lane in edge.getLanes():
+            shapes[lane.getID()] = np.array(lane.getShape(), dtype=float)
+            successors[lane.getID()] = tuple(
+                (c.getViaLaneID() or "", c.getToLane().getID()) for c in lane.getOutgoing()
+            )
+    return LaneGraph(shapes, successors)
+
+
+def path_ahead(
+    centre: tuple[float, float],
+    lane_id: str,
+    lane_pos_m: float,
+    next_lanes: list[str] | tuple[str, ...],
+    shapes: dict[str, np.ndarray],
+    length_m: float,
+) -> np.ndarray | None:
+    """An AV's path (N, 2): from its sphere's centre, then its lane from its front bumper on, then
+    the lanes ahead, up to length_m along them; None where its lane is unknown."""
+    shape = shapes.get(lane_id)
+    if shape is None or len(shape) < 2:
+        return None
+    arc = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(shape, axis=0).T))))
+    pos = min(max(lane_pos_m, 0.0), float(arc[-1]))
+    i = int(np.clip(np.searchsorted(arc, pos, side="right") - 1, 0, len(arc) - 2))
+    f = (pos - arc[i]) / max(arc[i + 1] - arc[i], 1e-12)
+    points = [np.array(centre), shape[i] + (shape[i + 1] - shape[i]) * f, *shape[i + 1 :]]
+    for lane in next_lanes:
+        more = shapes.get(lane)
+        if more is not None:
+            points += list(more)
+    path = np.array(points, dtype=float)
+    keep = np.concatenate(([True], np.hypot(*np.diff(path, axis=0).T) > 1e-6))
+    path = path[keep]
+    run = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))))
+    end = int(np.searchsorted(run, length_m, side="left"))
+    return path[: max(end + 1, 2)] if len(path) >= 2 else None

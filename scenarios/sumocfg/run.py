@@ -25,7 +25,16 @@ from scenarios.sumo.adapter import (
 )
 from scenarios.sumocfg.measures import sumocfg_identity
 from scenarios.sumocfg.metrics import EVENT_COLUMNS, SumocfgMetrics
-from scenarios.sumocfg.network import ON_ROAD, RoadShapes, lane_locations, location_of, road_shapes
+from scenarios.sumocfg.network import (
+    ON_ROAD,
+    LaneGraph,
+    RoadShapes,
+    lane_graph,
+    lane_locations,
+    location_of,
+    path_ahead,
+    road_shapes,
+)
 from scenarios.sumocfg.roles import role_of
 from scenarios.sumocfg.scenario import read_scenario, window_s
 from scenarios.sumocfg.table import SumocfgConfig
@@ -51,6 +60,7 @@ class _Steps:
         metrics: SumocfgMetrics,
         recorder: TrajectoryRecorder | None,
         shapes: RoadShapes,
+        lanes: LaneGraph,
     ) -> None:
         self.config, self.table, self.locations = config, table, locations
         self.cosim, self.metrics, self.recorder = cosim, metrics, recorder
@@ -58,6 +68,7 @@ class _Steps:
         self.where: dict[str, str] = {}
         self.entering: set[str] = set()
         self.shapes = shapes
+        self.lanes = lanes
 
     def before_step(self, sim: SumoSession, next_time_s: float) -> None:
         pass
@@ -92,14 +103,22 @@ class _Steps:
             for p in snapshot.pedestrians
             if not p.on_road and self.shapes.entering(p.x_m, p.y_m, p.vx_mps, p.vy_mps, horizon_s)
         }
+        peds = snapshot.pedestrians
         if self.entering:  # about to step onto the road: a braking target already
-            peds = tuple(
-                p._replace(on_road=True) if p.ped_id in self.entering else p for p in snapshot.pedestrians
-            )
-            snapshot = WorldSnapshot(time_s, snapshot.vehicles, peds, snapshot.fleet)
-        if self.cosim.needs_fleet(time_s):
-            snapshot = WorldSnapshot(time_s, snapshot.vehicles, snapshot.pedestrians, sim.fleet())
-        return snapshot
+            peds = tuple(p._replace(on_road=True) if p.ped_id in self.entering else p for p in peds)
+        # Where each AV is about to drive, along its route's lanes: the TTC follows it on a turn.
+        reach_s = self.config.braking.ttc_max_s + 1.0
+        paths = {}
+        for av in snapshot.vehicles:
+            if self.metrics.roles.get(av.vehicle_id) == "av":
+                lane, pos, route = sim.route_ahead(av.vehicle_id)
+                ahead = self.lanes.lanes_ahead(lane, route)
+                length_m = av.speed_mps * reach_s + 20.0
+                path = path_ahead(av.centre, lane, pos, ahead, self.lanes.shapes, length_m)
+                if path is not None:
+                    paths[av.vehicle_id] = path
+        fleet = sim.fleet() if self.cosim.needs_fleet(time_s) else None
+        return WorldSnapshot(time_s, snapshot.vehicles, peds, fleet, paths)
 
     def record(self, sim: SumoSession, snapshot: WorldSnapshot, outcome: StepOutcome) -> None:
         self.metrics.observe(snapshot, outcome, self.where, self.entering)
@@ -158,7 +177,10 @@ def run_sumocfg(
         measure_from_s=begin_s + table.warmup_s,
     )
     recorder = TrajectoryRecorder(metrics.roles) if trajectories else None
-    hooks = _Steps(config, table, locations, cosim, metrics, recorder, road_shapes(scenario.net_file))
+    hooks = _Steps(
+        config, table, locations, cosim, metrics, recorder, road_shapes(scenario.net_file),
+        lane_graph(scenario.net_file),
+    )  # fmt: skip
     handover = _CityHandover(ControlWhileBraking(cosim, SIGNAL_KEEPING_SPEED_MODE, True, RESUME_CLEAR_M))
     options = ScenarioFileOptions(config.run.step_length_s, config.run.seed, begin_s, end_s, tuple(sumo_args))
     with SumoSession.of_scenario(scenario.path, options, backend) as sim:
