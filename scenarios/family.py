@@ -131,6 +131,8 @@ class ScenarioFamily:
     generated from `metrics` by `python -m scenarios.docgen.measures`."""
     gui: bool = False
     """Whether `v2v-sim run --gui` can draw this family in sumo-gui."""
+    animated: bool = True
+    """Whether `v2v-sim animate` can draw this family's runs (on its generated road)."""
     replay_by_encounter: bool = False
     """Whether `v2v-sim animate` replays one encounter of a run (many AVs and pedestrians) rather
     than the whole run."""

@@ -156,6 +156,7 @@ def test_both_strategies_get_the_same_avs(gated) -> None:
 # SUMO's own pedestrians and the gate -------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_sumos_own_pedestrians_are_read_and_met(gated) -> None:
     row, events = gated.summary, gated.series
     assert row["pedestrians_seen"] > 0 and row["avs_seen"] > 0 and row["error"] == ""
@@ -202,6 +203,7 @@ def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
     return True
 
 
+@pytest.mark.slow
 def test_every_footprint_contact_overlaps_in_the_trajectories(gated) -> None:
     contacts = gated.series[gated.series["kind"] == "contact"]
     assert len(contacts) > 0
@@ -356,3 +358,45 @@ def test_an_av_in_the_junction_gets_its_turn_as_its_path() -> None:
     assert not path_is_straight(path, (float(heading[0]), float(heading[1])))
     run = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))))
     assert 60.0 <= run[-1] < 60.0 + 60.0  # cut once the path is 60 m long
+
+
+def test_the_scene_exports_as_plain_sumo_that_sumo_runs(tmp_path) -> None:
+    import sumolib
+
+    from scenarios.families import FAMILIES
+
+    config = _config()
+    scenarios.check(config)
+    files = FAMILIES["sumocfg"].export(config, tmp_path / "scene")
+    assert (tmp_path / "scene" / "scene.sumocfg") in files
+    text = (tmp_path / "scene" / "scene.sumocfg").read_text()
+    assert 'value="54120"' in text and 'value="54220"' in text and 'step-length value="0.02"' in text
+    assert "inputs/net.xml.gz" in text and "co-simulated control is absent" in text
+    done = subprocess.run(
+        [sumolib.checkBinary("sumo"), "-c", str(tmp_path / "scene" / "scene.sumocfg"), "--end", "54125",
+         "--no-step-log", "true"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-500:]
+
+
+@pytest.mark.slow
+def test_animate_refuses_a_sumocfg_run_in_one_line(tmp_path) -> None:
+    from scenarios.cli import main
+
+    out = tmp_path / "one"
+    short = tmp_path / "short.toml"
+    short.write_text(
+        FOKR.read_text()
+        .replace("end_s = 54360.0", "end_s = 54070.0")
+        .replace("warmup_s = 60.0", "warmup_s = 0.0")
+    )
+    assert (
+        main(
+            ["run", "--config", str(short), "--speed-mph", "45", "--strategy", "v2v", "--out", str(out), "-q"]
+        )
+        == 0
+    )
+    (run_id,) = [p.name.split(".")[0] for p in (out / "runs").glob("*.sumo.log")]
+    assert main(["animate", str(out), run_id]) == 2
+    assert main(["fcd", str(out), run_id, "--out", str(tmp_path / "f.xml")]) == 0

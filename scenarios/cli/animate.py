@@ -46,9 +46,10 @@ def add(commands: Any, argv: list[str]) -> None:
 
 def handle(args: argparse.Namespace) -> int:
     from analysis.io import SAFE_TOKEN
-    from scenarios.sweeps.replay import animate_encounter, animate_run, is_encounter_run
+    from scenarios.sweeps.replay import animate_encounter, animate_run, is_encounter_run, require_animated
 
     check_run_id(args.run_id)
+    require_animated(args.dir, args.run_id)
     if args.encounter is not None and not all(SAFE_TOKEN.fullmatch(p) for p in args.encounter.split(":", 1)):
         raise ConfigError("--encounter", args.encounter, "must be AV_ID:PEDESTRIAN_ID")
 

@@ -26,6 +26,7 @@ class SumocfgFamily(ScenarioFamily):
     description = "any SUMO scenario (.sumocfg): its own traffic and pedestrians, AVs chosen among its cars"
     tables = MappingProxyType({"sumocfg": SumocfgConfig})
     measures_doc = "docs/real-scenarios.md"
+    animated = False  # the replays draw the generated road; `v2v-sim fcd` serves SUMO's own tools
 
     @property
     def columns(self) -> tuple[str, ...]:  # type: ignore[override]
@@ -68,6 +69,11 @@ class SumocfgFamily(ScenarioFamily):
         from scenarios.sumocfg.report import section_for
 
         return section_for(sweep, figures)
+
+    def export(self, config: RunConfig, out_dir: Path, cache_dir: Path | None = None) -> list[Path]:
+        from scenarios.sumocfg.export import export_sumocfg
+
+        return export_sumocfg(config, out_dir)
 
     def run_line(self, row: dict[str, Any]) -> str:
         return (

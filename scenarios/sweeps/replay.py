@@ -36,6 +36,20 @@ def animate_encounter(
     )
 
 
+def require_animated(out_dir: Path, run_id: str) -> None:
+    """ConfigError (run_id) for a run whose family `animate` cannot draw."""
+    from v2v_controller.validation import ConfigError
+
+    family = FAMILIES.get(encounter_replay.run_scenario(out_dir, run_id) or "")
+    if family is not None and not family.animated:
+        raise ConfigError(
+            "run_id",
+            run_id,
+            f"is a {family.name} run, which animate cannot draw yet; `v2v-sim fcd` writes"
+            " its trajectories as SUMO FCD XML for sumo-gui and traceExporter",
+        )
+
+
 def is_encounter_run(out_dir: Path, run_id: str) -> bool:
     """Whether the run is replayed by encounter (its family's runs hold many AVs and pedestrians)."""
     family = FAMILIES.get(encounter_replay.run_scenario(out_dir, run_id) or "")
