@@ -93,9 +93,15 @@ def apply_overrides(
 
 
 def resolve(config: RunConfig) -> RunConfig:
-    """`config` with exactly its family's tables (its defaults for any it lacks): what a
-    RunConfig built by hand runs as. ConfigError for an unknown run.scenario."""
-    return apply_overrides(config, {}, "config")
+    """`config` with exactly its family's tables (its defaults for any it lacks) and their paths
+    resolved from the working folder (an absolute one stays as it is): what a RunConfig built by
+    hand runs as. ConfigError for an unknown run.scenario or a path that does not check."""
+    held = apply_overrides(config, {}, "config")
+    tables = tuple(
+        (name, table.resolve_paths(Path.cwd()) if hasattr(table, "resolve_paths") else table)
+        for name, table in held.family_tables
+    )
+    return dataclasses.replace(held, family_tables=tables)
 
 
 def from_dict(data: dict[str, Any]) -> RunConfig:

@@ -370,7 +370,7 @@ def test_the_scene_exports_as_plain_sumo_that_sumo_runs(tmp_path) -> None:
     files = FAMILIES["sumocfg"].export(config, tmp_path / "scene")
     assert (tmp_path / "scene" / "scene.sumocfg") in files
     text = (tmp_path / "scene" / "scene.sumocfg").read_text()
-    assert 'value="54120"' in text and 'value="54220"' in text and 'step-length value="0.02"' in text
+    assert 'value="54120.0"' in text and 'value="54220.0"' in text and 'step-length value="0.02"' in text
     assert "inputs/net.xml.gz" in text and "co-simulated control is absent" in text
     done = subprocess.run(
         [sumolib.checkBinary("sumo"), "-c", str(tmp_path / "scene" / "scene.sumocfg"), "--end", "54125",
@@ -400,3 +400,36 @@ def test_animate_refuses_a_sumocfg_run_in_one_line(tmp_path) -> None:
     (run_id,) = [p.name.split(".")[0] for p in (out / "runs").glob("*.sumo.log")]
     assert main(["animate", str(out), run_id]) == 2
     assert main(["fcd", str(out), run_id, "--out", str(tmp_path / "f.xml")]) == 0
+
+
+def test_the_reviewers_cases_hold() -> None:
+    """An independent review's findings, each as a known answer."""
+    from scenarios.config import resolve
+    from scenarios.run_config import RunConfig, RunSettings
+    from scenarios.sumocfg.network import lane_graph, path_ahead
+    from scenarios.sumocfg.scenario import parse_time_s, read_scenario
+
+    graph = lane_graph(read_scenario(sumo_home() / "tools/game/fokr_bs_demo.sumocfg").net_file)
+    # A turn through an internal waiting point keeps its second internal lane.
+    assert graph.lanes_ahead("-1.23_1", ("3",)) == [":38_22_0", ":38_49_0", "3_1"]
+    # No connection into the next route edge (a lane change is due), or the route's end: the path stops.
+    assert graph.lanes_ahead("-1.23_1", ("nowhere",)) == [] and graph.lanes_ahead("-1.23_1", ()) == []
+    # SUMO's lane position is along the lane's length, scaled onto the drawn shape.
+    lane = ":83_3_5"
+    shape = graph.shapes[lane]
+    drawn = float(np.hypot(*np.diff(shape, axis=0).T).sum())
+    end = path_ahead((0.0, 0.0), lane, graph.lengths[lane], [], graph.shapes, 100.0, graph.lengths[lane])
+    assert end is not None and np.allclose(end[1], shape[-1]) and abs(drawn - graph.lengths[lane]) > 1.0
+    # A hand-built configuration with a sumo: path gets it resolved when it runs.
+    by_hand = RunConfig(
+        run=RunSettings(scenario="sumocfg"),
+        family_tables=(
+            ("sumocfg", SumocfgConfig(file="sumo:tools/game/fokr_bs_demo.sumocfg", end_s=54010.0)),
+        ),
+    )
+    assert Path(resolve(by_hand).table("sumocfg").file).is_absolute()
+    # Time values SUMO reads, and those it does not, named.
+    assert parse_time_s("15:0:0") == 54000.0 and parse_time_s("1:00:00:01") == 86401.0
+    for bad in ("", "1:2:3:4:5", "soon"):
+        with pytest.raises(ConfigError):
+            parse_time_s(bad)

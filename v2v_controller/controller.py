@@ -34,6 +34,7 @@ from v2v_controller.ttc import (
     OVERLAP_RULES,
     PEDESTRIAN_RADIUS_M,
     OverlapRule,
+    path_distance_m,
     path_is_straight,
     time_to_collision,
     time_to_collision_on_path,
@@ -216,12 +217,18 @@ class AVController:
             return True
         ux, uy = av.unit
         half_width = av.width_m / 2.0 + margin_m
+        path = self._turning_path(snapshot, av)
         for item in self._usable(snapshot.time_s).values():
             dx, dy = item.x_m - av.x_m, item.y_m - av.y_m
             ahead = dx * ux + dy * uy
             lateral = -dx * uy + dy * ux
             if -av.length_m <= ahead <= lookahead_m and abs(lateral) <= half_width:
                 return False
+            if (
+                path is not None
+                and path_distance_m(path, (item.x_m, item.y_m), lookahead_m + av.length_m) <= half_width
+            ):
+                return False  # on a turn the path ahead bends away from the straight box
         return True
 
     @property

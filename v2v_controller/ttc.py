@@ -130,6 +130,22 @@ def path_is_straight(path_xy: npt.NDArray[np.float64], heading: Sequence[float])
     return bool(np.all(np.abs(lateral) <= STRAIGHT_TOLERANCE_M))
 
 
+def path_distance_m(path_xy: npt.NDArray[np.float64], point: Sequence[float], length_m: float) -> float:
+    """The shortest distance (m) from `point` to the path's first `length_m` metres."""
+    path = np.asarray(path_xy, dtype=float)
+    seg = path[1:] - path[:-1]
+    lengths = np.hypot(seg[:, 0], seg[:, 1])
+    starts = np.concatenate(([0.0], np.cumsum(lengths)[:-1]))
+    keep = starts <= length_m
+    a, d, ln = path[:-1][keep], seg[keep], lengths[keep]
+    if not len(a):
+        return math.inf
+    rel = np.asarray(point, dtype=float) - a
+    t = np.clip(np.einsum("ij,ij->i", rel, d) / np.maximum(ln * ln, 1e-12), 0.0, 1.0)
+    nearest = a + d * t[:, None]
+    return float(np.min(np.hypot(*(np.asarray(point, dtype=float) - nearest).T)))
+
+
 def _along(
     path_xy: npt.NDArray[np.float64], cumulative: npt.NDArray[np.float64], s: npt.NDArray[np.float64]
 ) -> npt.NDArray[np.float64]:

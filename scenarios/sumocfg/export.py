@@ -54,9 +54,9 @@ def export_sumocfg(config: RunConfig, out_dir: Path) -> list[Path]:
         ("input", "additional-files"): ",".join(
             copy(p, f"additional_{i}") for i, p in enumerate(scenario.additional_files)
         ),
-        ("time", "begin"): f"{begin_s:g}",
-        ("time", "end"): f"{end_s:g}",
-        ("time", "step-length"): f"{config.run.step_length_s:g}",
+        ("time", "begin"): repr(begin_s),  # every digit: the exported window is the run's
+        ("time", "end"): repr(end_s),
+        ("time", "step-length"): repr(config.run.step_length_s),
         ("random_number", "seed"): str(config.run.seed % 2**31),
         ("processing", "collision.check-junctions"): "true",
         ("processing", "collision.action"): "warn",

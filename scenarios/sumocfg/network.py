@@ -114,26 +114,45 @@ def road_shapes(net_file: Path) -> RoadShapes:
 
 
 class LaneGraph(NamedTuple):
-    """Every lane's centreline (N, 2), and where each lane leads: (internal lane or "", next lane)."""
+    """Every lane's centreline (N, 2) and length as SUMO counts it (m), and where each lane leads:
+    (internal lane or "", next lane)."""
 
     shapes: dict[str, np.ndarray]
     successors: dict[str, tuple[tuple[str, str], ...]]
+    lengths: dict[str, float]
+
+    def _through(self, via: str, to: str) -> list[str]:
+        """The internal lanes from `via` to `to`: a turn with an internal waiting point has a second
+        internal lane, which the connection into the junction does not name."""
+        chain, current = [via], via
+        for _ in range(4):
+            nxt = next((v for v, t in self.successors.get(current, ()) if t == to and v), None)
+            if nxt is None or nxt in chain:
+                break
+            chain.append(nxt)
+            current = nxt
+        return chain
 
     def lanes_ahead(self, lane_id: str, route_ahead: tuple[str, ...], hops: int = 6) -> list[str]:
         """The lanes after `lane_id` along the route: at each junction the connection into the next
-        route edge still ahead (else the first), through the junction's internal lanes."""
+        route edge, through the junction's internal lanes. It stops where the route ends or where
+        no connection of the lane leads into the next route edge (a lane change is due): beyond,
+        the path goes straight on (v2v_controller.ttc)."""
         lanes: list[str] = []
         current, route = lane_id, list(route_ahead)
         for _ in range(hops):
             options = self.successors.get(current, ())
-            if not options:
+            if current.startswith(":"):  # inside a junction: its internal lanes lead on as they must
+                pick = 0 if options else None
+            else:
+                edges = [to.rsplit("_", 1)[0] for _, to in options]
+                pick = next((i for i, e in enumerate(edges) if route and e == route[0]), None)
+            if pick is None:
                 break
-            edges = [to.rsplit("_", 1)[0] for _, to in options]
-            pick = next((i for i, e in enumerate(edges) if route and e == route[0]), 0)
             via, to = options[pick]
-            if route and edges[pick] == route[0]:
+            if route and to.rsplit("_", 1)[0] == route[0]:
                 route.pop(0)
-            lanes += [via, to] if via else [to]
+            lanes += [*self._through(via, to), to] if via else [to]
             current = to
         return lanes
 
@@ -146,13 +165,15 @@ def lane_graph(net_file: Path) -> LaneGraph:
     net = sumolib.net.readNet(str(net_file), withInternal=True, withPedestrianConnections=True)
     shapes: dict[str, np.ndarray] = {}
     successors: dict[str, tuple[tuple[str, str], ...]] = {}
+    lengths: dict[str, float] = {}
     for edge in net.getEdges(withInternal=True):
         for lane in edge.getLanes():
             shapes[lane.getID()] = np.array(lane.getShape(), dtype=float)
+            lengths[lane.getID()] = float(lane.getLength())
             successors[lane.getID()] = tuple(
                 (c.getViaLaneID() or "", c.getToLane().getID()) for c in lane.getOutgoing()
             )
-    return LaneGraph(shapes, successors)
+    return LaneGraph(shapes, successors, lengths)
 
 
 def path_ahead(
@@ -162,13 +183,18 @@ def path_ahead(
     next_lanes: list[str] | tuple[str, ...],
     shapes: dict[str, np.ndarray],
     length_m: float,
+    lane_length_m: float | None = None,
 ) -> np.ndarray | None:
     """An AV's path (N, 2): from its sphere's centre, then its lane from its front bumper on, then
-    the lanes ahead, up to length_m along them; None where its lane is unknown."""
+    the lanes ahead, up to length_m along them; None where its lane is unknown. SUMO counts a
+    lane position along the lane's own length (`lane_length_m`), which may differ from its drawn
+    shape's: the position is scaled to the shape."""
     shape = shapes.get(lane_id)
     if shape is None or len(shape) < 2:
         return None
     arc = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(shape, axis=0).T))))
+    if lane_length_m is not None and lane_length_m > 0.0:
+        lane_pos_m *= float(arc[-1]) / lane_length_m
     pos = min(max(lane_pos_m, 0.0), float(arc[-1]))
     i = int(np.clip(np.searchsorted(arc, pos, side="right") - 1, 0, len(arc) - 2))
     f = (pos - arc[i]) / max(arc[i + 1] - arc[i], 1e-12)

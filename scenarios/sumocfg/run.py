@@ -114,7 +114,9 @@ class _Steps:
                 lane, pos, route = sim.route_ahead(av.vehicle_id)
                 ahead = self.lanes.lanes_ahead(lane, route)
                 length_m = av.speed_mps * reach_s + 20.0
-                path = path_ahead(av.centre, lane, pos, ahead, self.lanes.shapes, length_m)
+                path = path_ahead(
+                    av.centre, lane, pos, ahead, self.lanes.shapes, length_m, self.lanes.lengths.get(lane)
+                )
                 if path is not None:
                     paths[av.vehicle_id] = path
         fleet = sim.fleet() if self.cosim.needs_fleet(time_s) else None

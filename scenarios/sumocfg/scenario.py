@@ -42,9 +42,14 @@ class Scenario(NamedTuple):
         return (self.path, self.net_file, *self.route_files, *self.additional_files)
 
 
-def parse_time_s(text: str) -> float:
-    """SUMO's time value: seconds, or [[D:]H:]M:S."""
-    parts = [float(p) for p in text.strip().split(":")]
+def parse_time_s(text: str, field: str = _FIELD) -> float:
+    """SUMO's time value: seconds, or [[D:]H:]M:S; ConfigError naming `field` otherwise."""
+    try:
+        parts = [float(p) for p in text.strip().split(":")]
+    except ValueError:
+        raise ConfigError(field, text, "a time value SUMO does not read (seconds or [[D:]H:]M:S)") from None
+    if len(parts) > 4:
+        raise ConfigError(field, text, "a time value SUMO does not read (seconds or [[D:]H:]M:S)")
     seconds = 0.0
     for part, unit in zip(reversed(parts), (1.0, 60.0, 3600.0, 86400.0), strict=False):
         seconds += part * unit
@@ -70,6 +75,11 @@ def _too_new(version: str, installed: str) -> bool:
         return tuple(int(p) for p in re.findall(r"\d+", text)[:2])
 
     return bool(key(installed)) and key(version) > key(installed)
+
+
+def _time(root: ET.Element, key: str) -> float | None:
+    text = _values(root, "time", key)
+    return None if text is None else parse_time_s(text, f"{_FIELD} <{key}>")
 
 
 def read_scenario(path: Path) -> Scenario:
@@ -100,8 +110,13 @@ def read_scenario(path: Path) -> Scenario:
         nets[0],
         listed("route-files"),
         listed("additional-files"),
-        *(None if (t := _values(root, "time", k)) is None else parse_time_s(t) for k in ("begin", "end")),
+        *(
+            None if (t := _values(root, "time", k)) is None else parse_time_s(t, f"{_FIELD} <{k}>")
+            for k in ("begin", "end")
+        ),
     )
+    if scenario.end_s is not None and scenario.end_s < 0:  # SUMO's -1: no end
+        scenario = scenario._replace(end_s=None)
     for needed in scenario.files()[1:]:
         if not needed.is_file():
             raise ConfigError(_FIELD, str(path), f"names {needed.name}, which does not exist")

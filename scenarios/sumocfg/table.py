@@ -7,6 +7,7 @@ file, its XML and the network's SUMO version are checked when the configuration 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -122,12 +123,19 @@ class SumocfgConfig:
         where they lie, so the same scenario gives the same run ids on every machine."""
         from dataclasses import asdict
 
-        from scenarios.sumocfg.scenario import read_scenario
-
         form = asdict(self)
         if self.file:
-            digest = hashlib.sha256()
-            for path in read_scenario(Path(self.file)).files():
-                digest.update(path.name.encode() + b"\0" + path.read_bytes())
-            form["file"] = digest.hexdigest()
+            form["file"] = _content_hash(self.file)
         return form
+
+
+@functools.lru_cache(maxsize=64)
+def _content_hash(file: str) -> str:
+    """SHA-256 over the scenario's files (names and bytes), computed once per file and process: a
+    run id does not change, nor fail, if the files are touched while a sweep runs."""
+    from scenarios.sumocfg.scenario import read_scenario
+
+    digest = hashlib.sha256()
+    for path in read_scenario(Path(file)).files():
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
