@@ -433,3 +433,14 @@ def test_the_reviewers_cases_hold() -> None:
     for bad in ("", "1:2:3:4:5", "soon"):
         with pytest.raises(ConfigError):
             parse_time_s(bad)
+
+
+def test_rear_end_conflicts_follow_from_the_episodes_own_numbers(gated) -> None:
+    episodes = gated.series[gated.series["kind"] == "braking_episode"]
+    row = gated.summary
+    assert row["followed_episodes"] == len(episodes) and row["braking_episodes"] >= len(episodes)
+    # Recomputed from each episode's smallest follower TTC and largest DRAC, with the thresholds
+    # 1.5 s and 3.35 m/s^2.
+    flags = (episodes["min_ttc_s"] <= 1.5) | (episodes["max_drac_mps2"] > 3.35)
+    assert (flags == episodes["collision"].astype(bool)).all()
+    assert row["rear_end_conflicts"] == int(flags.sum())

@@ -33,6 +33,19 @@ MEASURES: tuple[Metric, ...] = (
     Metric("human_ped_contacts", "1", "none", "other vehicles' footprint contacts with pedestrians, moving"),
     Metric("sumo_ped_collisions", "1", "none", "vehicle-pedestrian collisions SUMO reported"),
     Metric("contact_disagreements", "1", "none", "pairs only one of SUMO and our footprints saw touch"),
+    Metric("braking_episodes", "1", "none", "times the controller took an AV to brake"),
+    Metric("followed_episodes", "1", "none", "braking episodes with a follower within 150 m"),
+    Metric(
+        "rear_end_conflicts", "1", "count", "followed episodes, follower TTC <= 1.5 s or DRAC > 3.35 m/s^2"
+    ),
+    Metric(
+        "rear_end_conflict_rate",
+        "1",
+        "rate",
+        "rear-end conflicts per followed braking episode",
+        "rear_end_conflicts",
+        "followed_episodes",
+    ),
     Metric("brake_steps", "1", "none", "AV steps with a brake decision"),
     Metric("phantom_brake_steps", "1", "none", "of them, steps whose target pedestrian was off the road"),
     Metric(

@@ -9,6 +9,10 @@ from SUMO's own report. Every measure is defined for any network:
   is listed with where the pedestrian was (crossing, lane, walking area, sidewalk);
 - V2V first: an encounter whose pedestrian the AV heard of by V2V before its own sensor saw it;
   the lead time: its own first detection minus its first V2V message (s);
+- rear-end conflicts: a braking episode (from the controller's taking an AV until it gives it back,
+  and FOLLOW_WINDOW_S after) with a follower in its lane within FOLLOWER_HORIZON_M whose smallest
+  car-following TTC was at or under 1.5 s or whose largest DRAC exceeded 3.35 m/s^2 (the density
+  family's thresholds; v2v_controller.surrogate), per followed episode;
 - phantom braking: brake-decision steps whose target pedestrian was off the road and not about
   to step onto it (its walk reaching a crossing or lane within [sumocfg] entry_horizon_s), over all
   brake-decision steps.
@@ -27,18 +31,27 @@ import numpy as np
 from scenarios.sumocfg.network import ON_ROAD
 from v2v_controller.collision import MOVING_MPS
 from v2v_controller.cosim import StepOutcome
+from v2v_controller.surrogate import FollowerWatch
 from v2v_controller.ttc import path_is_straight, time_to_collision, time_to_collision_on_path
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 
 CONFLICT_TTC_S = 1.5
 """A conflict's smallest true TTC (s): the density family's threshold (Hayward's 1.5 s)."""
+REAR_TTC_S, REAR_DRAC_MPS2 = 1.5, 3.35
+"""A rear-end conflict's thresholds: the density family's defaults (density.rear_ttc_s, rear_drac_mps2)."""
+FOLLOW_WINDOW_S = 5.0
+"""How long after the AV is given back its follower is still watched (density.follow_window_s)."""
+FOLLOWER_HORIZON_M = 150.0
+"""How far behind a braking AV its follower is looked for (m), as in the density family."""
 
 EVENT_COLUMNS: tuple[str, ...] = (
     "kind", "av_id", "other_id", "t_s", "min_ttc_s", "location", "collision", "own_first_s",
-    "v2v_first_s", "speed_mps",
+    "v2v_first_s", "speed_mps", "max_drac_mps2",
 )  # fmt: skip
-"""The event table (the run's series): one row per encounter, per footprint contact and per
-contact SUMO reported that our footprints did not (or the reverse)."""
+"""The event table (the run's series): one row per encounter, per footprint contact, per contact
+SUMO reported that our footprints did not, and per followed braking episode (`collision` there:
+whether it was a rear-end conflict; `min_ttc_s` and `max_drac_mps2` the follower's; `other_id` the
+followers)."""
 
 
 @dataclass
@@ -68,6 +81,37 @@ class SumocfgMetrics:
     brake_steps: int = 0
     phantom_brake_steps: int = 0
     steps: int = 0
+    episodes: list[tuple[FollowerWatch, list[float]]] = field(default_factory=list)
+    open_episodes: dict[str, tuple[FollowerWatch, list[float]]] = field(default_factory=dict)
+
+    def brake_started(self, av_id: str, time_s: float) -> None:
+        """The controller took the AV: an episode begins (or goes on, within the follow window)."""
+        held = self.open_episodes.get(av_id)
+        if held is not None:
+            held[1][0] = math.inf  # braking again before the window closed: the same episode
+            return
+        if time_s + 1e-9 < self.measure_from_s:
+            return
+        episode = (FollowerWatch(av_id, time_s), [math.inf])
+        self.open_episodes[av_id] = episode
+        self.episodes.append(episode)
+
+    def brake_released(self, av_id: str, time_s: float) -> None:
+        held = self.open_episodes.get(av_id)
+        if held is not None:
+            held[1][0] = time_s
+
+    def watched(self, time_s: float) -> list[str]:
+        """The AVs whose follower is read this step (closing the episodes whose window is over)."""
+        for av_id, (_, released) in list(self.open_episodes.items()):
+            if time_s > released[0] + FOLLOW_WINDOW_S:
+                del self.open_episodes[av_id]
+        return list(self.open_episodes)
+
+    def follower(
+        self, av_id: str, follower_id: str, gap_m: float, speed_mps: float, av_speed_mps: float
+    ) -> None:
+        self.open_episodes[av_id][0].observe(follower_id, gap_m, speed_mps, av_speed_mps)
 
     def role(self, vehicle_id: str, role: str) -> None:
         self.roles[vehicle_id] = role
@@ -166,6 +210,8 @@ class SumocfgMetrics:
         v2v_first = sum(v is not None and (o is None or v < o) for o, v in first)
         leads = [o - v for o, v in first if o is not None and v is not None]
         n = len(encounters)
+        followed = [w for w, _ in self.episodes if w.samples > 0]
+        rear = sum(w.conflict(REAR_TTC_S, REAR_DRAC_MPS2) for w in followed)
         sumo = set(self.sumo_pairs)
         ours_all = {(vid, pid) for _, vid, pid, _, _ in self.contacts}
         return {
@@ -182,6 +228,10 @@ class SumocfgMetrics:
             "human_ped_contacts": len(ours - av_ours),
             "sumo_ped_collisions": len(sumo),
             "contact_disagreements": len(sumo ^ ours_all),
+            "braking_episodes": len(self.episodes),
+            "followed_episodes": len(followed),
+            "rear_end_conflicts": rear,
+            "rear_end_conflict_rate": rear / len(followed) if followed else math.nan,
             "brake_steps": self.brake_steps,
             "phantom_brake_steps": self.phantom_brake_steps,
             "phantom_brake_share": self.phantom_brake_steps / self.brake_steps
@@ -199,13 +249,23 @@ class SumocfgMetrics:
         for (av_id, ped_id), e in sorted(self.encounters.items()):
             rows.append((
                 "encounter", av_id, ped_id, e.t_s, e.min_ttc_s, e.location, e.collision,
-                self.own_first_s.get((av_id, ped_id), nan), self.v2v_first_s.get((av_id, ped_id), nan), nan,
+                self.own_first_s.get((av_id, ped_id), nan), self.v2v_first_s.get((av_id, ped_id), nan),
+                nan, nan,
             ))  # fmt: skip
         ours = set()
         for time_s, vid, pid, speed, location in self.contacts:
             ours.add((vid, pid))
-            rows.append(("contact", vid, pid, time_s, nan, location, speed > MOVING_MPS, nan, nan, speed))
+            rows.append(
+                ("contact", vid, pid, time_s, nan, location, speed > MOVING_MPS, nan, nan, speed, nan)
+            )
         for (vid, pid), (time_s, location) in sorted(self.sumo_pairs.items()):
             if (vid, pid) not in ours:
-                rows.append(("sumo_only_contact", vid, pid, time_s, nan, location, False, nan, nan, nan))
+                rows.append(("sumo_only_contact", vid, pid, time_s, nan, location, False, nan, nan, nan, nan))
+        for watch, _ in self.episodes:
+            if watch.samples:
+                rows.append((
+                    "braking_episode", watch.leader_id, ";".join(watch.follower_ids), watch.start_s,
+                    watch.min_ttc_s, "", watch.conflict(REAR_TTC_S, REAR_DRAC_MPS2), nan, nan, nan,
+                    watch.max_drac_mps2,
+                ))  # fmt: skip
         return rows

@@ -24,7 +24,7 @@ from scenarios.sumo.adapter import (
     SumoSession,
 )
 from scenarios.sumocfg.measures import sumocfg_identity
-from scenarios.sumocfg.metrics import EVENT_COLUMNS, SumocfgMetrics
+from scenarios.sumocfg.metrics import EVENT_COLUMNS, FOLLOWER_HORIZON_M, SumocfgMetrics
 from scenarios.sumocfg.network import (
     ON_ROAD,
     LaneGraph,
@@ -127,6 +127,11 @@ class _Steps:
         self.metrics.sumo_contacts(
             snapshot.time_s, [(c.collider, c.victim) for c in sim.contacts()], self.where
         )
+        for av_id in self.metrics.watched(snapshot.time_s):
+            av = snapshot.vehicle(av_id)
+            found = sim.follower(av_id, FOLLOWER_HORIZON_M) if av is not None else None
+            if av is not None and found is not None:
+                self.metrics.follower(av_id, found[0], found[1], found[2], av.speed_mps)
         if self.recorder is not None:
             self.recorder.record(snapshot.time_s, snapshot.vehicles, snapshot.pedestrians)
 
@@ -183,7 +188,12 @@ def run_sumocfg(
         config, table, locations, cosim, metrics, recorder, road_shapes(scenario.net_file),
         lane_graph(scenario.net_file),
     )  # fmt: skip
-    handover = _CityHandover(ControlWhileBraking(cosim, SIGNAL_KEEPING_SPEED_MODE, True, RESUME_CLEAR_M))
+    handover = _CityHandover(
+        ControlWhileBraking(
+            cosim, SIGNAL_KEEPING_SPEED_MODE, True, RESUME_CLEAR_M,
+            on_take=metrics.brake_started, on_release=metrics.brake_released,
+        )
+    )  # fmt: skip
     options = ScenarioFileOptions(config.run.step_length_s, config.run.seed, begin_s, end_s, tuple(sumo_args))
     with SumoSession.of_scenario(scenario.path, options, backend) as sim:
         sim.prune_arrivals()
