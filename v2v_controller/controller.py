@@ -16,7 +16,6 @@ under or beside its bumper, gives no valid TTC, and the AV would drive on throug
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -35,9 +34,8 @@ from v2v_controller.ttc import (
     PEDESTRIAN_RADIUS_M,
     OverlapRule,
     path_distance_m,
-    path_is_straight,
-    time_to_collision,
-    time_to_collision_on_path,
+    time_to_collision_ahead,
+    turning,
 )
 from v2v_controller.validation import require_choice, require_positive
 from v2v_controller.world import TIME_EPS_S, VehicleState, WorldSnapshot
@@ -201,10 +199,7 @@ class AVController:
 
     def _turning_path(self, snapshot: WorldSnapshot, av: VehicleState) -> npt.NDArray[np.float64] | None:
         """The AV's path ahead where the snapshot has one and it is not straight, else None."""
-        path = snapshot.paths.get(self.av_id) if snapshot.paths is not None else None
-        if path is None or len(path) < 2 or path_is_straight(path, av.unit):
-            return None
-        return path
+        return turning(snapshot.paths.get(self.av_id) if snapshot.paths is not None else None, av.unit)
 
     def path_clear(self, snapshot: WorldSnapshot, lookahead_m: float, margin_m: float = 0.5) -> bool:
         """Whether no pedestrian the AV knows of (own sensor, or V2V under its strategy) stands in
@@ -270,17 +265,11 @@ class AVController:
             path = self._turning_path(snapshot, av)
             r_av, r_ped = self.ttc.av_radius_for(av.length_m), self.ttc.ped_radius_m
             for item in sorted(known.values(), key=lambda k: k.object_id):
-                ttc = time_to_collision(
+                # On a turn the conflict lies along the route, not straight ahead.
+                ttc = time_to_collision_ahead(
                     centre, velocity, (item.x_m, item.y_m), (item.vx_mps, item.vy_mps),
-                    r_av, r_ped, self.ttc.overlap,
+                    r_av, r_ped, self.ttc.overlap, path, av.speed_mps, self.braking.ttc_max_s + 1.0,
                 )  # fmt: skip
-                if path is not None and math.hypot(item.x_m - centre[0], item.y_m - centre[1]) > r_av + r_ped:
-                    # On a turn the conflict lies along the route, not straight ahead (eqs. 1-15
-                    # stay where the path is straight, and where the spheres touch now).
-                    ttc = time_to_collision_on_path(
-                        path, av.speed_mps, (item.x_m, item.y_m), (item.vx_mps, item.vy_mps),
-                        r_av, r_ped, self.braking.ttc_max_s + 1.0,
-                    )  # fmt: skip
                 if best is None or ttc < best_ttc:
                     best, best_ttc = item, ttc
         commanded = self.strategy.braking_law.pressure_bar(

@@ -59,3 +59,51 @@ class FollowerWatch:
     def conflict(self, ttc_threshold_s: float, drac_threshold_mps2: float) -> bool:
         """Whether the episode was a rear-end conflict: TTC at or under, or DRAC above, its threshold."""
         return self.min_ttc_s <= ttc_threshold_s or self.max_drac_mps2 > drac_threshold_mps2
+
+
+@dataclass
+class Episode:
+    """A braking episode of one AV and what its follower did meanwhile; `released_s` NaN while the
+    controller still commands the AV."""
+
+    watch: FollowerWatch
+    released_s: float = math.nan
+
+
+@dataclass
+class BrakingEpisodes:
+    """The braking episodes of a run: one begins when the controller takes an AV, ends
+    `follow_window_s` after it gives the AV back; braking again within the window goes on with the
+    same episode. The AVs still watched are read each step (`watched`), their followers observed."""
+
+    follow_window_s: float
+    episodes: list[Episode] = field(default_factory=list)
+    open_episodes: dict[str, Episode] = field(default_factory=dict)
+
+    def start(self, av_id: str, time_s: float) -> None:
+        """The controller took the AV (the first brake decision of an episode)."""
+        if av_id in self.open_episodes:
+            self.open_episodes[av_id].released_s = math.nan  # braking again within the window
+            return
+        episode = Episode(FollowerWatch(av_id, time_s))
+        self.open_episodes[av_id] = episode
+        self.episodes.append(episode)
+
+    def release(self, av_id: str, time_s: float) -> None:
+        """The AV was given back to its driver model."""
+        episode = self.open_episodes.get(av_id)
+        if episode is not None:
+            episode.released_s = time_s
+
+    def watched(self, time_s: float) -> list[str]:
+        """The AVs whose follower is to be read this step (closing the episodes whose window is over)."""
+        for av_id, episode in list(self.open_episodes.items()):
+            if time_s > episode.released_s + self.follow_window_s:
+                del self.open_episodes[av_id]
+        return list(self.open_episodes)
+
+    def observe(
+        self, av_id: str, follower_id: str, gap_m: float, follower_speed_mps: float, av_speed_mps: float
+    ) -> None:
+        """One step of a watched AV's follower (bumper-to-bumper gap in m, speeds in m/s)."""
+        self.open_episodes[av_id].watch.observe(follower_id, gap_m, follower_speed_mps, av_speed_mps)

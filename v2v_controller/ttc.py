@@ -146,6 +146,15 @@ def path_distance_m(path_xy: npt.NDArray[np.float64], point: Sequence[float], le
     return float(np.min(np.hypot(*(np.asarray(point, dtype=float) - nearest).T)))
 
 
+def turning(
+    path_xy: npt.NDArray[np.float64] | None, heading: Sequence[float]
+) -> npt.NDArray[np.float64] | None:
+    """The path where it is known and not straight (a turn: its TTC follows it), else None."""
+    if path_xy is None or len(path_xy) < 2 or path_is_straight(path_xy, heading):
+        return None
+    return path_xy
+
+
 def _along(
     path_xy: npt.NDArray[np.float64], cumulative: npt.NDArray[np.float64], s: npt.NDArray[np.float64]
 ) -> npt.NDArray[np.float64]:
@@ -201,3 +210,23 @@ def time_to_collision_on_path(
         else:
             low = mid
     return high
+
+
+def time_to_collision_ahead(
+    x_av: Sequence[float],
+    v_av: Sequence[float],
+    x_ped: Sequence[float],
+    v_ped: Sequence[float],
+    r_av: float,
+    r_ped: float,
+    overlap: OverlapRule,
+    turning_path: npt.NDArray[np.float64] | None = None,
+    speed_mps: float = 0.0,
+    horizon_s: float = NO_TTC_S,
+) -> float:
+    """The AV's TTC with a pedestrian: along `turning_path` at `speed_mps` (the AV's path where it is
+    not straight, path_is_straight; None where it is, or where none is known) unless the spheres
+    touch now; else the paper's sphere TTC (eqs. 1-15)."""
+    if turning_path is not None and math.hypot(x_ped[0] - x_av[0], x_ped[1] - x_av[1]) > r_av + r_ped:
+        return time_to_collision_on_path(turning_path, speed_mps, x_ped, v_ped, r_av, r_ped, horizon_s)
+    return time_to_collision(x_av, v_av, x_ped, v_ped, r_av, r_ped, overlap)

@@ -48,7 +48,7 @@ import numpy as np
 from v2v_controller.collision import MOVING_MPS, Contact, footprint_clearance_many_m
 from v2v_controller.controller import INFO_V2V, AVDecision
 from v2v_controller.cosim import StepOutcome
-from v2v_controller.surrogate import FollowerWatch
+from v2v_controller.surrogate import BrakingEpisodes, Episode
 from v2v_controller.ttc import NO_TTC_S, OverlapRule, time_to_collision_many
 from v2v_controller.world import PedestrianState, VehicleState
 
@@ -89,14 +89,6 @@ class AVRecord:
 
 
 @dataclass
-class Episode:
-    """A braking episode of one AV and what its follower did meanwhile."""
-
-    watch: FollowerWatch
-    released_s: float = math.nan
-
-
-@dataclass
 class DensityMetrics:
     """Accumulates a density run's measures; `row()` and `events()` give the results."""
 
@@ -112,8 +104,8 @@ class DensityMetrics:
     rear_drac_mps2: float
     pairs: dict[tuple[str, str], PairRecord] = field(default_factory=dict)
     avs: dict[str, AVRecord] = field(default_factory=dict)
-    episodes: list[Episode] = field(default_factory=list)
-    open_episodes: dict[str, Episode] = field(default_factory=dict)
+    braking: BrakingEpisodes = field(init=False)
+    """The braking episodes and their followers (v2v_controller.surrogate)."""
     vehicle_contacts: set[tuple[str, str]] = field(default_factory=set)
     ped_contacts: dict[tuple[str, str], Contact] = field(default_factory=dict)
     """Every vehicle-pedestrian pair's first footprint contact, by (vehicle id, pedestrian id)."""
@@ -282,34 +274,30 @@ class DensityMetrics:
             self.departed += 1
             self.depart_delays_s.append(delay_s)
 
+    def __post_init__(self) -> None:
+        self.braking = BrakingEpisodes(self.follow_window_s)
+
+    @property
+    def episodes(self) -> list[Episode]:
+        return self.braking.episodes
+
     def brake_started(self, av_id: str, time_s: float) -> None:
         """The AV's controller took over (first brake decision of an episode)."""
-        if av_id in self.open_episodes:
-            episode = self.open_episodes[av_id]
-            episode.released_s = math.nan  # braking again within the window: the same episode
-            return
-        episode = Episode(FollowerWatch(av_id, time_s))
-        self.open_episodes[av_id] = episode
-        self.episodes.append(episode)
+        self.braking.start(av_id, time_s)
 
     def brake_released(self, av_id: str, time_s: float) -> None:
         """The AV was handed back to SUMO."""
-        episode = self.open_episodes.get(av_id)
-        if episode is not None:
-            episode.released_s = time_s
+        self.braking.release(av_id, time_s)
 
     def watched_leaders(self, time_s: float) -> list[str]:
         """AVs whose follower is to be read this step (closing the episodes whose window is over)."""
-        for av_id, episode in list(self.open_episodes.items()):
-            if time_s > episode.released_s + self.follow_window_s:
-                del self.open_episodes[av_id]
-        return list(self.open_episodes)
+        return self.braking.watched(time_s)
 
     def follower(
         self, av_id: str, follower_id: str, gap_m: float, follower_speed_mps: float, av_speed_mps: float
     ) -> None:
         """One step of a watched AV's follower (bumper-to-bumper gap in m, speeds in m/s)."""
-        self.open_episodes[av_id].watch.observe(follower_id, gap_m, follower_speed_mps, av_speed_mps)
+        self.braking.observe(av_id, follower_id, gap_m, follower_speed_mps, av_speed_mps)
 
     def brake_decision_steps(self, decisions: dict[str, AVDecision]) -> None:
         """Count the steps with a brake decision, per AV."""

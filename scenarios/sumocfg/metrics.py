@@ -31,8 +31,8 @@ import numpy as np
 from scenarios.sumocfg.network import ON_ROAD
 from v2v_controller.collision import MOVING_MPS
 from v2v_controller.cosim import StepOutcome
-from v2v_controller.surrogate import FollowerWatch
-from v2v_controller.ttc import path_is_straight, time_to_collision, time_to_collision_on_path
+from v2v_controller.surrogate import BrakingEpisodes
+from v2v_controller.ttc import time_to_collision_ahead, turning
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
 
 CONFLICT_TTC_S = 1.5
@@ -81,37 +81,13 @@ class SumocfgMetrics:
     brake_steps: int = 0
     phantom_brake_steps: int = 0
     steps: int = 0
-    episodes: list[tuple[FollowerWatch, list[float]]] = field(default_factory=list)
-    open_episodes: dict[str, tuple[FollowerWatch, list[float]]] = field(default_factory=dict)
+    braking: BrakingEpisodes = field(default_factory=lambda: BrakingEpisodes(FOLLOW_WINDOW_S))
 
     def brake_started(self, av_id: str, time_s: float) -> None:
-        """The controller took the AV: an episode begins (or goes on, within the follow window)."""
-        held = self.open_episodes.get(av_id)
-        if held is not None:
-            held[1][0] = math.inf  # braking again before the window closed: the same episode
-            return
-        if time_s + 1e-9 < self.measure_from_s:
-            return
-        episode = (FollowerWatch(av_id, time_s), [math.inf])
-        self.open_episodes[av_id] = episode
-        self.episodes.append(episode)
-
-    def brake_released(self, av_id: str, time_s: float) -> None:
-        held = self.open_episodes.get(av_id)
-        if held is not None:
-            held[1][0] = time_s
-
-    def watched(self, time_s: float) -> list[str]:
-        """The AVs whose follower is read this step (closing the episodes whose window is over)."""
-        for av_id, (_, released) in list(self.open_episodes.items()):
-            if time_s > released[0] + FOLLOW_WINDOW_S:
-                del self.open_episodes[av_id]
-        return list(self.open_episodes)
-
-    def follower(
-        self, av_id: str, follower_id: str, gap_m: float, speed_mps: float, av_speed_mps: float
-    ) -> None:
-        self.open_episodes[av_id][0].observe(follower_id, gap_m, speed_mps, av_speed_mps)
+        """The controller took the AV: an episode begins (or goes on, within the follow window);
+        none begins before the warm-up ends."""
+        if av_id in self.braking.open_episodes or time_s + 1e-9 >= self.measure_from_s:
+            self.braking.start(av_id, time_s)
 
     def role(self, vehicle_id: str, role: str) -> None:
         self.roles[vehicle_id] = role
@@ -168,19 +144,13 @@ class SumocfgMetrics:
         if av.speed_mps <= MOVING_MPS:
             return
         radius = self.av_radius_for(av.length_m)
-        centre = av.centre
-        turning = path is not None and len(path) >= 2 and not path_is_straight(path, av.unit)
+        on_turn = turning(path, av.unit)
         for ped in road:
-            ttc = time_to_collision(
-                centre, av.velocity, (ped.x_m, ped.y_m), (ped.vx_mps, ped.vy_mps),
-                radius, self.ped_radius_m, self.overlap,
+            # The truth along the route where the AV turns, as the controller reckons it.
+            ttc = time_to_collision_ahead(
+                av.centre, av.velocity, (ped.x_m, ped.y_m), (ped.vx_mps, ped.vy_mps),
+                radius, self.ped_radius_m, self.overlap, on_turn, av.speed_mps, self.ttc_max_s + 1.0,
             )  # fmt: skip
-            apart = math.hypot(ped.x_m - centre[0], ped.y_m - centre[1]) > radius + self.ped_radius_m
-            if turning and apart:  # the truth along the route, as the controller reckons it
-                ttc = time_to_collision_on_path(
-                    path, av.speed_mps, (ped.x_m, ped.y_m), (ped.vx_mps, ped.vy_mps),
-                    radius, self.ped_radius_m, self.ttc_max_s + 1.0,
-                )  # fmt: skip
             if ttc > self.ttc_max_s:
                 continue
             pair = (av.vehicle_id, ped.ped_id)
@@ -210,7 +180,7 @@ class SumocfgMetrics:
         v2v_first = sum(v is not None and (o is None or v < o) for o, v in first)
         leads = [o - v for o, v in first if o is not None and v is not None]
         n = len(encounters)
-        followed = [w for w, _ in self.episodes if w.samples > 0]
+        followed = [e.watch for e in self.braking.episodes if e.watch.samples > 0]
         rear = sum(w.conflict(REAR_TTC_S, REAR_DRAC_MPS2) for w in followed)
         sumo = set(self.sumo_pairs)
         ours_all = {(vid, pid) for _, vid, pid, _, _ in self.contacts}
@@ -228,7 +198,7 @@ class SumocfgMetrics:
             "human_ped_contacts": len(ours - av_ours),
             "sumo_ped_collisions": len(sumo),
             "contact_disagreements": len(sumo ^ ours_all),
-            "braking_episodes": len(self.episodes),
+            "braking_episodes": len(self.braking.episodes),
             "followed_episodes": len(followed),
             "rear_end_conflicts": rear,
             "rear_end_conflict_rate": rear / len(followed) if followed else math.nan,
@@ -261,7 +231,8 @@ class SumocfgMetrics:
         for (vid, pid), (time_s, location) in sorted(self.sumo_pairs.items()):
             if (vid, pid) not in ours:
                 rows.append(("sumo_only_contact", vid, pid, time_s, nan, location, False, nan, nan, nan, nan))
-        for watch, _ in self.episodes:
+        for episode in self.braking.episodes:
+            watch = episode.watch
             if watch.samples:
                 rows.append((
                     "braking_episode", watch.leader_id, ";".join(watch.follower_ids), watch.start_s,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import functools
 import itertools
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -19,11 +19,18 @@ ON_ROAD: frozenset[str] = frozenset({"crossing", "lane"})
 
 
 @functools.cache
-def lane_locations(net_file: Path) -> dict[str, str]:
-    """Every lane of the network with its location class (read once per network and process)."""
+def _network(net_file: Path) -> Any:
+    """The network as sumolib reads it, with internal lanes and pedestrian connections: read once per
+    network and process, for the lane classes, the road's shapes and the lane graph alike."""
     import sumolib
 
-    net = sumolib.net.readNet(str(net_file), withInternal=True, withPedestrianConnections=True)
+    return sumolib.net.readNet(str(net_file), withInternal=True, withPedestrianConnections=True)
+
+
+@functools.cache
+def lane_locations(net_file: Path) -> dict[str, str]:
+    """Every lane of the network with its location class (read once per network and process)."""
+    net = _network(net_file)
     kinds: dict[str, str] = {}
     for edge in net.getEdges(withInternal=True):
         function = edge.getFunction()
@@ -98,9 +105,7 @@ class RoadShapes:
 @functools.cache
 def road_shapes(net_file: Path) -> RoadShapes:
     """The crossings and vehicle lanes of the network (read once per network and process)."""
-    import sumolib
-
-    net = sumolib.net.readNet(str(net_file), withInternal=True, withPedestrianConnections=True)
+    net = _network(net_file)
     kinds = lane_locations(net_file)
     rows = []
     for edge in net.getEdges(withInternal=True):
@@ -160,9 +165,7 @@ class LaneGraph(NamedTuple):
 @functools.cache
 def lane_graph(net_file: Path) -> LaneGraph:
     """The network's lanes and connections (read once per network and process)."""
-    import sumolib
-
-    net = sumolib.net.readNet(str(net_file), withInternal=True, withPedestrianConnections=True)
+    net = _network(net_file)
     shapes: dict[str, np.ndarray] = {}
     successors: dict[str, tuple[tuple[str, str], ...]] = {}
     lengths: dict[str, float] = {}

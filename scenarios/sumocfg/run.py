@@ -127,11 +127,12 @@ class _Steps:
         self.metrics.sumo_contacts(
             snapshot.time_s, [(c.collider, c.victim) for c in sim.contacts()], self.where
         )
-        for av_id in self.metrics.watched(snapshot.time_s):
+        braking = self.metrics.braking
+        for av_id in braking.watched(snapshot.time_s):
             av = snapshot.vehicle(av_id)
             found = sim.follower(av_id, FOLLOWER_HORIZON_M) if av is not None else None
             if av is not None and found is not None:
-                self.metrics.follower(av_id, found[0], found[1], found[2], av.speed_mps)
+                braking.observe(av_id, found[0], found[1], found[2], av.speed_mps)
         if self.recorder is not None:
             self.recorder.record(snapshot.time_s, snapshot.vehicles, snapshot.pedestrians)
 
@@ -191,7 +192,7 @@ def run_sumocfg(
     handover = _CityHandover(
         ControlWhileBraking(
             cosim, SIGNAL_KEEPING_SPEED_MODE, True, RESUME_CLEAR_M,
-            on_take=metrics.brake_started, on_release=metrics.brake_released,
+            on_take=metrics.brake_started, on_release=metrics.braking.release,
         )
     )  # fmt: skip
     options = ScenarioFileOptions(config.run.step_length_s, config.run.seed, begin_s, end_s, tuple(sumo_args))
