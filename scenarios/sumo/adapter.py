@@ -4,8 +4,12 @@ SUMO runs only inside `with SumoSession(...) as sim:`; leaving the block closes 
 Two backends speak the same API: libsumo (SUMO in this process, the default) and TraCI (SUMO in a
 child process over a socket, as Veins, Artery and OpenCDA couple it; the only way to drive sumo-gui).
 Neither is imported at import time. State is read through variable subscriptions: one call a step
-returns every vehicle's position, heading, speed and acceleration (one round trip over TraCI); on
-crowded roads, context subscriptions around the pedestrians read only the vehicles that matter.
+returns every vehicle's position, heading, speed and acceleration (one round trip over TraCI). On
+crowded roads only the vehicles near a pedestrian matter: over TraCI a context subscription around
+each pedestrian finds them (one round trip, where getters would cost one each); in libsumo, where
+a getter is a function call, every vehicle's position is read with getters and culled with numpy,
+which costs a third of what the context subscriptions add to SUMO's step and returns the same
+vehicles (tests/test_adapter_cull.py; issue 27).
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+import operator
 import os
 import re
 import shutil
@@ -24,6 +29,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
+
+import numpy as np
 
 from v2v_controller.validation import ConfigError
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
@@ -63,6 +70,7 @@ _CMD_GET_VEHICLE_VARIABLE = 0xA4
 # Around pedestrians, sensing needs only where vehicles are and which way they face; the AVs' own
 # subscriptions carry their speed and acceleration (NaN for the others).
 _CONTEXT_VARS = (_VAR_POSITION, _VAR_ANGLE)
+_by_id = operator.itemgetter(0)  # VehicleState.vehicle_id
 
 
 class SumoError(RuntimeError):
@@ -442,7 +450,8 @@ class SumoSession:
 
     def watch_near_pedestrians(self, radius_m: float, vehicle_ids: tuple[str, ...]) -> None:
         """From now on read only `vehicle_ids` (e.g. the AVs) and the vehicles within `radius_m` of a
-        placed pedestrian (a context subscription around each pedestrian), instead of every vehicle.
+        placed pedestrian (a context subscription around each pedestrian over TraCI; getters and a
+        numpy cull in libsumo), instead of every vehicle.
 
         With radius_m >= sensor range + |mount offsets| + the farthest point of any vehicle's
         footprint from its front bumper (sqrt(L^2 + (W/2)^2)) + the pedestrian's radius, nothing is
@@ -487,28 +496,91 @@ class SumoSession:
             vehicle.subscribe(vid, _VEHICLE_VARS)
         return values
 
+    def _culls_with_getters(self) -> bool:
+        """Whether the vehicles near pedestrians are found with getters and numpy (libsumo) rather
+        than context subscriptions (TraCI, where each getter is a round trip)."""
+        return self._watch_radius_m is not None and self.backend == "libsumo"
+
+    def _vehicles_near(self, pedestrians: Sequence[PedestrianState]) -> list[VehicleState]:
+        """The watched vehicles and every vehicle whose position (front bumper) lies within the
+        watch radius of a pedestrian's, ordered by id: what the context subscriptions return (SUMO
+        keeps a vehicle whose 2-D distance to the centre is <= the range), read with getters. The
+        watched ones carry their own subscriptions' speed and acceleration, the others NaN."""
+        vehicle = self._sumo.vehicle
+        own: dict[str, Any] = vehicle.getAllSubscriptionResults()
+        ids = vehicle.getIDList()
+        watched = self._watch_ids
+        new = [vid for vid in ids if vid in watched and vid not in own]
+        if new:
+            own = dict(own)
+            for vid in new:
+                own[vid] = {
+                    _VAR_POSITION: vehicle.getPosition(vid),
+                    _VAR_ANGLE: vehicle.getAngle(vid),
+                    _VAR_SPEED: vehicle.getSpeed(vid),
+                    _VAR_ACCELERATION: vehicle.getAcceleration(vid),
+                }
+                vehicle.subscribe(vid, _VEHICLE_VARS)
+        sizes = self._sizes
+        read_size = self._read_size
+        states: list[VehicleState] = []
+        for vid, state in own.items():
+            size = sizes.get(vid) or sizes.setdefault(vid, read_size(vid))
+            x, y = state[_VAR_POSITION]
+            states.append(
+                VehicleState(vid, x, y, state[_VAR_ANGLE], state[_VAR_SPEED], state[_VAR_ACCELERATION], *size)
+            )
+        if pedestrians and ids:
+            get_position, get_angle = vehicle.getPosition, vehicle.getAngle
+            positions = [get_position(vid) for vid in ids]
+            xy = np.array(positions)
+            centres = np.array([(p.x_m, p.y_m) for p in pedestrians])
+            dx = xy[:, 0, None] - centres[None, :, 0]
+            dy = xy[:, 1, None] - centres[None, :, 1]
+            # SUMO's test, Position::distanceTo2D <= range, in the same double arithmetic
+            near = (np.sqrt(dx * dx + dy * dy) <= self._watch_radius_m).any(axis=1)
+            nan = math.nan  # vehicles read only for sensing carry no speed or acceleration
+            for k in np.flatnonzero(near).tolist():
+                vid = ids[k]
+                if vid in own:
+                    continue
+                size = sizes.get(vid) or sizes.setdefault(vid, read_size(vid))
+                x, y = positions[k]
+                states.append(VehicleState(vid, x, y, get_angle(vid), nan, nan, *size))
+        states.sort(key=_by_id)
+        return states
+
     def snapshot(self) -> WorldSnapshot:
         """Read the world: every vehicle (or, after `watch_near_pedestrians`, the watched ones and
         those near a pedestrian), and every pedestrian the scenario has placed.
 
         Vehicles are ordered by id, so the snapshot does not depend on SUMO's insertion order.
         """
-        sizes = self._sizes
-        nan = math.nan  # vehicles read only for sensing carry no speed or acceleration
-        values = self._vehicle_values()
-        # Both backends return Python floats and (x, y) tuples.
-        vehicles = [
-            VehicleState(
-                vid,
-                *state[_VAR_POSITION],
-                state[_VAR_ANGLE],
-                state.get(_VAR_SPEED, nan),
-                state.get(_VAR_ACCELERATION, nan),
-                *sizes[vid],
-            )
-            for vid, state in sorted(values.items())
-        ]
-        pedestrians = []
+        pedestrians = self._pedestrians()
+        if self._culls_with_getters():
+            vehicles = self._vehicles_near(pedestrians)
+        else:
+            values = self._vehicle_values()
+            sizes = self._sizes
+            nan = math.nan  # vehicles read only for sensing carry no speed or acceleration
+            # Both backends return Python floats and (x, y) tuples.
+            vehicles = [
+                VehicleState(
+                    vid,
+                    *state[_VAR_POSITION],
+                    state[_VAR_ANGLE],
+                    state.get(_VAR_SPEED, nan),
+                    state.get(_VAR_ACCELERATION, nan),
+                    *sizes[vid],
+                )
+                for vid, state in sorted(values.items())
+            ]
+        return WorldSnapshot(time_s=self._time_s, vehicles=tuple(vehicles), pedestrians=tuple(pedestrians))
+
+    def _pedestrians(self) -> list[PedestrianState]:
+        """Every pedestrian the scenario has placed and SUMO still holds, ordered by id; its
+        velocity is its displacement over the last step."""
+        pedestrians: list[PedestrianState] = []
         if self._placed:
             person = self._sumo.person
             step = self._options.step_length_s
@@ -534,7 +606,7 @@ class SumoSession:
                 pedestrians.append(
                     PedestrianState(pid, x, y, vx, vy, float(state[_VAR_ANGLE]), length, width, height)
                 )
-        return WorldSnapshot(time_s=self._time_s, vehicles=tuple(vehicles), pedestrians=tuple(pedestrians))
+        return pedestrians
 
     @classmethod
     def of_scenario(
@@ -702,7 +774,7 @@ class SumoSession:
     ) -> None:
         """Put the pedestrian at (x, y) on `lane_edge_id` for the end of the next step."""
         self._sumo.person.moveToXY(ped_id, lane_edge_id, x_m, y_m, heading_deg, keepRoute=2)
-        if ped_id not in self._placed and self._watch_radius_m is not None:
+        if ped_id not in self._placed and self._watch_radius_m is not None and not self._culls_with_getters():
             self._sumo.person.subscribeContext(
                 ped_id, _CMD_GET_VEHICLE_VARIABLE, self._watch_radius_m, _CONTEXT_VARS
             )
