@@ -187,7 +187,11 @@ class Message(NamedTuple):
 
 
 _InFlight = tuple[float, int, Message]
-"""A message in flight: (arrival time in s, sending order, the message)."""
+"""A message in flight in a heap: (arrival time in s, sending order, the message)."""
+
+_new_message = tuple.__new__
+"""Message(...) without the NamedTuple's keyword-parsing constructor: a crowded step builds a
+thousand messages, and this builds each in half the time (the same tuple)."""
 
 
 def draw_latency_s(config: ChannelConfig, rng: np.random.Generator) -> float:
@@ -234,7 +238,7 @@ class V2VChannel:
         # Per receiver, the messages in flight ordered by (arrival, sending order): a FIFO while
         # they arrive in the order they were sent (a fixed latency: every message of the abstract
         # link), a heap once one overtakes another (random latencies, the its_g5 radio).
-        self._in_flight: dict[str, deque[_InFlight] | list[_InFlight]] = {}
+        self._in_flight: dict[str, deque[Message] | list[_InFlight]] = {}
         self._sequence = 0
         self.stats = ChannelStats()
 
@@ -328,13 +332,17 @@ class V2VChannel:
         if delivered.size == 0:
             return
         flat = [d for _, detections in sends for d in detections]
-        arrivals = (time_s + latency[delivered]).tolist()
-        senders = sender_of[delivered].tolist()
-        columns = column[delivered].tolist()
-        found = detection_of[delivered].tolist()
-        for i, arrival in enumerate(arrivals):
-            sender_id = sends[senders[i]][0].vehicle_id
-            self._put(sender_id, receivers[columns[i]].vehicle_id, flat[found[i]], time_s, arrival)
+        sender_ids = [sender.vehicle_id for sender, _ in sends]
+        receiver_ids_of = [r.vehicle_id for r in receivers]
+        put = self._put
+        for arrival, sender, column_of, found in zip(
+            (time_s + latency[delivered]).tolist(),
+            sender_of[delivered].tolist(),
+            column[delivered].tolist(),
+            detection_of[delivered].tolist(),
+            strict=True,
+        ):
+            put(sender_ids[sender], receiver_ids_of[column_of], flat[found], time_s, arrival)
 
     def _enqueue(
         self,
@@ -359,26 +367,24 @@ class V2VChannel:
     def _put(
         self, sender_id: str, receiver_id: str, detection: Detection, send_s: float, arrival_s: float
     ) -> None:
-        """One message in flight, ordered by arrival, then by sending order."""
-        entry = (
-            arrival_s,
-            self._sequence,
-            Message(sender_id, receiver_id, send_s, arrival_s, self._sequence, detection),
-        )
-        self._sequence += 1
+        """One message in flight, ordered by arrival, then by sending order: in a FIFO of messages
+        while each arrives no earlier than those before it, else in a heap of _InFlight entries."""
+        sequence = self._sequence
+        message = _new_message(Message, (sender_id, receiver_id, send_s, arrival_s, sequence, detection))
+        self._sequence = sequence + 1
         queue = self._in_flight.get(receiver_id)
         if queue is None:
-            self._in_flight[receiver_id] = deque((entry,))
+            self._in_flight[receiver_id] = deque((message,))
         elif isinstance(queue, deque):
-            if not queue or queue[-1][0] <= arrival_s:
-                queue.append(entry)  # arrives no earlier than every message before it
+            if not queue or queue[-1].arrival_time_s <= arrival_s:
+                queue.append(message)  # arrives no earlier than every message before it
             else:
-                # Sorted by (arrival, sequence), the FIFO is already a heap.
-                heap = list(queue)
-                heapq.heappush(heap, entry)
+                # Sorted by (arrival, sequence), the FIFO's entries are already a heap.
+                heap = [(m.arrival_time_s, m.sequence, m) for m in queue]
+                heapq.heappush(heap, (arrival_s, sequence, message))
                 self._in_flight[receiver_id] = heap
         else:
-            heapq.heappush(queue, entry)
+            heapq.heappush(queue, (arrival_s, sequence, message))
 
     def deliver(self, receiver_id: str, time_s: float) -> list[Message]:
         """Messages for `receiver_id` that have arrived by `time_s`, in order of arrival."""
@@ -386,8 +392,8 @@ class V2VChannel:
         delivered: list[Message] = []
         due_s = time_s + TIME_EPS_S
         if isinstance(queue, deque):
-            while queue and queue[0][0] <= due_s:
-                delivered.append(queue.popleft()[2])
+            while queue and queue[0].arrival_time_s <= due_s:
+                delivered.append(queue.popleft())
         elif queue:
             while queue and queue[0][0] <= due_s:
                 delivered.append(heapq.heappop(queue)[2])
@@ -396,7 +402,11 @@ class V2VChannel:
         if delivered:
             self.stats.delivered += len(delivered)
             oldest_usable_s = time_s - self.config.max_age_s - TIME_EPS_S
-            self.stats.too_old += sum(m.payload.measurement_time_s < oldest_usable_s for m in delivered)
+            too_old = 0
+            for message in delivered:
+                if message.payload.measurement_time_s < oldest_usable_s:
+                    too_old += 1
+            self.stats.too_old += too_old
         return delivered
 
 

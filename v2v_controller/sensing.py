@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from itertools import chain
 from typing import NamedTuple
 
 import numpy as np
@@ -74,7 +75,9 @@ def fleet_arrays(
         centre, reach, height = like.centre, like.reach, like.height
     else:
         _, xs, ys, _, _, _, lengths, widths, heights = zip(*vehicles, strict=True)
-        unit = np.array([heading_unit(h) for h in headings])
+        unit = np.fromiter(
+            chain.from_iterable(map(heading_unit, headings)), float, 2 * len(headings)
+        ).reshape(-1, 2)
         front = np.column_stack([xs, ys])
         length = np.array(lengths)
         width = np.array(widths)
@@ -219,41 +222,45 @@ class SensorSuite:
         equipped = self._equipped
         sensors = self.sensors
         result: dict[str, list[Detection]] = {}
+        vehicles = snapshot.vehicles
+        ids = shared.ids if shared is not None else [vehicle.vehicle_id for vehicle in vehicles]
         if self._tracking:
             # A vehicle that left the snapshot (the network, or the region read around pedestrians,
             # beyond the range of every one) would have seen nothing: it confirms afresh on return.
             # It holds no detection now, and says so: whoever keeps its last report (the V2V sender
             # in CoSimulation) would otherwise send what it saw before it left when it is back.
-            present = {vehicle.vehicle_id for vehicle in snapshot.vehicles}
+            present = set(ids)
             for vehicle_id in self._tracking - present:
                 sensors[vehicle_id].forget()
                 result[vehicle_id] = []
         due_rows = []
-        for row, vehicle in enumerate(snapshot.vehicles):
-            vehicle_id = vehicle.vehicle_id
+        due_sensors = []
+        due_by = time_s + TIME_EPS_S  # PedestrianSensor.due, inline: it is asked of every sensor
+        for row, vehicle_id in enumerate(ids):
             if equipped is not None and vehicle_id not in equipped:
                 continue
             sensor = sensors.get(vehicle_id)
             if sensor is None:
                 sensor = sensors[vehicle_id] = PedestrianSensor(vehicle_id, self.config, rng=self.rng)
-            if sensor.due(time_s):
+            next_s = sensor.next_update_s
+            if next_s is None or due_by >= next_s:
                 due_rows.append(row)
+                due_sensors.append(sensor)
         shares = self._shares(snapshot, due_rows, shared)
         peds = snapshot.pedestrians
-        index = {ped.ped_id: row for row, ped in enumerate(peds)}  # once a step, for every sensor
-        period_s = self.config.update_period_s
-        for row in due_rows:
-            vehicle_id = snapshot.vehicles[row].vehicle_id
-            sensor = sensors[vehicle_id]
+        index = shared.ped_index if shared is not None else {ped.ped_id: row for row, ped in enumerate(peds)}
+        next_update_s = time_s + self.config.update_period_s
+        for row, sensor in zip(due_rows, due_sensors, strict=True):
             seen = shares.get(row)
             if seen is None and not sensor.visible_since_s:
                 # Nothing in view and nothing being confirmed: what `update` would do, without the call.
                 # Left out of the result: its previous update had no detections either (a detection
                 # keeps the pedestrian tracked), so an empty list would change nothing downstream.
-                sensor.next_update_s = time_s + period_s
-                sensor.last_shares = {}
+                sensor.next_update_s = next_update_s
+                if sensor.last_shares:
+                    sensor.last_shares = {}
             else:
-                result[vehicle_id] = sensor.update(time_s, peds, seen or {}, index)
+                result[ids[row]] = sensor.update(time_s, peds, seen or {}, index)
         self._tracking = {vid for vid in self._tracking | set(result) if sensors[vid].visible_since_s}
         return result
 
@@ -329,10 +336,14 @@ class _SharedFleet:
     """One snapshot's vehicle and pedestrian arrays, built at most once and shared by a vehicle
     set's units."""
 
-    def __init__(self, vehicles: tuple[VehicleState, ...]) -> None:
+    def __init__(self, vehicles: tuple[VehicleState, ...], pedestrians: tuple[PedestrianState, ...]) -> None:
         self._vehicles = vehicles
         self._first: FleetArrays | None = None
         self._peds: dict[int, PedArrays] = {}
+        self.ids = [vehicle.vehicle_id for vehicle in vehicles]
+        """The vehicles' ids, row by row."""
+        self.ped_index = {ped.ped_id: row for row, ped in enumerate(pedestrians)}
+        """Each pedestrian's row."""
 
     def arrays(self, config: SensorConfig) -> FleetArrays:
         """The arrays with `config`'s mount and view axis."""
@@ -404,12 +415,12 @@ class SensorSet:
         """Update every due unit: {vehicle id: confirmed detections} for the vehicles any of whose
         units updated with something in view or being confirmed (as SensorSuite.observe).
         """
+        shared = _SharedFleet(snapshot.vehicles, snapshot.pedestrians)
         if len(self.units) == 1:
-            return self.units[0].observe(snapshot)
+            return self.units[0].observe(snapshot, shared)
         time_s = snapshot.time_s
         count = len(self.units)
         updated: set[str] = set()
-        shared = _SharedFleet(snapshot.vehicles)
         for index, suite in enumerate(self.units):
             for vehicle_id, detections in suite.observe(snapshot, shared).items():
                 self._reports.setdefault(vehicle_id, [[] for _ in range(count)])[index] = detections
