@@ -29,7 +29,7 @@ def test_bench_quick_writes_every_documented_field(tmp_path, capsys) -> None:
     for row in result["scaling"] + result["density"]:
         assert row["sim_s_per_wall_s"] == pytest.approx(0.02 / (1e-3 * row["cosim_loop_ms_per_step"]))
     profile = result["density"][-1]["profile_ms_per_step"]
-    assert profile["whole loop"] > 0 and profile["SUMO step (with its context subscriptions)"] > 0
+    assert profile["whole loop"] > 0 and profile["SUMO step"] > 0
     parts = sum(value for label, value in profile.items() if label != "whole loop")
     assert parts == pytest.approx(profile["whole loop"])  # the rest is what the named parts leave
     assert result["sweep_paper_wall_s"] > 0 and result["sweep_paper_runs"] == 2

@@ -163,8 +163,8 @@ def profile_paper(repetitions: int = 3) -> dict[str, float]:
     SUMO's step, reading the snapshot, sensing, V2V, deciding, and the rest of the loop (recording,
     commands, the pedestrian's placement). The wrappers add about 0.3 us per call.
     """
+    from v2v_controller import cosim
     from v2v_controller.channel import V2VChannel
-    from v2v_controller.controller import AVController
     from v2v_controller.sensing import SensorSuite
 
     config = apply_overrides(RunConfig(), {"scene": {"av_speed_mph": 45.0}, "run": {"strategy": "v2v"}})
@@ -178,7 +178,7 @@ def profile_paper(repetitions: int = 3) -> dict[str, float]:
             (SensorSuite, "observe", "sensing (sight lines, trackers)"),
             (V2VChannel, "broadcast_many", "V2V send"),
             (V2VChannel, "deliver", "V2V receive"),
-            (AVController, "decide", "decide (TTC, pressure, brake)"),
+            (cosim, "decide_all", "decide (TTC, pressure, brake)"),
         ]
         with timed_methods(parts, targets):
             result = run_paper_scene(config)
@@ -201,7 +201,7 @@ def bench_scaling(
     the full co-simulation, interleaved; ms per step as medians over steps, then over repetitions.
 
     controller_ms_per_step = co-simulation loop - SUMO alone: everything the co-simulation adds,
-    including what SUMO spends inside its step on the context subscriptions the adapter uses.
+    including what the adapter's commands and reads add to SUMO's step.
     Also reported: the best repetition of each, and the co-simulation's own steps split into SUMO's
     step and the rest (a split that machine noise between runs cannot skew).
     """
@@ -457,24 +457,24 @@ def profile_density(vehicles: int, crossings: int, steps: int) -> dict[str, floa
 
 def profile_density_run(config: RunConfig) -> dict[str, float]:
     """Where a step of one density run goes (ms per step over the whole run, warm-up included):
-    SUMO's step (with its context subscriptions), reading the snapshot, sensing, V2V send and
+    SUMO's step, reading the snapshot, sensing, V2V send and
     receive, the AVs' decisions, the run's measures, and the rest. For a sweep's run: one of
     `resolve_sweep("density_power").configs()` (scenarios.sweeps.spec).
     """
     from scenarios.density.metrics import DensityMetrics
     from scenarios.density.run import run_density
+    from v2v_controller import cosim
     from v2v_controller.channel import V2VChannel
-    from v2v_controller.controller import AVController
     from v2v_controller.sensing import SensorSet
 
     parts: dict[str, float] = collections.defaultdict(float)
     targets = [
-        (SumoSession, "step", "SUMO step (with its context subscriptions)"),
-        (SumoSession, "snapshot", "read state (subscriptions -> snapshot)"),
+        (SumoSession, "step", "SUMO step"),
+        (SumoSession, "snapshot", "read state (getters and cull -> snapshot)"),
         (SensorSet, "observe", "sensing (sight lines, trackers)"),
         (V2VChannel, "broadcast_many", "V2V send"),
         (V2VChannel, "deliver", "V2V receive"),
-        (AVController, "decide", "AV decisions (TTC, pressure, brake)"),
+        (cosim, "decide_all", "AV decisions (TTC, pressure, brake)"),
         (DensityMetrics, "observe", "the run's measures (TTCs, footprint gaps)"),
     ]
     totals: list[tuple[float, float, int, int]] = []
