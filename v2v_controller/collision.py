@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from v2v_controller.geometry import FloatArray, box_clearance, box_corners, pedestrian_box, vehicle_box
-from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot, heading_unit
+from v2v_controller.world import PedestrianState, VehicleColumns, VehicleState, WorldSnapshot, heading_unit
 
 MOVING_MPS = 0.1
 """A vehicle slower than this (m/s) is at rest: a contact that begins then is the pedestrian's
@@ -139,12 +139,9 @@ def _as_arrays(rects: list[tuple[float, float, float, float, float, float]]) -> 
     return np.array(rects, dtype=float).reshape(-1, 6)
 
 
-def _touching_pairs_bulk(
-    vehicles: list[tuple[float, float, float, float, float, float]],
-    pedestrians: list[tuple[float, float, float, float, float, float]],
-) -> list[tuple[int, int]]:
-    """`_rectangles_touch` for every (vehicle, pedestrian) pair at once: the indices that touch."""
-    a, b = _as_arrays(vehicles), _as_arrays(pedestrians)
+def _touching_pairs_bulk(a: FloatArray, b: FloatArray) -> list[tuple[int, int]]:
+    """`_rectangles_touch` for every (vehicle, pedestrian) pair at once: the indices that touch.
+    `a`, `b`: the vehicles' and pedestrians' rectangles as (N, 6) arrays (as _vehicle_rect)."""
     reach_a = np.sqrt(a[:, 4] ** 2 + a[:, 5] ** 2)
     reach_b = np.sqrt(b[:, 4] ** 2 + b[:, 5] ** 2)
     dx = b[None, :, 0] - a[:, None, 0]
@@ -170,15 +167,21 @@ def _touching_pairs_bulk(
 def touching_pairs(
     vehicles: tuple[VehicleState, ...] | list[VehicleState],
     pedestrians: tuple[PedestrianState, ...] | list[PedestrianState],
+    columns: VehicleColumns | None = None,
 ) -> list[tuple[int, int]]:
     """(vehicle index, pedestrian index) of every vehicle and pedestrian whose footprints touch or
-    overlap, ordered by vehicle then pedestrian.
+    overlap, ordered by vehicle then pedestrian. `columns`: the vehicles' arrays if the caller has
+    them (WorldSnapshot.columns; the rectangles' values are _vehicle_rect's bit for bit).
     """
     if not vehicles or not pedestrians:
         return []
     peds = [_ped_rect(p) for p in pedestrians]
     if len(vehicles) * len(pedestrians) > _BULK_PAIRS:
-        return sorted(_touching_pairs_bulk([_vehicle_rect(v) for v in vehicles], peds))
+        if columns is None:
+            rects = _as_arrays([_vehicle_rect(v) for v in vehicles])
+        else:
+            rects = np.column_stack([columns.centre, columns.unit, columns.length / 2.0, columns.width / 2.0])
+        return sorted(_touching_pairs_bulk(rects, _as_arrays(peds)))
     found = []
     for i, vehicle in enumerate(vehicles):
         rect = _vehicle_rect(vehicle)
@@ -203,7 +206,8 @@ class ContactMonitor:
     def update(self, snapshot: WorldSnapshot) -> list[Contact]:
         """The contacts that begin at `snapshot.time_s`, ordered by vehicle id, then pedestrian id."""
         vehicles, peds = snapshot.vehicles, snapshot.pedestrians
-        pairs = touching_pairs(vehicles, peds)
+        bulk = len(vehicles) * len(peds) > _BULK_PAIRS  # then the snapshot's columns serve
+        pairs = touching_pairs(vehicles, peds, snapshot.columns if bulk else None)
         if not pairs and not self.touching:
             return []
         now = {(vehicles[i].vehicle_id, peds[j].ped_id): vehicles[i].speed_mps for i, j in pairs}

@@ -43,6 +43,7 @@ from v2v_controller.validation import require_choice, require_positive
 from v2v_controller.world import TIME_EPS_S, VehicleState, WorldSnapshot
 
 INFO_NONE, INFO_V2V, INFO_SENSOR = "none", "v2v", "sensor"
+_new_known = tuple.__new__
 
 
 AV_RADIUS_RULES: tuple[str, ...] = ("fixed", "half_length")
@@ -151,13 +152,20 @@ class AVController:
     def _usable(self, time_s: float) -> dict[str, _Known]:
         known: dict[str, _Known] = {}
         if self.strategy.use_v2v:
+            channel = self.channel
+            # usable_state, inline for the common case (no extrapolation): a crowded step holds a
+            # thousand payloads over its AVs; _new_known is the NamedTuple without its keywords.
+            too_old_s = channel.max_age_s + TIME_EPS_S  # usable_state's test, the same arithmetic
             for object_id, payload in self._v2v.items():
-                state = usable_state(payload, time_s, self.channel)
+                if channel.extrapolate:
+                    state = usable_state(payload, time_s, channel)
+                else:
+                    state = None if time_s - payload.measurement_time_s > too_old_s else payload
                 if state is not None and state.on_road:  # the relevance gate, as the sender flagged it
-                    known[object_id] = _Known(
+                    known[object_id] = _new_known(_Known, (
                         INFO_V2V, object_id, state.x_m, state.y_m, state.vx_mps, state.vy_mps,
                         state.measurement_time_s,
-                    )  # fmt: skip
+                    ))  # fmt: skip
         for object_id, detection in self._own.items():
             # Own tracks are valid until the next sensor update replaces them; a pedestrian off the
             # road (a sidewalk, a walking area) is tracked but is no braking target.
@@ -372,14 +380,17 @@ def decide_all(
     straight = [(pending, item) for pending in pendings if pending.path is None for item in pending.items]
     sphere: list[float] = []
     if straight and len(overlaps) == 1:
+        # One (N, 10) array, its columns the arguments: the AV's sphere centre and velocity, the
+        # pedestrian's position and velocity, the two radii.
+        rows = np.array(
+            [
+                (*pending.centre, *pending.velocity, item.x_m, item.y_m, item.vx_mps, item.vy_mps,
+                 pending.r_av, pending.controller.ttc.ped_radius_m)
+                for pending, item in straight
+            ]
+        )  # fmt: skip
         sphere = time_to_collision_many(
-            [pending.centre for pending, _ in straight],
-            [pending.velocity for pending, _ in straight],
-            [(item.x_m, item.y_m) for _, item in straight],
-            [(item.vx_mps, item.vy_mps) for _, item in straight],
-            [pending.r_av for pending, _ in straight],
-            [pending.controller.ttc.ped_radius_m for pending, _ in straight],
-            overlaps.pop(),
+            rows[:, 0:2], rows[:, 2:4], rows[:, 4:6], rows[:, 6:8], rows[:, 8], rows[:, 9], overlaps.pop()
         ).tolist()
     batched = iter(sphere)
     decisions: dict[str, AVDecision] = {}

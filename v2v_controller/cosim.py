@@ -103,15 +103,17 @@ class CoSimulation:
         """Every sensing candidate with detections broadcasts them every v2v.interval_s."""
         interval_s = self.channel.config.interval_s
         next_broadcast = self._next_broadcast_s
+        sensors, latest_of = self.suite.sensors, self._latest
+        due_by, next_s = time_s + TIME_EPS_S, time_s + interval_s
         sends = []
         for sender in candidates:
             vid = sender.vehicle_id
-            if vid not in self.suite.sensors:
+            if vid not in sensors:
                 continue
-            if time_s + TIME_EPS_S < next_broadcast.get(vid, -np.inf):
+            if due_by < next_broadcast.get(vid, -np.inf):
                 continue
-            next_broadcast[vid] = time_s + interval_s
-            latest = self._latest.get(vid)
+            next_broadcast[vid] = next_s
+            latest = latest_of.get(vid)
             if latest:
                 sends.append((sender, latest))
         if sends:

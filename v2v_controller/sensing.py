@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from itertools import chain
 from typing import NamedTuple
 
 import numpy as np
@@ -36,7 +35,15 @@ from v2v_controller.sensor import (
     visible_share,
 )
 from v2v_controller.walls import NO_WALLS, Walls
-from v2v_controller.world import TIME_EPS_S, PedestrianState, VehicleState, WorldSnapshot, heading_unit
+from v2v_controller.world import (
+    TIME_EPS_S,
+    PedestrianState,
+    VehicleColumns,
+    VehicleState,
+    WorldSnapshot,
+    heading_unit,
+    vehicle_columns,
+)
 
 # From this many (sensor, pedestrian) pairs in one unit's update, the compiled pass (with its
 # arrays to build) is cheaper than Python's per-pair test. Measured on a density_power run (~13-35
@@ -63,27 +70,25 @@ class FleetArrays(NamedTuple):
 
 
 def fleet_arrays(
-    vehicles: tuple[VehicleState, ...], config: SensorConfig, like: FleetArrays | None = None
+    vehicles: tuple[VehicleState, ...],
+    config: SensorConfig,
+    like: FleetArrays | None = None,
+    columns: VehicleColumns | None = None,
 ) -> FleetArrays:
     """The vehicles as arrays, with the same arithmetic as VehicleState.centre, sensor_origin and
     view_axis. `like`: the same vehicles' arrays for another sensor unit, whose bodies are reused
-    (only the mount and the view axis differ between units).
+    (only the mount and the view axis differ between units). `columns`: the vehicles' columns if
+    the caller has them (WorldSnapshot.columns).
     """
     headings = [v.heading_deg for v in vehicles]
     if like is not None:
         unit, front, length, width = like.unit, like.front, like.length, like.width
         centre, reach, height = like.centre, like.reach, like.height
     else:
-        _, xs, ys, _, _, _, lengths, widths, heights = zip(*vehicles, strict=True)
-        unit = np.fromiter(
-            chain.from_iterable(map(heading_unit, headings)), float, 2 * len(headings)
-        ).reshape(-1, 2)
-        front = np.column_stack([xs, ys])
-        length = np.array(lengths)
-        width = np.array(widths)
-        centre = front - unit * (length / 2.0)[:, None]
+        bodies = columns if columns is not None else vehicle_columns(vehicles)
+        unit, front, centre = bodies.unit, bodies.front, bodies.centre
+        length, width, height = bodies.length, bodies.width, bodies.height
         reach = 0.5 * np.sqrt(length * length + width * width)
-        height = np.array(heights, dtype=float)
     left = np.stack([-unit[:, 1], unit[:, 0]], axis=1)
     if config.mount_side == "centre":
         lateral: FloatArray | float = config.mount_lateral_m
@@ -336,7 +341,9 @@ class _SharedFleet:
     """One snapshot's vehicle and pedestrian arrays, built at most once and shared by a vehicle
     set's units."""
 
-    def __init__(self, vehicles: tuple[VehicleState, ...], pedestrians: tuple[PedestrianState, ...]) -> None:
+    def __init__(self, snapshot: WorldSnapshot) -> None:
+        vehicles, pedestrians = snapshot.vehicles, snapshot.pedestrians
+        self._snapshot = snapshot
         self._vehicles = vehicles
         self._first: FleetArrays | None = None
         self._peds: dict[int, PedArrays] = {}
@@ -348,7 +355,7 @@ class _SharedFleet:
     def arrays(self, config: SensorConfig) -> FleetArrays:
         """The arrays with `config`'s mount and view axis."""
         if self._first is None:
-            self._first = fleet_arrays(self._vehicles, config)
+            self._first = fleet_arrays(self._vehicles, config, columns=self._snapshot.columns)
             return self._first
         return fleet_arrays(self._vehicles, config, like=self._first)
 
@@ -415,7 +422,7 @@ class SensorSet:
         """Update every due unit: {vehicle id: confirmed detections} for the vehicles any of whose
         units updated with something in view or being confirmed (as SensorSuite.observe).
         """
-        shared = _SharedFleet(snapshot.vehicles, snapshot.pedestrians)
+        shared = _SharedFleet(snapshot)
         if len(self.units) == 1:
             return self.units[0].observe(snapshot, shared)
         time_s = snapshot.time_s

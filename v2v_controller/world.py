@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
+from itertools import chain
 from typing import NamedTuple
 
 import numpy as np
@@ -89,6 +90,35 @@ class PedestrianState(NamedTuple):
     on_road: bool = True
 
 
+class VehicleColumns(NamedTuple):
+    """A snapshot's vehicles as arrays (row i = vehicles[i]), in metres: heading unit, front bumper
+    and footprint centre (V, 2); length, width and height (V,). Built once per snapshot and shared
+    by what works on all vehicles at once (sensing, footprint contacts), with the same arithmetic as
+    VehicleState.unit and .centre, so every value equals the object's bit for bit."""
+
+    unit: npt.NDArray[np.float64]
+    front: npt.NDArray[np.float64]
+    centre: npt.NDArray[np.float64]
+    length: npt.NDArray[np.float64]
+    width: npt.NDArray[np.float64]
+    height: npt.NDArray[np.float64]
+
+
+def vehicle_columns(vehicles: tuple[VehicleState, ...]) -> VehicleColumns:
+    """The vehicles as VehicleColumns."""
+    count = len(vehicles)
+    if count == 0:
+        empty = np.zeros(0)
+        return VehicleColumns(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)), empty, empty, empty)
+    _, xs, ys, headings, _, _, lengths, widths, heights = zip(*vehicles, strict=True)
+    unit = np.fromiter(chain.from_iterable(map(heading_unit, headings)), float, 2 * count).reshape(-1, 2)
+    front = np.column_stack([xs, ys])
+    length = np.array(lengths, dtype=float)
+    centre = front - unit * (length / 2.0)[:, None]
+    width, height = np.array(widths, dtype=float), np.array(heights, dtype=float)
+    return VehicleColumns(unit, front, centre, length, width, height)
+
+
 @dataclass(frozen=True)
 class WorldSnapshot:
     """Everything the controller may look at for one step, at simulation time `time_s`.
@@ -116,6 +146,11 @@ class WorldSnapshot:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_vehicle_index", {v.vehicle_id: v for v in self.vehicles})
+
+    @cached_property
+    def columns(self) -> VehicleColumns:
+        """The vehicles as arrays (VehicleColumns), built on first use."""
+        return vehicle_columns(self.vehicles)
 
     def vehicle(self, vehicle_id: str) -> VehicleState | None:
         """The vehicle with this id, or None if it is not (or no longer) in the simulation."""
