@@ -16,7 +16,6 @@ under or beside its bumper, gives no valid TTC, and the AV would drive on throug
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -36,7 +35,6 @@ from v2v_controller.ttc import (
     OverlapRule,
     path_distance_m,
     time_to_collision_ahead,
-    time_to_collision_many,
     turning,
 )
 from v2v_controller.validation import require_choice, require_positive
@@ -252,33 +250,7 @@ class AVController:
     ) -> AVDecision | None:
         """The decision for this step, or None if the AV is not in the simulation. `touching`:
         whether the AV's footprint touches a pedestrian now (collision.ContactMonitor).
-
-        The reference: one scalar TTC per known pedestrian. decide_all gives the same decisions for
-        many AVs with their sphere TTCs in one array call.
         """
-        pending = self._prepare(snapshot, own, messages, touching)
-        if not isinstance(pending, PendingDecision):
-            return pending
-        return self._finish(pending, [self._ttc(pending, item) for item in pending.items])
-
-    def _ttc(self, pending: PendingDecision, item: _Known) -> float:
-        """The TTC with one known pedestrian (on a turn along the route, else the sphere TTC)."""
-        # On a turn the conflict lies along the route, not straight ahead.
-        return time_to_collision_ahead(
-            pending.centre, pending.velocity, (item.x_m, item.y_m), (item.vx_mps, item.vy_mps),
-            pending.r_av, self.ttc.ped_radius_m, self.ttc.overlap, pending.path, pending.av.speed_mps,
-            self.braking.ttc_max_s + 1.0,
-        )  # fmt: skip
-
-    def _prepare(
-        self,
-        snapshot: WorldSnapshot,
-        own: list[Detection] | None,
-        messages: list[Message],
-        touching: bool,
-    ) -> AVDecision | PendingDecision | None:
-        """Everything of `decide` before the TTCs: None if the AV is away, the decision itself where
-        nothing is known, else what the TTCs are wanted for."""
         av = snapshot.vehicle(self.av_id)
         if av is None:
             return None
@@ -294,28 +266,24 @@ class AVController:
             self._actuator.rest(time_s)
             return self._without_brake(av, time_s)
         known = self._usable(time_s) if self._own or self._v2v else {}
-        items = sorted(known.values(), key=_by_object) if known else []
-        if items:
-            centre, velocity, path = av.centre, av.velocity, self._turning_path(snapshot, av)
-        else:
-            centre, velocity, path = (0.0, 0.0), (0.0, 0.0), None
-        return PendingDecision(
-            self, av, time_s, items, centre, velocity, self.ttc.av_radius_for(av.length_m), path, post_contact
-        )
-
-    def _finish(self, pending: PendingDecision, ttcs: Sequence[float]) -> AVDecision:
-        """The decision from each known pedestrian's TTC (in `pending.items` order): the smallest
-        (the first of equals) is the target; pressure (eq. 18), actuator, command."""
-        av, time_s = pending.av, pending.time_s
         best: _Known | None = None
         best_ttc = NO_TTC_S
-        for item, ttc in zip(pending.items, ttcs, strict=True):
-            if best is None or ttc < best_ttc:
-                best, best_ttc = item, ttc
+        if known:
+            centre, velocity = av.centre, av.velocity
+            path = self._turning_path(snapshot, av)
+            r_av, r_ped = self.ttc.av_radius_for(av.length_m), self.ttc.ped_radius_m
+            for item in sorted(known.values(), key=lambda k: k.object_id):
+                # On a turn the conflict lies along the route, not straight ahead.
+                ttc = time_to_collision_ahead(
+                    centre, velocity, (item.x_m, item.y_m), (item.vx_mps, item.vy_mps),
+                    r_av, r_ped, self.ttc.overlap, path, av.speed_mps, self.braking.ttc_max_s + 1.0,
+                )  # fmt: skip
+                if best is None or ttc < best_ttc:
+                    best, best_ttc = item, ttc
         commanded = self.strategy.braking_law.pressure_bar(
             best_ttc, self.braking.ttc_max_s, self.braking.p_max_bar
         )
-        if pending.post_contact:
+        if post_contact:
             commanded = self.braking.p_max_bar
         decision = commanded is not None
         pressure = commanded if commanded is not None else 0.0
@@ -338,68 +306,5 @@ class AVController:
             applied_pressure_bar=applied,
             cmd_accel_mps2=(speed - av.speed_mps) / dt,
             cmd_speed_mps=speed,
-            post_contact=pending.post_contact,
+            post_contact=post_contact,
         )
-
-
-class PendingDecision(NamedTuple):
-    """An AV's decision waiting for its TTCs: the AV now, the pedestrians it knows (by id), its
-    sphere's centre, velocity and radius, its turning path (None on a straight one) and whether
-    the post-contact rule brakes."""
-
-    controller: AVController
-    av: VehicleState
-    time_s: float
-    items: list[_Known]
-    centre: tuple[float, float]
-    velocity: tuple[float, float]
-    r_av: float
-    path: npt.NDArray[np.float64] | None
-    post_contact: bool
-
-
-def _by_object(item: _Known) -> str:
-    return item.object_id
-
-
-def decide_all(
-    calls: Iterable[tuple[AVController, list[Detection] | None, list[Message], bool]],
-    snapshot: WorldSnapshot,
-) -> dict[str, AVDecision]:
-    """Each AV's `decide(snapshot, own, messages, touching)`, in `calls` order (an AV away has
-    none), with the step's sphere TTCs in one array call (ttc.time_to_collision_many, equal to the
-    scalar time_to_collision bit for bit: tests/test_ttc.py) and only the TTCs along turning paths
-    computed one by one (AVController._ttc)."""
-    prepared: dict[str, AVDecision | PendingDecision] = {}
-    for controller, own, messages, touching in calls:
-        step = controller._prepare(snapshot, own, messages, touching)
-        if step is not None:
-            prepared[controller.av_id] = step
-    pendings = [step for step in prepared.values() if isinstance(step, PendingDecision)]
-    overlaps = {pending.controller.ttc.overlap for pending in pendings}
-    straight = [(pending, item) for pending in pendings if pending.path is None for item in pending.items]
-    sphere: list[float] = []
-    if straight and len(overlaps) == 1:
-        # One (N, 10) array, its columns the arguments: the AV's sphere centre and velocity, the
-        # pedestrian's position and velocity, the two radii.
-        rows = np.array(
-            [
-                (*pending.centre, *pending.velocity, item.x_m, item.y_m, item.vx_mps, item.vy_mps,
-                 pending.r_av, pending.controller.ttc.ped_radius_m)
-                for pending, item in straight
-            ]
-        )  # fmt: skip
-        sphere = time_to_collision_many(
-            rows[:, 0:2], rows[:, 2:4], rows[:, 4:6], rows[:, 6:8], rows[:, 8], rows[:, 9], overlaps.pop()
-        ).tolist()
-    batched = iter(sphere)
-    decisions: dict[str, AVDecision] = {}
-    for av_id, step in prepared.items():
-        if isinstance(step, PendingDecision):
-            if step.path is None and sphere:
-                ttcs = [next(batched) for _ in step.items]
-            else:
-                ttcs = [step.controller._ttc(step, item) for item in step.items]
-            step = step.controller._finish(step, ttcs)
-        decisions[av_id] = step
-    return decisions

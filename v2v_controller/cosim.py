@@ -14,7 +14,7 @@ from v2v_controller.braking import BrakingConfig
 from v2v_controller.channel import Channel, ChannelConfig, GeneratingChannel, Message
 from v2v_controller.channels import ChannelModel, make_channel
 from v2v_controller.collision import Contact, ContactMonitor
-from v2v_controller.controller import AVController, AVDecision, TTCConfig, decide_all
+from v2v_controller.controller import AVController, AVDecision, TTCConfig
 from v2v_controller.sensing import SensorSet
 from v2v_controller.sensor import Detection, PedestrianSensor, SensorConfig
 from v2v_controller.strategy import Strategy
@@ -178,13 +178,14 @@ class CoSimulation:
                 else [v for v in map(snapshot.vehicle, self.setup.transmitter_ids) if v is not None]
             )
             self._periodic_sends(candidates, receivers, time_s)
+        decisions: dict[str, AVDecision] = {}
         delivered: dict[str, list[Message]] = {}
-        calls = []
         for av_id, controller in self.controllers.items():
             messages = self.channel.deliver(av_id, time_s)
             delivered[av_id] = messages
-            calls.append((controller, fresh.get(av_id), messages, av_id in touching_avs))
-        decisions = decide_all(calls, snapshot)
+            decision = controller.decide(snapshot, fresh.get(av_id), messages, av_id in touching_avs)
+            if decision is not None:
+                decisions[av_id] = decision
         return StepOutcome(
             decisions=decisions,
             detections=fresh,

@@ -163,8 +163,8 @@ def profile_paper(repetitions: int = 3) -> dict[str, float]:
     SUMO's step, reading the snapshot, sensing, V2V, deciding, and the rest of the loop (recording,
     commands, the pedestrian's placement). The wrappers add about 0.3 us per call.
     """
-    from v2v_controller import cosim
     from v2v_controller.channel import V2VChannel
+    from v2v_controller.controller import AVController
     from v2v_controller.sensing import SensorSuite
 
     config = apply_overrides(RunConfig(), {"scene": {"av_speed_mph": 45.0}, "run": {"strategy": "v2v"}})
@@ -178,7 +178,7 @@ def profile_paper(repetitions: int = 3) -> dict[str, float]:
             (SensorSuite, "observe", "sensing (sight lines, trackers)"),
             (V2VChannel, "broadcast_many", "V2V send"),
             (V2VChannel, "deliver", "V2V receive"),
-            (cosim, "decide_all", "decide (TTC, pressure, brake)"),
+            (AVController, "decide", "decide (TTC, pressure, brake)"),
         ]
         with timed_methods(parts, targets):
             result = run_paper_scene(config)
@@ -463,8 +463,8 @@ def profile_density_run(config: RunConfig) -> dict[str, float]:
     """
     from scenarios.density.metrics import DensityMetrics
     from scenarios.density.run import run_density
-    from v2v_controller import cosim
     from v2v_controller.channel import V2VChannel
+    from v2v_controller.controller import AVController
     from v2v_controller.sensing import SensorSet
 
     parts: dict[str, float] = collections.defaultdict(float)
@@ -474,7 +474,7 @@ def profile_density_run(config: RunConfig) -> dict[str, float]:
         (SensorSet, "observe", "sensing (sight lines, trackers)"),
         (V2VChannel, "broadcast_many", "V2V send"),
         (V2VChannel, "deliver", "V2V receive"),
-        (cosim, "decide_all", "AV decisions (TTC, pressure, brake)"),
+        (AVController, "decide", "AV decisions (TTC, pressure, brake)"),
         (DensityMetrics, "observe", "the run's measures (TTCs, footprint gaps)"),
     ]
     totals: list[tuple[float, float, int, int]] = []
