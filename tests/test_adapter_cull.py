@@ -13,6 +13,8 @@ from scenarios.density.run import run_density
 from scenarios.sumo.adapter import SumoSession
 from v2v_controller.world import WorldSnapshot
 
+pytestmark = pytest.mark.sumo  # runs real SUMO
+
 _VEHICLE_DOMAIN, _POSITION, _ANGLE = 0xA4, 0x42, 0x43
 
 
