@@ -9,8 +9,10 @@ import pytest
 
 import scenarios.density.run as density_run
 from scenarios.bench.measure import density_bench_config
+from scenarios.config import RunConfig
 from scenarios.density.run import run_density
-from scenarios.sumo.adapter import SumoSession
+from scenarios.sumo.adapter import SumoOptions, SumoSession
+from sumo_net import build_network
 from v2v_controller.world import WorldSnapshot
 
 pytestmark = pytest.mark.sumo  # runs real SUMO
@@ -69,3 +71,14 @@ def test_the_getter_cull_reads_what_the_context_subscriptions_return(monkeypatch
     assert _ContextsBeside.mismatched == []
     # The check had something to compare: many steps with vehicles near walking pedestrians.
     assert sum(len(expected) > 20 for expected, _ in steps) > 200
+
+
+def test_scenario_snapshot_refuses_the_region_read_around_placed_pedestrians(tmp_path) -> None:
+    # scenario_snapshot reads every vehicle and SUMO's own persons: combined with the cull around
+    # the scenario's placed pedestrians it would read only the watched vehicles, so it refuses.
+    config = RunConfig()
+    net = build_network(config.road, tmp_path)
+    with SumoSession(net, "<routes/>", SumoOptions(step_length_s=0.02, seed=1)) as sim:
+        sim.watch_near_pedestrians(100.0, ())
+        with pytest.raises(RuntimeError, match="watch_near_pedestrians"):
+            sim.scenario_snapshot(lambda lane: True)

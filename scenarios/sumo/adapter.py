@@ -626,6 +626,12 @@ class SumoSession:
         pedestrians; those riding or waiting are skipped) inside `box` ([xmin, ymin, xmax, ymax];
         all if empty), ordered by id. A person's velocity is its speed along its heading; it is
         on the road where `lane_on_road` says its lane is (a crossing or a vehicle lane)."""
+        if self._watch_radius_m is not None:
+            # The region read around pedestrians is around the scenario's placed ones (snapshot);
+            # SUMO's own persons have none, and this would read only the watched vehicles.
+            raise RuntimeError(
+                "scenario_snapshot reads every vehicle: do not combine it with watch_near_pedestrians"
+            )
         sizes = self._sizes
         values = self._vehicle_values()
 
