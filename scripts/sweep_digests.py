@@ -24,16 +24,17 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # pragma: no cover - types only
+    import pandas as pd
 
 SLOW = ("real_city",)
 
 
-def _digest(frames: list[object]) -> str:
-    import pandas as pd
-
+def _digest(frames: list[pd.DataFrame]) -> str:
     sha = hashlib.sha256()
     for frame in frames:
-        assert isinstance(frame, pd.DataFrame)
         sha.update(frame.to_csv(index=False).encode())
     return sha.hexdigest()
 

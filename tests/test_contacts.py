@@ -18,7 +18,7 @@ from v2v_controller.collision import ContactMonitor, touching_pairs
 from v2v_controller.controller import AVController, TTCConfig
 from v2v_controller.sensor import SensorConfig
 from v2v_controller.strategy import STRATEGIES
-from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
+from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot, vehicle_columns
 
 
 def _corners(cx: float, cy: float, heading_deg: float, length: float, width: float) -> list[np.ndarray]:
@@ -84,6 +84,9 @@ def test_touching_pairs_match_an_independent_polygon_test(seed: int) -> None:
     ]
     assert len(expected) > 10  # the scene does test contacts
     assert touching_pairs(scene.vehicles, scene.pedestrians) == expected  # 2400 pairs: the numpy pass
+    # the same pass on the snapshot's shared columns (ContactMonitor's)
+    columns = vehicle_columns(tuple(scene.vehicles))
+    assert touching_pairs(scene.vehicles, scene.pedestrians, columns) == expected
     few = scene.pedestrians[:1]
     assert touching_pairs(scene.vehicles[:40], few) == [(i, j) for i, j in expected if j == 0 and i < 40]
 

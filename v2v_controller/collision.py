@@ -10,12 +10,20 @@ collisions of record of every scenario (SUMO's own report is kept beside them as
 from __future__ import annotations
 
 import math
+from collections.abc import Sized
 from typing import NamedTuple
 
 import numpy as np
 
 from v2v_controller.geometry import FloatArray, box_clearance, box_corners, pedestrian_box, vehicle_box
-from v2v_controller.world import PedestrianState, VehicleColumns, VehicleState, WorldSnapshot, heading_unit
+from v2v_controller.world import (
+    PedestrianState,
+    VehicleColumns,
+    VehicleState,
+    WorldSnapshot,
+    heading_unit,
+    vehicle_columns,
+)
 
 MOVING_MPS = 0.1
 """A vehicle slower than this (m/s) is at rest: a contact that begins then is the pedestrian's
@@ -164,6 +172,11 @@ def _touching_pairs_bulk(a: FloatArray, b: FloatArray) -> list[tuple[int, int]]:
     return list(zip(vi[touch].tolist(), pi[touch].tolist(), strict=True))
 
 
+def _in_bulk(vehicles: Sized, pedestrians: Sized) -> bool:
+    """Whether touching_pairs tests these in numpy (then from the vehicles' columns)."""
+    return len(vehicles) * len(pedestrians) > _BULK_PAIRS
+
+
 def touching_pairs(
     vehicles: tuple[VehicleState, ...] | list[VehicleState],
     pedestrians: tuple[PedestrianState, ...] | list[PedestrianState],
@@ -171,16 +184,15 @@ def touching_pairs(
 ) -> list[tuple[int, int]]:
     """(vehicle index, pedestrian index) of every vehicle and pedestrian whose footprints touch or
     overlap, ordered by vehicle then pedestrian. `columns`: the vehicles' arrays if the caller has
-    them (WorldSnapshot.columns; the rectangles' values are _vehicle_rect's bit for bit).
+    them (WorldSnapshot.columns; built from the objects otherwise; the rectangles equal
+    _vehicle_rect's bit for bit).
     """
     if not vehicles or not pedestrians:
         return []
     peds = [_ped_rect(p) for p in pedestrians]
-    if len(vehicles) * len(pedestrians) > _BULK_PAIRS:
-        if columns is None:
-            rects = _as_arrays([_vehicle_rect(v) for v in vehicles])
-        else:
-            rects = np.column_stack([columns.centre, columns.unit, columns.length / 2.0, columns.width / 2.0])
+    if _in_bulk(vehicles, pedestrians):
+        bodies = columns if columns is not None else vehicle_columns(tuple(vehicles))
+        rects = np.column_stack([bodies.centre, bodies.unit, bodies.length / 2.0, bodies.width / 2.0])
         return sorted(_touching_pairs_bulk(rects, _as_arrays(peds)))
     found = []
     for i, vehicle in enumerate(vehicles):
@@ -206,8 +218,8 @@ class ContactMonitor:
     def update(self, snapshot: WorldSnapshot) -> list[Contact]:
         """The contacts that begin at `snapshot.time_s`, ordered by vehicle id, then pedestrian id."""
         vehicles, peds = snapshot.vehicles, snapshot.pedestrians
-        bulk = len(vehicles) * len(peds) > _BULK_PAIRS  # then the snapshot's columns serve
-        pairs = touching_pairs(vehicles, peds, snapshot.columns if bulk else None)
+        # The snapshot's columns, built once a step and shared with sensing, where numpy tests.
+        pairs = touching_pairs(vehicles, peds, snapshot.columns if _in_bulk(vehicles, peds) else None)
         if not pairs and not self.touching:
             return []
         now = {(vehicles[i].vehicle_id, peds[j].ped_id): vehicles[i].speed_mps for i, j in pairs}

@@ -342,22 +342,20 @@ class _SharedFleet:
     set's units."""
 
     def __init__(self, snapshot: WorldSnapshot) -> None:
-        vehicles, pedestrians = snapshot.vehicles, snapshot.pedestrians
         self._snapshot = snapshot
-        self._vehicles = vehicles
         self._first: FleetArrays | None = None
         self._peds: dict[int, PedArrays] = {}
-        self.ids = [vehicle.vehicle_id for vehicle in vehicles]
+        self.ids = [vehicle.vehicle_id for vehicle in snapshot.vehicles]
         """The vehicles' ids, row by row."""
-        self.ped_index = {ped.ped_id: row for row, ped in enumerate(pedestrians)}
+        self.ped_index = {ped.ped_id: row for row, ped in enumerate(snapshot.pedestrians)}
         """Each pedestrian's row."""
 
     def arrays(self, config: SensorConfig) -> FleetArrays:
         """The arrays with `config`'s mount and view axis."""
         if self._first is None:
-            self._first = fleet_arrays(self._vehicles, config, columns=self._snapshot.columns)
+            self._first = fleet_arrays(self._snapshot.vehicles, config, columns=self._snapshot.columns)
             return self._first
-        return fleet_arrays(self._vehicles, config, like=self._first)
+        return fleet_arrays(self._snapshot.vehicles, config, like=self._first)
 
     def pedestrians(self, pedestrians: tuple[PedestrianState, ...], config: SensorConfig) -> PedArrays:
         """The snapshot's pedestrians as arrays, with `config`'s outline points (built once)."""

@@ -487,13 +487,20 @@ class SumoSession:
         values = dict(values)
         for vid in new:
             self._sizes[vid] = self._read_size(vid)
-            values[vid] = {
-                _VAR_POSITION: vehicle.getPosition(vid),
-                _VAR_ANGLE: vehicle.getAngle(vid),
-                _VAR_SPEED: vehicle.getSpeed(vid),
-                _VAR_ACCELERATION: vehicle.getAcceleration(vid),
-            }
-            vehicle.subscribe(vid, _VEHICLE_VARS)
+            values[vid] = self._read_and_subscribe(vid)
+        return values
+
+    def _read_and_subscribe(self, vehicle_id: str) -> dict[int, Any]:
+        """A vehicle seen for the first time: its variables read with getters (a subscription
+        answers from the next step on), and subscribed from now on."""
+        vehicle = self._sumo.vehicle
+        values = {
+            _VAR_POSITION: vehicle.getPosition(vehicle_id),
+            _VAR_ANGLE: vehicle.getAngle(vehicle_id),
+            _VAR_SPEED: vehicle.getSpeed(vehicle_id),
+            _VAR_ACCELERATION: vehicle.getAcceleration(vehicle_id),
+        }
+        vehicle.subscribe(vehicle_id, _VEHICLE_VARS)
         return values
 
     def _culls_with_getters(self) -> bool:
@@ -514,13 +521,7 @@ class SumoSession:
         if new:
             own = dict(own)
             for vid in new:
-                own[vid] = {
-                    _VAR_POSITION: vehicle.getPosition(vid),
-                    _VAR_ANGLE: vehicle.getAngle(vid),
-                    _VAR_SPEED: vehicle.getSpeed(vid),
-                    _VAR_ACCELERATION: vehicle.getAcceleration(vid),
-                }
-                vehicle.subscribe(vid, _VEHICLE_VARS)
+                own[vid] = self._read_and_subscribe(vid)
         sizes = self._sizes
         read_size = self._read_size
         states: list[VehicleState] = []
