@@ -9,7 +9,7 @@ float in its shortest round-trip form, so equal digests mean equal values).
 
     python scripts/sweep_digests.py before.json             # on the old commit's checkout
     python scripts/sweep_digests.py after.json              # on the new one
-    python scripts/sweep_digests.py --compare before.json after.json
+    python scripts/sweep_digests.py --compare before.json after.json   # exit 1 if any differs
 
 Run it from the checkout to digest (its packages come first on the path). `real_city` is left out
 unless named: one of its runs takes about 45 minutes; `examples/fokr.toml` on its first 120 s
@@ -87,6 +87,24 @@ def digest_fokr(root: Path) -> dict[str, object]:
     }
 
 
+def _load(path: Path) -> dict[str, dict[str, object]]:
+    """A digest file: what this script writes, or the same under "digests" (docs/sweep_digests.json,
+    which also names its commits). Exits 2 with one line if it is neither."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        print(f"error: {path}: not a readable JSON file ({error})", file=sys.stderr)
+        raise SystemExit(2) from None
+    if isinstance(data, dict) and isinstance(data.get("digests"), dict):
+        data = data["digests"]
+    if not isinstance(data, dict) or not all(
+        isinstance(entry, dict) and "summary_sha256" in entry for entry in data.values()
+    ):
+        print(f"error: {path}: not a digest file (each sweep needs a summary_sha256)", file=sys.stderr)
+        raise SystemExit(2)
+    return data
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", nargs="?", help="JSON file to write")
@@ -95,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--compare", nargs=2, metavar=("BEFORE", "AFTER"), help="compare two digest files")
     args = parser.parse_args(argv)
     if args.compare:
-        before, after = (json.loads(Path(p).read_text()) for p in args.compare)
+        before, after = (_load(Path(p)) for p in args.compare)
         differing = [name for name in before if before[name] != after.get(name)]
         for name in before:
             verdict = "DIFFERS" if name in differing else "same   "
