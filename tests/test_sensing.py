@@ -73,8 +73,9 @@ def _kernel_arguments(
     return (
         fleet.origin, fleet.view, fleet.centre, fleet.unit, fleet.length, fleet.width, fleet.reach,
         fleet.height, peds.outline, peds.centre, peds.reach, peds.height,
-        obs.astype(np.int64), ped.astype(np.int64),
-        config.range_m, cos_half_fov(config), 0.0 if mount is None else mount, mount is not None,
+        obs.astype(np.int64), obs.astype(np.int64), ped.astype(np.int64),
+        np.full(len(obs), config.range_m), np.full(len(obs), cos_half_fov(config)),
+        0.0 if mount is None else mount, mount is not None,
         PARALLEL_EPS, *wall_arguments(walls),
     )  # fmt: skip
 

@@ -47,10 +47,11 @@ def visible_counts(
     ped_centre: FloatArray,
     ped_reach: FloatArray,
     ped_height: FloatArray,
+    origin_rows: IntArray,
     observer_rows: IntArray,
     ped_rows: IntArray,
-    range_m: float,
-    cos_bound: float,
+    range_m: FloatArray,
+    cos_bound: FloatArray,
     mount_h_m: float,
     height_aware: bool,
     parallel_eps: float,
@@ -62,24 +63,31 @@ def visible_counts(
     wall_start: IntArray,
     wall_index: IntArray,
 ) -> IntArray:
-    """For each pair i, how many of pedestrian ped_rows[i]'s outline points the sensor of vehicle
-    observer_rows[i] sees (`sensor.visible_mask`'s test, counted).
+    """For each pair i, how many of pedestrian ped_rows[i]'s outline points the sensor unit at
+    origin_rows[i] on vehicle observer_rows[i] sees (`sensor.visible_mask`'s test, counted).
 
-    Vehicles (V rows, as `sensing.FleetArrays`): sensor origin and view axis (V, 2), footprint
-    centre and unit heading (V, 2), length, width, half-diagonal and height (V,), in metres.
-    Pedestrians (P rows): outline points (P, K, 2), centre (P, 2), enclosing radius and height (P,).
-    `cos_bound`: sensor.cos_half_fov. `mount_h_m` is used only if `height_aware`. `parallel_eps`:
-    geometry.PARALLEL_EPS, passed in rather than read as a global (numba freezes a global into the
-    cached machine code, and the cache only notices edits to this file).
+    Sensor units (S rows): origin and view axis (S, 2); a vehicle's units may all be here, so that
+    one call tests every unit of every vehicle. Vehicles (V rows, as `sensing.FleetArrays`):
+    footprint centre and unit heading (V, 2), length, width, half-diagonal and height (V,), in
+    metres. Pedestrians (P rows): outline points (P, K, 2), centre (P, 2), enclosing radius and
+    height (P,). Per pair, the unit's range (m) and its cosine bound (sensor.cos_half_fov).
+    `mount_h_m` (every unit's: the occlusion model is the vehicle's) is used only if
+    `height_aware`. `parallel_eps`: geometry.PARALLEL_EPS, passed in rather than read as a global
+    (numba freezes a global into the cached machine code, and the cache only notices edits to this
+    file).
     Every vehicle but the observer may occlude, and so does every wall (v2v_controller.walls.Walls:
     its edges, grid origin, cell side, cell counts and cell lists; no wall, E = 0, tests none).
     """
     pairs = observer_rows.shape[0]
     count = outline.shape[1]
+    longest_m = 0.0
+    for i in range(pairs):
+        longest_m = max(longest_m, range_m[i])
     vehicles = centre.shape[0]
     peds = ped_centre.shape[0]
     # Per pedestrian, the vehicles that could come near any sight line to it from a sensor that
-    # has a point of it in view (a superset of the exact cull below, so it changes no result).
+    # has a point of it in view (a superset of the exact cull below, so it changes no result: with
+    # units of several ranges, the longest range keeps a superset for each).
     near = np.zeros((peds, vehicles), dtype=np.int64)
     near_count = np.zeros(peds, dtype=np.int64)
     wanted = np.zeros(peds, dtype=np.bool_)
@@ -94,7 +102,7 @@ def visible_counts(
         for j in range(vehicles):
             ex = centre[j, 0] - px
             ey = centre[j, 1] - py
-            if math.sqrt(ex * ex + ey * ey) <= range_m + reach[j] + 2.0 * ped_reach[p] + NEAR_MARGIN_M:
+            if math.sqrt(ex * ex + ey * ey) <= longest_m + reach[j] + 2.0 * ped_reach[p] + NEAR_MARGIN_M:
                 near[p, n] = j
                 n += 1
         near_count[p] = n
@@ -106,16 +114,19 @@ def visible_counts(
     for i in range(pairs):
         o = observer_rows[i]
         p = ped_rows[i]
-        sx = origin[o, 0]
-        sy = origin[o, 1]
-        hx = view[o, 0]
-        hy = view[o, 1]
+        src = origin_rows[i]
+        sx = origin[src, 0]
+        sy = origin[src, 1]
+        hx = view[src, 0]
+        hy = view[src, 1]
+        reach_m = range_m[i]
+        bound = cos_bound[i]
         any_in_view = False
         for k in range(count):
             dx = outline[p, k, 0] - sx
             dy = outline[p, k, 1] - sy
             distance = math.sqrt(dx * dx + dy * dy)
-            in_view[k] = distance <= range_m and (dx * hx + dy * hy) / max(distance, 1e-9) >= cos_bound
+            in_view[k] = distance <= reach_m and (dx * hx + dy * hy) / max(distance, 1e-9) >= bound
             any_in_view = any_in_view or in_view[k]
         if any_in_view:
             # The exact occluder cull: an occluder whose circle stays farther than the pedestrian's

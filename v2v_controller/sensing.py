@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from itertools import chain
 from typing import NamedTuple
 
 import numpy as np
@@ -80,7 +81,6 @@ def fleet_arrays(
     (only the mount and the view axis differ between units). `columns`: the vehicles' columns if
     the caller has them (WorldSnapshot.columns).
     """
-    headings = [v.heading_deg for v in vehicles]
     if like is not None:
         unit, front, length, width = like.unit, like.front, like.length, like.width
         centre, reach, height = like.centre, like.reach, like.height
@@ -89,24 +89,42 @@ def fleet_arrays(
         unit, front, centre = bodies.unit, bodies.front, bodies.centre
         length, width, height = bodies.length, bodies.width, bodies.height
         reach = 0.5 * np.sqrt(length * length + width * width)
-    left = np.stack([-unit[:, 1], unit[:, 0]], axis=1)
-    if config.mount_side == "centre":
-        lateral: FloatArray | float = config.mount_lateral_m
-    else:
-        side = width / 2.0 if config.mount_side == "left" else -width / 2.0
-        lateral = (side + config.mount_lateral_m)[:, None]
-    view = unit if config.yaw_deg == 0.0 else np.array([heading_unit(h - config.yaw_deg) for h in headings])
+    headings = np.array([v.heading_deg for v in vehicles], dtype=float).reshape(-1)
+    origin, view = mount_axes(unit, front, width, headings, config)
     return FleetArrays(
         unit=unit,
         centre=centre,
         length=length,
         width=width,
         reach=reach,
-        origin=front + unit * config.mount_forward_m + left * lateral,
+        origin=origin,
         height=height,
         view=view,
         front=front,
     )
+
+
+def mount_axes(
+    unit: FloatArray, front: FloatArray, width: FloatArray, heading_deg: FloatArray, config: SensorConfig
+) -> tuple[FloatArray, FloatArray]:
+    """Where `config`'s unit sits on each vehicle and where it looks: its origin and view axis
+    (V, 2), from the vehicles' heading units, front bumpers, widths and headings (deg), with the
+    arithmetic of sensor_origin and view_axis."""
+    left = np.stack([-unit[:, 1], unit[:, 0]], axis=1)
+    if config.mount_side == "centre":
+        lateral: FloatArray | float = config.mount_lateral_m
+    else:
+        side = width / 2.0 if config.mount_side == "left" else -width / 2.0
+        lateral = (side + config.mount_lateral_m)[:, None]
+    if config.yaw_deg == 0.0:
+        view = unit
+    else:
+        # heading_unit of each distinct heading (a road's vehicles share a few), as view_axis turns it.
+        yaw = config.yaw_deg
+        distinct, where = np.unique(heading_deg, return_inverse=True)
+        turned = chain.from_iterable(heading_unit(heading - yaw) for heading in distinct.tolist())
+        view = np.fromiter(turned, float, 2 * len(distinct)).reshape(-1, 2)[where.reshape(-1)]
+    return front + unit * config.mount_forward_m + left * lateral, view
 
 
 def visible_shares_batch(
@@ -130,10 +148,50 @@ def visible_shares_batch(
         return np.zeros(0)
     fleet = fleet if fleet is not None else fleet_arrays(vehicles, config)
     outlines = outlines if outlines is not None else ped_arrays(pedestrians, config.outline_points)
-    mount_h_m = config.mount_height_m
-    seen = compiled_visible_counts()(
+    rows = np.asarray(observer_rows, dtype=np.int64)
+    count = len(rows)
+    return _shares_of_pairs(
         fleet.origin,
         fleet.view,
+        fleet,
+        outlines,
+        _Pairs(rows, rows, np.asarray(ped_rows, dtype=np.int64)),
+        np.full(count, float(config.range_m)),
+        np.full(count, cos_half_fov(config)),
+        config,
+        walls,
+    )
+
+
+class _Pairs(NamedTuple):
+    """(sensor unit, pedestrian) pairs: each pair's row in the units' origin and view arrays, its
+    vehicle's row in the snapshot (the observer, which does not occlude itself) and its pedestrian's
+    row."""
+
+    origin: IntArray
+    observer: IntArray
+    ped: IntArray
+
+
+def _shares_of_pairs(
+    origin: FloatArray,
+    view: FloatArray,
+    fleet: FleetArrays,
+    outlines: PedArrays,
+    pairs: _Pairs,
+    range_m: FloatArray,
+    cos_bound: FloatArray,
+    config: SensorConfig,
+    walls: Walls,
+) -> FloatArray:
+    """The visible share of every pair, in one kernel call: the units' origins and view axes
+    (`origin`, `view`, rows as pairs.origin), the vehicles' bodies (`fleet`), each pair's unit range
+    and cosine bound; the occlusion model (outline points, mount height) is `config`'s, which every
+    unit of a vehicle shares (SensorConfig.units)."""
+    mount_h_m = config.mount_height_m
+    seen = compiled_visible_counts()(
+        origin,
+        view,
         fleet.centre,
         fleet.unit,
         fleet.length,
@@ -144,10 +202,11 @@ def visible_shares_batch(
         outlines.centre,
         outlines.reach,
         outlines.height,
-        np.asarray(observer_rows, dtype=np.int64),
-        np.asarray(ped_rows, dtype=np.int64),
-        float(config.range_m),
-        cos_half_fov(config),
+        pairs.origin,
+        pairs.observer,
+        pairs.ped,
+        range_m,
+        cos_bound,
         0.0 if mount_h_m is None else float(mount_h_m),
         mount_h_m is not None,
         PARALLEL_EPS,
@@ -160,6 +219,136 @@ def visible_shares_batch(
         walls.index,
     )
     return np.asarray(seen / config.outline_points)
+
+
+def unit_shares(
+    snapshot: WorldSnapshot,
+    units: list[tuple[SensorConfig, list[int]]],
+    shared: _SharedFleet | None = None,
+) -> list[dict[int, dict[str, float]]]:
+    """For each sensor unit (its configuration and the rows of the vehicles whose unit updates now):
+    {observer row: {pedestrian id: visible share}} for the pairs that see something (others 0).
+
+    All units of all vehicles at once: one range cull over every (unit, pedestrian) pair, then
+    either the pure-Python test per pair (a few pairs, no walls) or one compiled pass over them all
+    (each pair with its unit's origin, view axis, range and field of view). The units share the
+    occlusion model (SensorConfig.units), so each pair's share is what its unit alone would find.
+    """
+    shares: list[dict[int, dict[str, float]]] = [{} for _ in units]
+    peds = snapshot.pedestrians
+    due = [(index, config, rows) for index, (config, rows) in enumerate(units) if rows]
+    total = sum(len(rows) for _, _, rows in due)
+    if not peds or not total:
+        return shares
+    vehicles = snapshot.vehicles
+    walls = snapshot.walls
+    shared = shared if shared is not None else _SharedFleet(snapshot)
+    axes: tuple[FloatArray, FloatArray] | None = None
+    # Each pair: its place in the stacked due rows (all units' due rows, unit after unit), its
+    # unit, its vehicle's row and its pedestrian's row.
+    pair_slot: list[int] = []
+    pair_unit: list[int] = []
+    pair_obs: list[int] = []
+    pair_ped: list[int] = []
+    if total * len(peds) <= 64:
+        slot = 0
+        for index, config, rows in due:
+            for row in rows:
+                ox, oy = sensor_origin(vehicles[row], config)
+                for p, ped in enumerate(peds):
+                    ex, ey = ped.x_m - ox, ped.y_m - oy
+                    if math.sqrt(ex * ex + ey * ey) <= config.range_m + ped_radius_m(ped):
+                        pair_slot.append(slot)
+                        pair_unit.append(index)
+                        pair_obs.append(row)
+                        pair_ped.append(p)
+                slot += 1
+    else:
+        axes = origins, views = _unit_axes(due, shared)
+        slot_unit = np.repeat([index for index, _, _ in due], [len(rows) for _, _, rows in due])
+        slot_range = np.repeat([float(c.range_m) for _, c, _ in due], [len(rows) for _, _, rows in due])
+        centres = np.array([(ped.x_m, ped.y_m) for ped in peds])
+        radii = np.array([ped_radius_m(ped) for ped in peds])
+        limit = slot_range[:, None] + radii[None, :]
+        ex = centres[None, :, 0] - origins[:, None, 0]
+        ey = centres[None, :, 1] - origins[:, None, 1]
+        distance = np.sqrt(ex * ex + ey * ey)
+        slot_i, ped_i = np.nonzero(distance <= limit)
+        half_fov = np.repeat(
+            [math.radians(c.fov_deg / 2.0) if c.fov_deg < 360.0 else math.inf for _, c, _ in due],
+            [len(rows) for _, _, rows in due],
+        )
+        if np.isfinite(half_fov[slot_i]).any():
+            # Field-of-view cull: a pedestrian whose centre lies farther outside the unit's field of
+            # view than its own angular radius (asin(radius / distance)) has no outline point in
+            # view. The 1e-6 rad margin keeps every pair near the edge for the exact per-point test.
+            d = distance[slot_i, ped_i]
+            radius = radii[ped_i]
+            unit = views[slot_i]
+            cosine = (ex[slot_i, ped_i] * unit[:, 0] + ey[slot_i, ped_i] * unit[:, 1]) / np.maximum(d, 1e-12)
+            angle = np.arccos(np.clip(cosine, -1.0, 1.0))
+            reach = np.arcsin(np.clip(radius / np.maximum(d, 1e-12), 0.0, 1.0))
+            keep = (d <= radius) | (angle <= half_fov[slot_i] + reach + 1e-6)
+            slot_i, ped_i = slot_i[keep], ped_i[keep]
+        slot_row = np.array([row for _, _, rows in due for row in rows])
+        pair_slot = slot_i.tolist()
+        pair_unit = slot_unit[slot_i].tolist()
+        pair_obs = slot_row[slot_i].tolist()
+        pair_ped = ped_i.tolist()
+    if len(pair_obs) < BATCH_MIN_PAIRS and not walls.count:
+        # (With walls the compiled pass, which looks only at the walls near each sight line,
+        # is the cheaper one however few the pairs: the reference tests every wall.)
+        for index, row, p in zip(pair_unit, pair_obs, pair_ped, strict=True):
+            value = visible_share(vehicles[row], peds[p], vehicles, units[index][0], walls)
+            if value > 0.0:
+                shares[index].setdefault(row, {})[peds[p].ped_id] = value
+        return shares
+    if not pair_obs:
+        return shares
+    origins, views = axes if axes is not None else _unit_axes(due, shared)
+    unit_of = np.array(pair_unit)
+    configs = [config for config, _ in units]
+    model = due[0][1]  # the occlusion model, every unit's
+    values = _shares_of_pairs(
+        origins,
+        views,
+        shared.arrays(model),
+        shared.pedestrians(peds, model),
+        _Pairs(
+            np.array(pair_slot, dtype=np.int64),
+            np.array(pair_obs, dtype=np.int64),
+            np.array(pair_ped, dtype=np.int64),
+        ),
+        np.array([float(c.range_m) for c in configs])[unit_of],
+        np.array([cos_half_fov(c) for c in configs])[unit_of],
+        model,
+        walls,
+    )
+    for index, row, p, value in zip(pair_unit, pair_obs, pair_ped, values.tolist(), strict=True):
+        if value > 0.0:
+            shares[index].setdefault(row, {})[peds[p].ped_id] = value
+    return shares
+
+
+def _unit_axes(
+    due: list[tuple[int, SensorConfig, list[int]]], shared: _SharedFleet
+) -> tuple[FloatArray, FloatArray]:
+    """The due units' sensor origins and view axes (S, 2): unit after unit, one row per due row
+    (only the due vehicles' mounts are placed: on a crowded road most vehicles only occlude)."""
+    columns = shared.columns
+    origins, views = [], []
+    for _, config, rows in due:
+        index = np.array(rows)
+        origin, view = mount_axes(
+            columns.unit[index],
+            columns.front[index],
+            columns.width[index],
+            columns.heading_deg[index],
+            config,
+        )
+        origins.append(origin)
+        views.append(view)
+    return np.concatenate(origins), np.concatenate(views)
 
 
 class PedArrays(NamedTuple):
@@ -223,12 +412,19 @@ class SensorSuite:
         and has left the snapshot (a sensor left out detected nothing now nor at its last report).
         `shared`: the snapshot's vehicle arrays, built once for all of a vehicle's units.
         """
-        time_s = snapshot.time_s
+        shared = shared if shared is not None else _SharedFleet(snapshot)
+        staged = self._stage(snapshot, shared)
+        (shares,) = unit_shares(snapshot, [(self.config, staged.rows)], shared)
+        return self._report(snapshot, shared, staged, shares)
+
+    def _stage(self, snapshot: WorldSnapshot, shared: _SharedFleet) -> _Staged:
+        """The first half of `observe`: forget the sensors of vehicles that left, and find the due
+        ones (creating the sensor of a vehicle seen for the first time). Draws nothing, so every
+        unit can be staged before any unit reports (SensorSet.observe)."""
         equipped = self._equipped
         sensors = self.sensors
         result: dict[str, list[Detection]] = {}
-        vehicles = snapshot.vehicles
-        ids = shared.ids if shared is not None else [vehicle.vehicle_id for vehicle in vehicles]
+        ids = shared.ids
         if self._tracking:
             # A vehicle that left the snapshot (the network, or the region read around pedestrians,
             # beyond the range of every one) would have seen nothing: it confirms afresh on return.
@@ -240,7 +436,7 @@ class SensorSuite:
                 result[vehicle_id] = []
         due_rows = []
         due_sensors = []
-        due_by = time_s + TIME_EPS_S  # PedestrianSensor.due, inline: it is asked of every sensor
+        due_by = snapshot.time_s + TIME_EPS_S  # PedestrianSensor.due, inline: it is asked of every sensor
         for row, vehicle_id in enumerate(ids):
             if equipped is not None and vehicle_id not in equipped:
                 continue
@@ -251,11 +447,23 @@ class SensorSuite:
             if next_s is None or due_by >= next_s:
                 due_rows.append(row)
                 due_sensors.append(sensor)
-        shares = self._shares(snapshot, due_rows, shared)
+        return _Staged(result, due_rows, due_sensors)
+
+    def _report(
+        self,
+        snapshot: WorldSnapshot,
+        shared: _SharedFleet,
+        staged: _Staged,
+        shares: dict[int, dict[str, float]],
+    ) -> dict[str, list[Detection]]:
+        """The second half of `observe`: update the due sensors from their shares (unit_shares), in
+        snapshot order (the order they draw in)."""
+        time_s = snapshot.time_s
+        result, ids, sensors = staged.result, shared.ids, self.sensors
         peds = snapshot.pedestrians
-        index = shared.ped_index if shared is not None else {ped.ped_id: row for row, ped in enumerate(peds)}
+        index = shared.ped_index
         next_update_s = time_s + self.config.update_period_s
-        for row, sensor in zip(due_rows, due_sensors, strict=True):
+        for row, sensor in zip(staged.rows, staged.sensors, strict=True):
             seen = shares.get(row)
             if seen is None and not sensor.visible_since_s:
                 # Nothing in view and nothing being confirmed: what `update` would do, without the call.
@@ -269,72 +477,14 @@ class SensorSuite:
         self._tracking = {vid for vid in self._tracking | set(result) if sensors[vid].visible_since_s}
         return result
 
-    def _shares(
-        self, snapshot: WorldSnapshot, due_rows: list[int], shared: _SharedFleet | None = None
-    ) -> dict[int, dict[str, float]]:
-        """{observer row: {pedestrian id: visible share}} for the pairs that see something (others 0)."""
-        peds = snapshot.pedestrians
-        if not peds or not due_rows:
-            return {}
-        config = self.config
-        vehicles = snapshot.vehicles
-        walls = snapshot.walls
-        pair_obs: list[int] = []
-        pair_ped: list[int] = []
-        fleet: FleetArrays | None = None
-        if len(due_rows) * len(peds) <= 64:
-            for row in due_rows:
-                ox, oy = sensor_origin(vehicles[row], config)
-                for p, ped in enumerate(peds):
-                    ex, ey = ped.x_m - ox, ped.y_m - oy
-                    if math.sqrt(ex * ex + ey * ey) <= config.range_m + ped_radius_m(ped):
-                        pair_obs.append(row)
-                        pair_ped.append(p)
-        else:
-            fleet = shared.arrays(config) if shared is not None else fleet_arrays(vehicles, config)
-            rows = np.array(due_rows)
-            origins = fleet.origin[rows]
-            centres = np.array([(ped.x_m, ped.y_m) for ped in peds])
-            limit = config.range_m + np.array([ped_radius_m(ped) for ped in peds])
-            ex = centres[None, :, 0] - origins[:, None, 0]
-            ey = centres[None, :, 1] - origins[:, None, 1]
-            distance = np.sqrt(ex * ex + ey * ey)
-            obs_i, ped_i = np.nonzero(distance <= limit[None, :])
-            if config.fov_deg < 360.0:
-                # Field-of-view cull: a pedestrian whose centre lies farther outside the field of view
-                # than its own angular radius (asin(radius / distance)) has no outline point in view.
-                # The 1e-6 rad margin keeps every pair near the edge for the exact per-point test.
-                d = distance[obs_i, ped_i]
-                radius = limit[ped_i] - config.range_m
-                unit = fleet.view[rows[obs_i]]
-                cosine = (ex[obs_i, ped_i] * unit[:, 0] + ey[obs_i, ped_i] * unit[:, 1]) / np.maximum(
-                    d, 1e-12
-                )
-                angle = np.arccos(np.clip(cosine, -1.0, 1.0))
-                reach = np.arcsin(np.clip(radius / np.maximum(d, 1e-12), 0.0, 1.0))
-                keep = (d <= radius) | (angle <= math.radians(config.fov_deg / 2.0) + reach + 1e-6)
-                obs_i, ped_i = obs_i[keep], ped_i[keep]
-            pair_obs = rows[obs_i].tolist()
-            pair_ped = ped_i.tolist()
-        shares: dict[int, dict[str, float]] = {}
-        if len(pair_obs) < BATCH_MIN_PAIRS and not walls.count:
-            # (With walls the compiled pass, which looks only at the walls near each sight line,
-            # is the cheaper one however few the pairs: the reference tests every wall.)
-            for row, p in zip(pair_obs, pair_ped, strict=True):
-                value = visible_share(vehicles[row], peds[p], vehicles, config, walls)
-                if value > 0.0:
-                    shares.setdefault(row, {})[peds[p].ped_id] = value
-            return shares
-        if fleet is None:
-            fleet = shared.arrays(config) if shared is not None else fleet_arrays(vehicles, config)
-        outlines = shared.pedestrians(peds, config) if shared is not None else None
-        values = visible_shares_batch(
-            vehicles, np.array(pair_obs), np.array(pair_ped), peds, config, fleet, outlines, walls
-        )
-        for row, p, value in zip(pair_obs, pair_ped, values.tolist(), strict=True):
-            if value > 0.0:
-                shares.setdefault(row, {})[peds[p].ped_id] = value
-        return shares
+
+class _Staged(NamedTuple):
+    """A unit's sensors staged for a step (SensorSuite._stage): the vehicles it reports as having
+    left, and the due sensors with their vehicles' rows."""
+
+    result: dict[str, list[Detection]]
+    rows: list[int]
+    sensors: list[PedestrianSensor]
 
 
 class _SharedFleet:
@@ -344,18 +494,30 @@ class _SharedFleet:
     def __init__(self, snapshot: WorldSnapshot) -> None:
         self._snapshot = snapshot
         self._first: FleetArrays | None = None
+        self._units: dict[int, FleetArrays] = {}
         self._peds: dict[int, PedArrays] = {}
         self.ids = [vehicle.vehicle_id for vehicle in snapshot.vehicles]
         """The vehicles' ids, row by row."""
         self.ped_index = {ped.ped_id: row for row, ped in enumerate(snapshot.pedestrians)}
         """Each pedestrian's row."""
 
+    @property
+    def columns(self) -> VehicleColumns:
+        """The snapshot's vehicle columns (WorldSnapshot.columns)."""
+        return self._snapshot.columns
+
     def arrays(self, config: SensorConfig) -> FleetArrays:
-        """The arrays with `config`'s mount and view axis."""
-        if self._first is None:
-            self._first = fleet_arrays(self._snapshot.vehicles, config, columns=self._snapshot.columns)
-            return self._first
-        return fleet_arrays(self._snapshot.vehicles, config, like=self._first)
+        """The arrays with `config`'s mount and view axis (built once per configuration)."""
+        arrays = self._units.get(id(config))
+        if arrays is None:
+            if self._first is None:
+                arrays = self._first = fleet_arrays(
+                    self._snapshot.vehicles, config, columns=self._snapshot.columns
+                )
+            else:
+                arrays = fleet_arrays(self._snapshot.vehicles, config, like=self._first)
+            self._units[id(config)] = arrays
+        return arrays
 
     def pedestrians(self, pedestrians: tuple[PedestrianState, ...], config: SensorConfig) -> PedArrays:
         """The snapshot's pedestrians as arrays, with `config`'s outline points (built once)."""
@@ -425,9 +587,18 @@ class SensorSet:
             return self.units[0].observe(snapshot, shared)
         time_s = snapshot.time_s
         count = len(self.units)
+        # Every unit staged, then every unit's pairs in one pass, then the units report one after
+        # the other (the order they draw in: staging draws nothing).
+        staged = [suite._stage(snapshot, shared) for suite in self.units]
+        shares = unit_shares(
+            snapshot,
+            [(suite.config, stage.rows) for suite, stage in zip(self.units, staged, strict=True)],
+            shared,
+        )
         updated: set[str] = set()
         for index, suite in enumerate(self.units):
-            for vehicle_id, detections in suite.observe(snapshot, shared).items():
+            reported = suite._report(snapshot, shared, staged[index], shares[index])
+            for vehicle_id, detections in reported.items():
                 self._reports.setdefault(vehicle_id, [[] for _ in range(count)])[index] = detections
                 updated.add(vehicle_id)
         result: dict[str, list[Detection]] = {}

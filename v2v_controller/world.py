@@ -92,9 +92,10 @@ class PedestrianState(NamedTuple):
 
 class VehicleColumns(NamedTuple):
     """A snapshot's vehicles as arrays (row i = vehicles[i]), in metres: heading unit, front bumper
-    and footprint centre (V, 2); length, width and height (V,). Built once per snapshot and shared
-    by what works on all vehicles at once (sensing, footprint contacts), with the same arithmetic as
-    VehicleState.unit and .centre, so every value equals the object's bit for bit."""
+    and footprint centre (V, 2); length, width and height (V,); the heading in degrees (V,). Built
+    once per snapshot and shared by what works on all vehicles at once (sensing, footprint
+    contacts), with the same arithmetic as VehicleState.unit and .centre, so every value equals the
+    object's bit for bit."""
 
     unit: npt.NDArray[np.float64]
     front: npt.NDArray[np.float64]
@@ -102,6 +103,7 @@ class VehicleColumns(NamedTuple):
     length: npt.NDArray[np.float64]
     width: npt.NDArray[np.float64]
     height: npt.NDArray[np.float64]
+    heading_deg: npt.NDArray[np.float64]
 
 
 def vehicle_columns(vehicles: tuple[VehicleState, ...]) -> VehicleColumns:
@@ -109,14 +111,16 @@ def vehicle_columns(vehicles: tuple[VehicleState, ...]) -> VehicleColumns:
     count = len(vehicles)
     if count == 0:
         empty = np.zeros(0)
-        return VehicleColumns(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)), empty, empty, empty)
+        return VehicleColumns(
+            np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)), empty, empty, empty, empty
+        )
     _, xs, ys, headings, _, _, lengths, widths, heights = zip(*vehicles, strict=True)
     unit = np.fromiter(chain.from_iterable(map(heading_unit, headings)), float, 2 * count).reshape(-1, 2)
     front = np.column_stack([xs, ys])
     length = np.array(lengths, dtype=float)
     centre = front - unit * (length / 2.0)[:, None]
     width, height = np.array(widths, dtype=float), np.array(heights, dtype=float)
-    return VehicleColumns(unit, front, centre, length, width, height)
+    return VehicleColumns(unit, front, centre, length, width, height, np.array(headings, dtype=float))
 
 
 @dataclass(frozen=True)
