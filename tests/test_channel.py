@@ -395,6 +395,55 @@ def test_one_broadcast_for_many_senders_equals_one_per_sender() -> None:
     assert together.stats == apart.stats and together.stats.lost > 0 and together.stats.out_of_range > 0
 
 
+@pytest.mark.parametrize(
+    "config",
+    [
+        pytest.param(ChannelConfig(latency_s=0.1), id="fixed"),
+        pytest.param(ChannelConfig(latency_s=0.0), id="fixed-zero"),
+        pytest.param(
+            ChannelConfig(latency_s=0.06, latency_distribution="uniform", latency_jitter_s=0.05), id="uniform"
+        ),
+        pytest.param(
+            ChannelConfig(latency_s=0.05, latency_distribution="gamma", loss_probability=0.2), id="gamma"
+        ),
+    ],
+)
+def test_many_senders_over_many_steps_deliver_as_one_broadcast_per_sender(config: ChannelConfig) -> None:
+    """broadcast_many queues each receiver's messages at once where they go to the FIFO's end and one
+    by one otherwise: step after step, with deliveries between (messages overtaking one another under
+    a random latency, FIFOs turned into heaps), every receiver gets what per-sender broadcasts give it,
+    in the same order, with the same envelopes."""
+    vehicles = [VehicleState(f"v{i:02d}", 9.0 * i, 0.0, 90.0, 10.0, 0.0, 5.0, 1.8) for i in range(24)]
+    together, apart = (
+        V2VChannel(config, np.random.default_rng(11)),
+        V2VChannel(config, np.random.default_rng(11)),
+    )
+    receivers = vehicles[1::2]
+    delivered = 0
+    for step in range(40):
+        time_s = 0.02 * step
+        sends = [
+            (
+                vehicles[i],
+                [
+                    Detection(
+                        vehicles[i].vehicle_id, f"p{k}", "pedestrian", 1.0 * k, step, 0.0, 1.0, time_s, 1.0
+                    )
+                    for k in range(1 + (i + step) % 3)
+                ],
+            )
+            for i in range(step % 4, 24, 4)
+        ]
+        together.broadcast_many(sends, receivers, time_s)
+        for sender, detections in sends:
+            apart.broadcast(sender, detections, receivers, time_s)
+        for receiver in receivers:
+            got = together.deliver(receiver.vehicle_id, time_s)
+            assert got == apart.deliver(receiver.vehicle_id, time_s)
+            delivered += len(got)
+    assert together.stats == apart.stats and delivered > 1000
+
+
 # --------------------------------------------------------------------------------------------------
 # The latency trap: a latency that makes every message too old to use
 

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import heapq
 import math
+import operator
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from itertools import repeat
 from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -334,15 +336,31 @@ class V2VChannel:
         flat = [d for _, detections in sends for d in detections]
         sender_ids = [sender.vehicle_id for sender, _ in sends]
         receiver_ids_of = [r.vehicle_id for r in receivers]
-        put = self._put
-        for arrival, sender, column_of, found in zip(
-            (time_s + latency[delivered]).tolist(),
-            sender_of[delivered].tolist(),
-            column[delivered].tolist(),
-            detection_of[delivered].tolist(),
-            strict=True,
-        ):
-            put(sender_ids[sender], receiver_ids_of[column_of], flat[found], time_s, arrival)
+        # The messages in sending order take the next sequence numbers; they are built and queued
+        # receiver by receiver (each receiver's in sending order), so no Python runs per message.
+        count = delivered.size
+        base = self._sequence
+        self._sequence = base + count
+        to = column[delivered]
+        order = np.argsort(to, kind="stable")
+        to = to[order]
+        senders = list(map(sender_ids.__getitem__, sender_of[delivered][order].tolist()))
+        payloads = list(map(flat.__getitem__, detection_of[delivered][order].tolist()))
+        arrivals = (time_s + latency[delivered])[order].tolist()
+        sequences = (base + order).tolist()
+        starts = np.flatnonzero(np.concatenate(([True], to[1:] != to[:-1])))
+        ends = np.append(starts[1:], count)
+        for start, end, receiver in zip(starts.tolist(), ends.tolist(), to[starts].tolist(), strict=True):
+            receiver_id = receiver_ids_of[receiver]
+            fields = zip(
+                senders[start:end],
+                repeat(receiver_id),
+                repeat(time_s),
+                arrivals[start:end],
+                sequences[start:end],
+                payloads[start:end],
+            )
+            self._queue_all(receiver_id, list(map(_new_message, repeat(Message), fields)))
 
     def _enqueue(
         self,
@@ -367,11 +385,16 @@ class V2VChannel:
     def _put(
         self, sender_id: str, receiver_id: str, detection: Detection, send_s: float, arrival_s: float
     ) -> None:
-        """One message in flight, ordered by arrival, then by sending order: in a FIFO of messages
-        while each arrives no earlier than those before it, else in a heap of _InFlight entries."""
+        """One message in flight, with the next sequence number (_queue)."""
         sequence = self._sequence
-        message = _new_message(Message, (sender_id, receiver_id, send_s, arrival_s, sequence, detection))
         self._sequence = sequence + 1
+        message = _new_message(Message, (sender_id, receiver_id, send_s, arrival_s, sequence, detection))
+        self._queue(receiver_id, message)
+
+    def _queue(self, receiver_id: str, message: Message) -> None:
+        """A message in flight, ordered by arrival, then by sending order: in a FIFO of messages
+        while each arrives no earlier than those before it, else in a heap of _InFlight entries."""
+        arrival_s = message.arrival_time_s
         queue = self._in_flight.get(receiver_id)
         if queue is None:
             self._in_flight[receiver_id] = deque((message,))
@@ -381,10 +404,26 @@ class V2VChannel:
             else:
                 # Sorted by (arrival, sequence), the FIFO's entries are already a heap.
                 heap = [(m.arrival_time_s, m.sequence, m) for m in queue]
-                heapq.heappush(heap, (arrival_s, sequence, message))
+                heapq.heappush(heap, (arrival_s, message.sequence, message))
                 self._in_flight[receiver_id] = heap
         else:
-            heapq.heappush(queue, (arrival_s, sequence, message))
+            heapq.heappush(queue, (arrival_s, message.sequence, message))
+
+    def _queue_all(self, receiver_id: str, messages: list[Message]) -> None:
+        """`_queue` each message (sequence ascending) in turn: at once where all go to the FIFO's end
+        (each arrives no earlier than the one before it: every message of a fixed latency)."""
+        queue = self._in_flight.get(receiver_id)
+        if queue is None or isinstance(queue, deque):
+            arrivals = [m.arrival_time_s for m in messages]
+            last_s = queue[-1].arrival_time_s if queue else -math.inf
+            if last_s <= arrivals[0] and all(map(operator.le, arrivals, arrivals[1:])):
+                if queue is None:
+                    self._in_flight[receiver_id] = deque(messages)
+                else:
+                    queue.extend(messages)
+                return
+        for message in messages:
+            self._queue(receiver_id, message)
 
     def deliver(self, receiver_id: str, time_s: float) -> list[Message]:
         """Messages for `receiver_id` that have arrived by `time_s`, in order of arrival."""
@@ -392,6 +431,9 @@ class V2VChannel:
         delivered: list[Message] = []
         due_s = time_s + TIME_EPS_S
         if isinstance(queue, deque):
+            if queue and queue[-1].arrival_time_s <= due_s:
+                delivered = list(queue)  # all of it has arrived (the FIFO is ordered by arrival)
+                queue.clear()
             while queue and queue[0].arrival_time_s <= due_s:
                 delivered.append(queue.popleft())
         elif queue:
