@@ -11,9 +11,12 @@ benchmark flag.
 
 from __future__ import annotations
 
+import gc
 import math
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -165,6 +168,40 @@ class LoopResult:
     wall_s: float
 
 
+YOUNG_COLLECTION_THRESHOLD = 10_000
+"""Allocations (net of frees) between two collections of Python's youngest generation while a run
+steps, in place of the interpreter's 700 (3.11, 3.12). A crowded step allocates thousands of small
+objects that live a few steps (vehicle states, detections, V2V messages in flight for their latency),
+and at 700 the collector ran ~2,800 times in a 500 s density run at ~1,000 vehicles, walking those
+live objects each time: 1.3-1.5 ms of a ~21 ms step (6-7 %, thread CPU; py-spy puts it on whichever
+line allocated, such as the V2V message's construction). At 10,000 it ran 15 times, 0.03 ms a step,
+with the same peak memory (325 MB; 100,000 saved nothing more). Garbage with no cycle is freed at
+once whatever the threshold, and nothing in a run depends on when the collector runs: results are
+byte-identical. Restored when the last running loop ends (docs/performance.md)."""
+
+_collections_lock = threading.Lock()
+_collections_held: list[tuple[int, int, int]] = []
+
+
+@contextmanager
+def fewer_young_collections() -> Iterator[None]:
+    """Raise the youngest generation's threshold to YOUNG_COLLECTION_THRESHOLD while inside, and put
+    the caller's back when the last of the loops running at once (threads of one process) leaves."""
+    with _collections_lock:
+        saved = gc.get_threshold()
+        _collections_held.append(saved)
+        if len(_collections_held) == 1 and saved[0] < YOUNG_COLLECTION_THRESHOLD:
+            gc.set_threshold(YOUNG_COLLECTION_THRESHOLD, saved[1], saved[2])
+    try:
+        yield
+    finally:
+        with _collections_lock:
+            first = _collections_held[0]
+            _collections_held.pop()
+            if not _collections_held:
+                gc.set_threshold(*first)
+
+
 def run_loop(
     sim: SumoSession,
     cosim: CoSimulation | None,
@@ -177,7 +214,23 @@ def run_loop(
     timer: StepTimer | None = None,
 ) -> LoopResult:
     """Step `sim` until `hooks` end the run or the simulated time reaches `until_s`. Without a
-    controller side (`cosim` None: SUMO alone, for benchmarks) nothing is read or decided."""
+    controller side (`cosim` None: SUMO alone, for benchmarks) nothing is read or decided. Python's
+    young-generation collections are fewer while it steps (fewer_young_collections)."""
+    with fewer_young_collections():
+        return _steps(sim, cosim, hooks, handover, step_s, until_s, observers, timer)
+
+
+def _steps(
+    sim: SumoSession,
+    cosim: CoSimulation | None,
+    hooks: StepHooks,
+    handover: ControlHandover,
+    step_s: float,
+    until_s: float,
+    observers: Sequence[StepObserver],
+    timer: StepTimer | None,
+) -> LoopResult:
+    """run_loop's steps."""
     started = time.perf_counter()
     time_s = sim.time_s
     steps = 0
