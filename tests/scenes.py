@@ -53,3 +53,16 @@ def batch_and_reference(
         visible_share(vehicles[o], peds[p], vehicles, config, walls) for o, p in zip(obs, ped, strict=True)
     ]
     return batch, np.array(reference)
+
+
+def random_walls(seed: int, count: int) -> Walls:
+    """Small square and oblong building outlines scattered over the random scene's stretch."""
+    rng = np.random.default_rng(1000 + seed)
+    outlines = []
+    for _ in range(count):
+        cx, cy = rng.uniform(0, 300), rng.uniform(-12, 12)
+        w, h, angle = rng.uniform(0.5, 8), rng.uniform(0.5, 4), rng.uniform(0, np.pi)
+        corners = np.array([[-w, -h], [w, -h], [w, h], [-w, h]]) / 2
+        rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+        outlines.append(corners @ rot.T + (cx, cy))
+    return Walls.from_outlines(outlines, cell_m=float(rng.choice([2.0, 10.0, 40.0])))

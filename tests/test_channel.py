@@ -408,11 +408,18 @@ def test_one_broadcast_for_many_senders_equals_one_per_sender() -> None:
         ),
     ],
 )
-def test_many_senders_over_many_steps_deliver_as_one_broadcast_per_sender(config: ChannelConfig) -> None:
+@pytest.mark.parametrize("grouped_from", [0, 10**9], ids=["grouped", "one-by-one"])
+def test_many_senders_over_many_steps_deliver_as_one_broadcast_per_sender(
+    config: ChannelConfig, grouped_from: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """broadcast_many queues each receiver's messages at once where they go to the FIFO's end and one
-    by one otherwise: step after step, with deliveries between (messages overtaking one another under
-    a random latency, FIFOs turned into heaps), every receiver gets what per-sender broadcasts give it,
-    in the same order, with the same envelopes."""
+    by one otherwise (or all one by one, below channel._GROUPED_FROM): step after step, with
+    deliveries between (messages overtaking one another under a random latency, FIFOs turned into
+    heaps), every receiver gets what per-sender broadcasts give it, in the same order, with the same
+    envelopes."""
+    import v2v_controller.channel as channel_module
+
+    monkeypatch.setattr(channel_module, "_GROUPED_FROM", grouped_from)
     vehicles = [VehicleState(f"v{i:02d}", 9.0 * i, 0.0, 90.0, 10.0, 0.0, 5.0, 1.8) for i in range(24)]
     together, apart = (
         V2VChannel(config, np.random.default_rng(11)),

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scenes import batch_and_reference, every_pair, random_scene
+from scenes import batch_and_reference, every_pair, random_scene, random_walls
 
 from v2v_controller import kernels
 from v2v_controller.collision import footprint_clearance_m, footprint_clearance_many_m
@@ -39,6 +39,38 @@ def test_suite_detects_what_separate_sensors_detect() -> None:
         alone = PedestrianSensor(vehicle.vehicle_id, config).observe(snapshot)
         assert together.get(vehicle.vehicle_id, []) == alone
     assert sum(len(d) for d in together.values()) > 0
+
+
+@pytest.mark.parametrize("path", ["compiled", "python", "as-shipped"])
+@pytest.mark.parametrize("seed", range(4))
+def test_every_unit_in_one_pass_equals_each_pair_alone(
+    seed: int, path: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """unit_shares combines the units of every vehicle (the default four: different mounts, yaws,
+    ranges and fields of view) in one cull and one compiled pass: each (unit, vehicle, pedestrian)
+    share equals the pure-Python test of that unit alone (sensor.visible_share), with and without
+    walls, whichever path each unit takes (all compiled, all Python, or the shipped thresholds), and
+    with some units due at only some vehicles."""
+    import v2v_controller.sensing as sensing_module
+
+    if path != "as-shipped":
+        monkeypatch.setattr(sensing_module, "BATCH_MIN_PAIRS", 0 if path == "compiled" else 10**9)
+    scene = random_scene(seed, vehicles=50, peds=6)
+    walls = random_walls(seed, 12) if seed % 2 else NO_WALLS
+    snapshot = WorldSnapshot(scene.time_s, scene.vehicles, scene.pedestrians, walls=walls)
+    units = SensorConfig(mount_height_m=1.4 if seed > 1 else None).units()
+    rng = np.random.default_rng(seed)
+    rows = [sorted(rng.choice(50, size=int(rng.integers(5, 50)), replace=False).tolist()) for _ in units]
+    got = sensing_module.unit_shares(snapshot, list(zip(units, rows, strict=True)))
+    seen = 0
+    for config, due, shares in zip(units, rows, got, strict=True):
+        assert set(shares) <= set(due)
+        for row in due:
+            for ped in snapshot.pedestrians:
+                share = visible_share(snapshot.vehicles[row], ped, snapshot.vehicles, config, walls)
+                assert shares.get(row, {}).get(ped.ped_id, 0.0) == share
+                seen += share > 0.0
+    assert seen > 10
 
 
 def wall_arguments(walls: Walls) -> tuple[object, ...]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scenes import batch_and_reference, random_scene
+from scenes import batch_and_reference, random_scene, random_walls
 from test_sensing import _kernel_arguments
 
 from v2v_controller.kernels import compiled_visible_counts, visible_counts
@@ -13,19 +13,6 @@ from v2v_controller.sensing import SensorSuite
 from v2v_controller.sensor import SensorConfig, visible_share
 from v2v_controller.walls import NO_WALLS, Walls, segments_cross
 from v2v_controller.world import PedestrianState, VehicleState, WorldSnapshot
-
-
-def random_walls(seed: int, count: int) -> Walls:
-    """Small square and oblong building outlines scattered over the random scene's stretch."""
-    rng = np.random.default_rng(1000 + seed)
-    outlines = []
-    for _ in range(count):
-        cx, cy = rng.uniform(0, 300), rng.uniform(-12, 12)
-        w, h, angle = rng.uniform(0.5, 8), rng.uniform(0.5, 4), rng.uniform(0, np.pi)
-        corners = np.array([[-w, -h], [w, -h], [w, h], [-w, h]]) / 2
-        rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
-        outlines.append(corners @ rot.T + (cx, cy))
-    return Walls.from_outlines(outlines, cell_m=float(rng.choice([2.0, 10.0, 40.0])))
 
 
 def test_crossing_segments_known_answers() -> None:

@@ -217,6 +217,13 @@ def _distance_m(receiver: VehicleState, x_m: float, y_m: float) -> float:
 # Up to this many (detection, receiver) pairs per broadcast, plain Python beats numpy.
 _SCALAR_PAIRS = 16
 
+_GROUPED_FROM = 200
+"""From this many delivered messages in one broadcast_many, they are built and queued receiver by
+receiver (no Python per message) rather than one by one. broadcast_many then every receiver's
+deliver, fixed latency, medians over 300 steps: 18 messages 91 us one by one against 116 grouped,
+128: 200 against 210, 300: 339 against 319, 800: 920 against 772, 5,000: 7.0 ms against 6.2
+(the density bench's step at ~1,000 vehicles delivers ~700)."""
+
 
 @dataclass
 class ChannelStats:
@@ -336,6 +343,17 @@ class V2VChannel:
         flat = [d for _, detections in sends for d in detections]
         sender_ids = [sender.vehicle_id for sender, _ in sends]
         receiver_ids_of = [r.vehicle_id for r in receivers]
+        if delivered.size < _GROUPED_FROM:
+            put = self._put
+            for arrival, sender, column_of, found in zip(
+                (time_s + latency[delivered]).tolist(),
+                sender_of[delivered].tolist(),
+                column[delivered].tolist(),
+                detection_of[delivered].tolist(),
+                strict=True,
+            ):
+                put(sender_ids[sender], receiver_ids_of[column_of], flat[found], time_s, arrival)
+            return
         # The messages in sending order take the next sequence numbers; they are built and queued
         # receiver by receiver (each receiver's in sending order), so no Python runs per message.
         count = delivered.size

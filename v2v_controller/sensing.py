@@ -119,11 +119,17 @@ def mount_axes(
     if config.yaw_deg == 0.0:
         view = unit
     else:
-        # heading_unit of each distinct heading (a road's vehicles share a few), as view_axis turns it.
+        # heading_unit as view_axis turns it: of each distinct heading where there are many (a
+        # road's vehicles share a few), sorting them costing more than it saves for a few.
         yaw = config.yaw_deg
-        distinct, where = np.unique(heading_deg, return_inverse=True)
+        if len(heading_deg) > 32:
+            distinct, where = np.unique(heading_deg, return_inverse=True)
+        else:
+            distinct, where = heading_deg, None
         turned = chain.from_iterable(heading_unit(heading - yaw) for heading in distinct.tolist())
-        view = np.fromiter(turned, float, 2 * len(distinct)).reshape(-1, 2)[where.reshape(-1)]
+        view = np.fromiter(turned, float, 2 * len(distinct)).reshape(-1, 2)
+        if where is not None:
+            view = view[where.reshape(-1)]
     return front + unit * config.mount_forward_m + left * lateral, view
 
 
@@ -229,44 +235,43 @@ def unit_shares(
     """For each sensor unit (its configuration and the rows of the vehicles whose unit updates now):
     {observer row: {pedestrian id: visible share}} for the pairs that see something (others 0).
 
-    All units of all vehicles at once: one range cull over every (unit, pedestrian) pair, then
-    either the pure-Python test per pair (a few pairs, no walls) or one compiled pass over them all
-    (each pair with its unit's origin, view axis, range and field of view). The units share the
-    occlusion model (SensorConfig.units), so each pair's share is what its unit alone would find.
+    All units of all vehicles together: a range cull of each unit's (vehicle, pedestrian) pairs (in
+    Python for a few, else one numpy cull over the units with many), then the pure-Python test for
+    the pairs of each unit with only a few (and no walls), and one compiled pass over the pairs of
+    every other unit, each pair with its unit's origin, view axis, range and field of view. Each
+    unit takes the path its own pass took before the units were combined (BATCH_MIN_PAIRS; the
+    paper scene's units stay in Python). The units share the occlusion model
+    (SensorConfig.units), so each pair's share is what its unit alone would find.
     """
     shares: list[dict[int, dict[str, float]]] = [{} for _ in units]
     peds = snapshot.pedestrians
     due = [(index, config, rows) for index, (config, rows) in enumerate(units) if rows]
-    total = sum(len(rows) for _, _, rows in due)
-    if not peds or not total:
+    if not peds or not due:
         return shares
     vehicles = snapshot.vehicles
     walls = snapshot.walls
     shared = shared if shared is not None else _SharedFleet(snapshot)
-    axes: tuple[FloatArray, FloatArray] | None = None
-    # Each pair: its place in the stacked due rows (all units' due rows, unit after unit), its
-    # unit, its vehicle's row and its pedestrian's row.
-    pair_slot: list[int] = []
-    pair_unit: list[int] = []
-    pair_obs: list[int] = []
-    pair_ped: list[int] = []
-    if total * len(peds) <= 64:
-        slot = 0
-        for index, config, rows in due:
-            for row in rows:
-                ox, oy = sensor_origin(vehicles[row], config)
-                for p, ped in enumerate(peds):
-                    ex, ey = ped.x_m - ox, ped.y_m - oy
-                    if math.sqrt(ex * ex + ey * ey) <= config.range_m + ped_radius_m(ped):
-                        pair_slot.append(slot)
-                        pair_unit.append(index)
-                        pair_obs.append(row)
-                        pair_ped.append(p)
-                slot += 1
-    else:
-        axes = origins, views = _unit_axes(due, shared)
-        slot_unit = np.repeat([index for index, _, _ in due], [len(rows) for _, _, rows in due])
-        slot_range = np.repeat([float(c.range_m) for _, c, _ in due], [len(rows) for _, _, rows in due])
+    placed: dict[int, tuple[FloatArray, FloatArray]] = {}  # each unit's due origins and view axes
+    # Per unit, its pairs: (the vehicle's place in the unit's due rows, its row, the pedestrian's).
+    found: dict[int, list[tuple[int, int, int]]] = {index: [] for index, _, _ in due}
+    many = [entry for entry in due if len(entry[2]) * len(peds) > 64]
+    for index, config, rows in due:
+        if len(rows) * len(peds) > 64:
+            continue
+        pairs = found[index]
+        for k, row in enumerate(rows):
+            ox, oy = sensor_origin(vehicles[row], config)
+            for p, ped in enumerate(peds):
+                ex, ey = ped.x_m - ox, ped.y_m - oy
+                if math.sqrt(ex * ex + ey * ey) <= config.range_m + ped_radius_m(ped):
+                    pairs.append((k, row, p))
+    if many:
+        origins, views = _stacked(many, shared, placed)
+        counts = [len(rows) for _, _, rows in many]
+        slot_unit = np.repeat([index for index, _, _ in many], counts)
+        slot_k = np.concatenate([np.arange(count) for count in counts])
+        slot_row = np.concatenate([np.array(rows) for _, _, rows in many])
+        slot_range = np.repeat([float(c.range_m) for _, c, _ in many], counts)
         centres = np.array([(ped.x_m, ped.y_m) for ped in peds])
         radii = np.array([ped_radius_m(ped) for ped in peds])
         limit = slot_range[:, None] + radii[None, :]
@@ -275,8 +280,7 @@ def unit_shares(
         distance = np.sqrt(ex * ex + ey * ey)
         slot_i, ped_i = np.nonzero(distance <= limit)
         half_fov = np.repeat(
-            [math.radians(c.fov_deg / 2.0) if c.fov_deg < 360.0 else math.inf for _, c, _ in due],
-            [len(rows) for _, _, rows in due],
+            [math.radians(c.fov_deg / 2.0) if c.fov_deg < 360.0 else math.inf for _, c, _ in many], counts
         )
         if np.isfinite(half_fov[slot_i]).any():
             # Field-of-view cull: a pedestrian whose centre lies farther outside the unit's field of
@@ -290,65 +294,90 @@ def unit_shares(
             reach = np.arcsin(np.clip(radius / np.maximum(d, 1e-12), 0.0, 1.0))
             keep = (d <= radius) | (angle <= half_fov[slot_i] + reach + 1e-6)
             slot_i, ped_i = slot_i[keep], ped_i[keep]
-        slot_row = np.array([row for _, _, rows in due for row in rows])
-        pair_slot = slot_i.tolist()
-        pair_unit = slot_unit[slot_i].tolist()
-        pair_obs = slot_row[slot_i].tolist()
-        pair_ped = ped_i.tolist()
-    if len(pair_obs) < BATCH_MIN_PAIRS and not walls.count:
-        # (With walls the compiled pass, which looks only at the walls near each sight line,
-        # is the cheaper one however few the pairs: the reference tests every wall.)
-        for index, row, p in zip(pair_unit, pair_obs, pair_ped, strict=True):
-            value = visible_share(vehicles[row], peds[p], vehicles, units[index][0], walls)
-            if value > 0.0:
-                shares[index].setdefault(row, {})[peds[p].ped_id] = value
+        for index, k, row, p in zip(
+            slot_unit[slot_i].tolist(),
+            slot_k[slot_i].tolist(),
+            slot_row[slot_i].tolist(),
+            ped_i.tolist(),
+            strict=True,
+        ):
+            found[index].append((k, row, p))
+    compiled = []
+    for index, config, rows in due:
+        pairs = found[index]
+        if len(pairs) < BATCH_MIN_PAIRS and not walls.count:
+            # (With walls the compiled pass, which looks only at the walls near each sight line,
+            # is the cheaper one however few the pairs: the reference tests every wall.)
+            for _, row, p in pairs:
+                value = visible_share(vehicles[row], peds[p], vehicles, config, walls)
+                if value > 0.0:
+                    shares[index].setdefault(row, {})[peds[p].ped_id] = value
+        elif pairs:
+            compiled.append((index, config, rows))
+    if not compiled:
         return shares
-    if not pair_obs:
-        return shares
-    origins, views = axes if axes is not None else _unit_axes(due, shared)
-    unit_of = np.array(pair_unit)
+    origins, views = _stacked(compiled, shared, placed)
+    slot: list[int] = []
+    unit_of: list[int] = []
+    observer: list[int] = []
+    pedestrian: list[int] = []
+    offset = 0
+    for index, _, rows in compiled:
+        for k, row, p in found[index]:
+            slot.append(offset + k)
+            unit_of.append(index)
+            observer.append(row)
+            pedestrian.append(p)
+        offset += len(rows)
     configs = [config for config, _ in units]
-    model = due[0][1]  # the occlusion model, every unit's
+    model = compiled[0][1]  # the occlusion model, every unit's
+    which = np.array(unit_of)
     values = _shares_of_pairs(
         origins,
         views,
         shared.arrays(model),
         shared.pedestrians(peds, model),
         _Pairs(
-            np.array(pair_slot, dtype=np.int64),
-            np.array(pair_obs, dtype=np.int64),
-            np.array(pair_ped, dtype=np.int64),
+            np.array(slot, dtype=np.int64),
+            np.array(observer, dtype=np.int64),
+            np.array(pedestrian, dtype=np.int64),
         ),
-        np.array([float(c.range_m) for c in configs])[unit_of],
-        np.array([cos_half_fov(c) for c in configs])[unit_of],
+        np.array([float(c.range_m) for c in configs])[which],
+        np.array([cos_half_fov(c) for c in configs])[which],
         model,
         walls,
     )
-    for index, row, p, value in zip(pair_unit, pair_obs, pair_ped, values.tolist(), strict=True):
+    for index, row, p, value in zip(unit_of, observer, pedestrian, values.tolist(), strict=True):
         if value > 0.0:
             shares[index].setdefault(row, {})[peds[p].ped_id] = value
     return shares
 
 
-def _unit_axes(
-    due: list[tuple[int, SensorConfig, list[int]]], shared: _SharedFleet
+def _stacked(
+    entries: list[tuple[int, SensorConfig, list[int]]],
+    shared: _SharedFleet,
+    placed: dict[int, tuple[FloatArray, FloatArray]],
 ) -> tuple[FloatArray, FloatArray]:
-    """The due units' sensor origins and view axes (S, 2): unit after unit, one row per due row
-    (only the due vehicles' mounts are placed: on a crowded road most vehicles only occlude)."""
+    """The units' sensor origins and view axes at their due rows (S, 2), unit after unit: each unit
+    placed once a step (`placed`), and only at its due vehicles (on a crowded road most vehicles
+    only occlude)."""
     columns = shared.columns
-    origins, views = [], []
-    for _, config, rows in due:
-        index = np.array(rows)
-        origin, view = mount_axes(
-            columns.unit[index],
-            columns.front[index],
-            columns.width[index],
-            columns.heading_deg[index],
-            config,
-        )
-        origins.append(origin)
-        views.append(view)
-    return np.concatenate(origins), np.concatenate(views)
+    for index, config, rows in entries:
+        if index not in placed:
+            where = np.array(rows)
+            placed[index] = mount_axes(
+                columns.unit[where],
+                columns.front[where],
+                columns.width[where],
+                columns.heading_deg[where],
+                config,
+            )
+    if len(entries) == 1:
+        return placed[entries[0][0]]
+    return (
+        np.concatenate([placed[index][0] for index, _, _ in entries]),
+        np.concatenate([placed[index][1] for index, _, _ in entries]),
+    )
 
 
 class PedArrays(NamedTuple):

@@ -165,7 +165,7 @@ def profile_paper(repetitions: int = 3) -> dict[str, float]:
     """
     from v2v_controller.channel import V2VChannel
     from v2v_controller.controller import AVController
-    from v2v_controller.sensing import SensorSuite
+    from v2v_controller.sensing import SensorSet
 
     config = apply_overrides(RunConfig(), {"scene": {"av_speed_mph": 45.0}, "run": {"strategy": "v2v"}})
     run_paper_scene(config)
@@ -175,7 +175,7 @@ def profile_paper(repetitions: int = 3) -> dict[str, float]:
         targets = [
             (SumoSession, "step", "SUMO step (simulationStep + getTime)"),
             (SumoSession, "snapshot", "read state (subscriptions -> snapshot)"),
-            (SensorSuite, "observe", "sensing (sight lines, trackers)"),
+            (SensorSet, "observe", "sensing (sight lines, trackers)"),
             (V2VChannel, "broadcast_many", "V2V send"),
             (V2VChannel, "deliver", "V2V receive"),
             (AVController, "decide", "decide (TTC, pressure, brake)"),
