@@ -186,20 +186,26 @@ _collections_held: list[tuple[int, int, int]] = []
 @contextmanager
 def fewer_young_collections() -> Iterator[None]:
     """Raise the youngest generation's threshold to YOUNG_COLLECTION_THRESHOLD while inside, and put
-    the caller's back when the last of the loops running at once (threads of one process) leaves."""
-    with _collections_lock:
-        saved = gc.get_threshold()
-        _collections_held.append(saved)
-        if len(_collections_held) == 1 and saved[0] < YOUNG_COLLECTION_THRESHOLD:
-            gc.set_threshold(YOUNG_COLLECTION_THRESHOLD, saved[1], saved[2])
+    the caller's back when the last of the loops running at once (threads of one process) leaves
+    (a threshold set meanwhile is replaced by it). A caller's higher threshold, or 0 (automatic
+    collection off), is left as it is."""
+    entered = False
     try:
+        with _collections_lock:
+            saved = gc.get_threshold()
+            _collections_held.append(saved)
+            entered = True
+            # (0: the caller turned automatic collection off, and it stays off.)
+            if len(_collections_held) == 1 and 0 < saved[0] < YOUNG_COLLECTION_THRESHOLD:
+                gc.set_threshold(YOUNG_COLLECTION_THRESHOLD, saved[1], saved[2])
         yield
     finally:
-        with _collections_lock:
-            first = _collections_held[0]
-            _collections_held.pop()
-            if not _collections_held:
-                gc.set_threshold(*first)
+        if entered:
+            with _collections_lock:
+                first = _collections_held[0]
+                _collections_held.pop()
+                if not _collections_held:
+                    gc.set_threshold(*first)
 
 
 def run_loop(

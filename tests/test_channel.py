@@ -512,3 +512,18 @@ def test_fixed_latency_below_max_age_counts_none_too_old() -> None:
     for k in range(100):
         ch.deliver("av", k * 0.02)
     assert ch.stats.delivered == 50 and ch.stats.too_old == 0
+
+
+def test_a_receiver_listed_twice_gets_its_messages_in_sending_order() -> None:
+    """No caller lists a receiver twice, but if one does the messages still come in sending order,
+    as per-sender broadcasts give them (the grouped queue would have given one copy's, then the
+    other's: found by a review)."""
+    car = [VehicleState(f"v{i}", float(i), 0.0, 90.0, 0.0, 0.0, 4.5, 1.8) for i in range(10)]
+    found = [Detection("v9", f"p{k}", "pedestrian", 0.0, 0.0, 0.0, 0.0, 0.0, 1.0) for k in range(150)]
+    receivers = [car[1], car[2], car[1]]
+    together, apart = (V2VChannel(ChannelConfig(), np.random.default_rng(0)) for _ in range(2))
+    together.broadcast_many([(car[9], found)], receivers, 0.0)
+    apart.broadcast(car[9], found, receivers, 0.0)
+    got = together.deliver("v1", 1.0)
+    assert got == apart.deliver("v1", 1.0) and len(got) == 300
+    assert [m.sequence for m in got][:4] == [0, 2, 3, 5]

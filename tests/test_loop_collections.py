@@ -66,3 +66,10 @@ def test_a_caller_with_a_higher_threshold_keeps_it(caller_threshold: tuple[int, 
     with fewer_young_collections():
         assert gc.get_threshold()[0] == 50_000
     assert gc.get_threshold() == (50_000, 10, 10)
+
+
+def test_automatic_collection_turned_off_stays_off(caller_threshold: tuple[int, int, int]) -> None:
+    gc.set_threshold(0, 10, 10)
+    with fewer_young_collections():
+        assert gc.get_threshold()[0] == 0
+    assert gc.get_threshold() == (0, 10, 10)

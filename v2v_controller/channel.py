@@ -343,7 +343,9 @@ class V2VChannel:
         flat = [d for _, detections in sends for d in detections]
         sender_ids = [sender.vehicle_id for sender, _ in sends]
         receiver_ids_of = [r.vehicle_id for r in receivers]
-        if delivered.size < _GROUPED_FROM:
+        if delivered.size < _GROUPED_FROM or len(index_of) < count_r:
+            # (A receiver listed twice, which no caller does, gets its messages in sending order
+            # only one by one: grouping goes by the receiver's place in the list.)
             put = self._put
             for arrival, sender, column_of, found in zip(
                 (time_s + latency[delivered]).tolist(),

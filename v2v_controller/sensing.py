@@ -335,7 +335,7 @@ def unit_shares(
     values = _shares_of_pairs(
         origins,
         views,
-        shared.arrays(model),
+        shared.bodies(),
         shared.pedestrians(peds, model),
         _Pairs(
             np.array(slot, dtype=np.int64),
@@ -522,8 +522,7 @@ class _SharedFleet:
 
     def __init__(self, snapshot: WorldSnapshot) -> None:
         self._snapshot = snapshot
-        self._first: FleetArrays | None = None
-        self._units: dict[int, FleetArrays] = {}
+        self._bodies: FleetArrays | None = None
         self._peds: dict[int, PedArrays] = {}
         self.ids = [vehicle.vehicle_id for vehicle in snapshot.vehicles]
         """The vehicles' ids, row by row."""
@@ -535,18 +534,26 @@ class _SharedFleet:
         """The snapshot's vehicle columns (WorldSnapshot.columns)."""
         return self._snapshot.columns
 
-    def arrays(self, config: SensorConfig) -> FleetArrays:
-        """The arrays with `config`'s mount and view axis (built once per configuration)."""
-        arrays = self._units.get(id(config))
-        if arrays is None:
-            if self._first is None:
-                arrays = self._first = fleet_arrays(
-                    self._snapshot.vehicles, config, columns=self._snapshot.columns
-                )
-            else:
-                arrays = fleet_arrays(self._snapshot.vehicles, config, like=self._first)
-            self._units[id(config)] = arrays
-        return arrays
+    def bodies(self) -> FleetArrays:
+        """The vehicles' bodies as the sight-line kernel's occluders (heading units, centres, sizes,
+        half-diagonals and heights, with fleet_arrays' arithmetic), built once; each unit's origin
+        and view axis come from mount_axes, so `origin` and `view` here are only the front bumper
+        and the heading."""
+        if self._bodies is None:
+            columns = self._snapshot.columns
+            length, width = columns.length, columns.width
+            self._bodies = FleetArrays(
+                unit=columns.unit,
+                centre=columns.centre,
+                length=length,
+                width=width,
+                reach=0.5 * np.sqrt(length * length + width * width),
+                origin=columns.front,
+                height=columns.height,
+                view=columns.unit,
+                front=columns.front,
+            )
+        return self._bodies
 
     def pedestrians(self, pedestrians: tuple[PedestrianState, ...], config: SensorConfig) -> PedArrays:
         """The snapshot's pedestrians as arrays, with `config`'s outline points (built once)."""
