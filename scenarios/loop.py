@@ -223,48 +223,34 @@ def run_loop(
     controller side (`cosim` None: SUMO alone, for benchmarks) nothing is read or decided. Python's
     young-generation collections are fewer while it steps (fewer_young_collections)."""
     with fewer_young_collections():
-        return _steps(sim, cosim, hooks, handover, step_s, until_s, observers, timer)
-
-
-def _steps(
-    sim: SumoSession,
-    cosim: CoSimulation | None,
-    hooks: StepHooks,
-    handover: ControlHandover,
-    step_s: float,
-    until_s: float,
-    observers: Sequence[StepObserver],
-    timer: StepTimer | None,
-) -> LoopResult:
-    """run_loop's steps."""
-    started = time.perf_counter()
-    time_s = sim.time_s
-    steps = 0
-    while time_s < until_s - 1e-9:
-        hooks.before_step(sim, time_s + step_s)
-        step_started = time.perf_counter()
-        time_s = sim.step()
-        stepped = time.perf_counter()
-        steps += 1
-        if steps == 1:
-            handover.start(sim, time_s)
-        hooks.after_step(sim, time_s)
-        if cosim is None:
+        started = time.perf_counter()
+        time_s = sim.time_s
+        steps = 0
+        while time_s < until_s - 1e-9:
+            hooks.before_step(sim, time_s + step_s)
+            step_started = time.perf_counter()
+            time_s = sim.step()
+            stepped = time.perf_counter()
+            steps += 1
+            if steps == 1:
+                handover.start(sim, time_s)
+            hooks.after_step(sim, time_s)
+            if cosim is None:
+                if timer is not None:
+                    timer(stepped - step_started, stepped - step_started, None)
+                if hooks.done(time_s):
+                    break
+                continue
+            snapshot = hooks.snapshot(sim, time_s)
+            if snapshot is None:
+                break
+            outcome = cosim.step(snapshot)
+            for observer in observers:
+                observer(sim, snapshot, outcome, cosim)
+            handover.apply(sim, snapshot, outcome)
+            hooks.record(sim, snapshot, outcome)
             if timer is not None:
-                timer(stepped - step_started, stepped - step_started, None)
+                timer(stepped - step_started, time.perf_counter() - step_started, snapshot)
             if hooks.done(time_s):
                 break
-            continue
-        snapshot = hooks.snapshot(sim, time_s)
-        if snapshot is None:
-            break
-        outcome = cosim.step(snapshot)
-        for observer in observers:
-            observer(sim, snapshot, outcome, cosim)
-        handover.apply(sim, snapshot, outcome)
-        hooks.record(sim, snapshot, outcome)
-        if timer is not None:
-            timer(stepped - step_started, time.perf_counter() - step_started, snapshot)
-        if hooks.done(time_s):
-            break
-    return LoopResult(steps, time_s, time.perf_counter() - started)
+        return LoopResult(steps, time_s, time.perf_counter() - started)

@@ -70,37 +70,30 @@ class FleetArrays(NamedTuple):
     front: FloatArray
 
 
-def fleet_arrays(
-    vehicles: tuple[VehicleState, ...],
-    config: SensorConfig,
-    like: FleetArrays | None = None,
-    columns: VehicleColumns | None = None,
-) -> FleetArrays:
+def fleet_arrays(vehicles: tuple[VehicleState, ...], config: SensorConfig) -> FleetArrays:
     """The vehicles as arrays, with the same arithmetic as VehicleState.centre, sensor_origin and
-    view_axis. `like`: the same vehicles' arrays for another sensor unit, whose bodies are reused
-    (only the mount and the view axis differ between units). `columns`: the vehicles' columns if
-    the caller has them (WorldSnapshot.columns).
-    """
-    if like is not None:
-        unit, front, length, width = like.unit, like.front, like.length, like.width
-        centre, reach, height = like.centre, like.reach, like.height
-    else:
-        bodies = columns if columns is not None else vehicle_columns(vehicles)
-        unit, front, centre = bodies.unit, bodies.front, bodies.centre
-        length, width, height = bodies.length, bodies.width, bodies.height
-        reach = 0.5 * np.sqrt(length * length + width * width)
-    headings = np.array([v.heading_deg for v in vehicles], dtype=float).reshape(-1)
-    origin, view = mount_axes(unit, front, width, headings, config)
+    view_axis."""
+    columns = vehicle_columns(vehicles)
+    bodies = fleet_bodies(columns)
+    origin, view = mount_axes(columns.unit, columns.front, columns.width, columns.heading_deg, config)
+    return bodies._replace(origin=origin, view=view)
+
+
+def fleet_bodies(columns: VehicleColumns) -> FleetArrays:
+    """The vehicles' bodies as FleetArrays (heading units, centres, sizes, half-diagonals, heights)
+    for the sight-line kernel's occluders; `origin` and `view` are only the front bumper and the
+    heading (a unit's own come from mount_axes)."""
+    length, width = columns.length, columns.width
     return FleetArrays(
-        unit=unit,
-        centre=centre,
+        unit=columns.unit,
+        centre=columns.centre,
         length=length,
         width=width,
-        reach=reach,
-        origin=origin,
-        height=height,
-        view=view,
-        front=front,
+        reach=0.5 * np.sqrt(length * length + width * width),
+        origin=columns.front,
+        height=columns.height,
+        view=columns.unit,
+        front=columns.front,
     )
 
 
@@ -254,10 +247,11 @@ def unit_shares(
     placed: dict[int, tuple[FloatArray, FloatArray]] = {}  # each unit's due origins and view axes
     # Per unit, its pairs: (the vehicle's place in the unit's due rows, its row, the pedestrian's).
     found: dict[int, list[tuple[int, int, int]]] = {index: [] for index, _, _ in due}
-    many = [entry for entry in due if len(entry[2]) * len(peds) > 64]
-    for index, config, rows in due:
-        if len(rows) * len(peds) > 64:
-            continue
+    many: list[tuple[int, SensorConfig, list[int]]] = []  # culled in numpy
+    few: list[tuple[int, SensorConfig, list[int]]] = []  # culled in Python
+    for entry in due:
+        (many if len(entry[2]) * len(peds) > 64 else few).append(entry)
+    for index, config, rows in few:
         pairs = found[index]
         for k, row in enumerate(rows):
             ox, oy = sensor_origin(vehicles[row], config)
@@ -535,24 +529,9 @@ class _SharedFleet:
         return self._snapshot.columns
 
     def bodies(self) -> FleetArrays:
-        """The vehicles' bodies as the sight-line kernel's occluders (heading units, centres, sizes,
-        half-diagonals and heights, with fleet_arrays' arithmetic), built once; each unit's origin
-        and view axis come from mount_axes, so `origin` and `view` here are only the front bumper
-        and the heading."""
+        """The snapshot's fleet_bodies, built once."""
         if self._bodies is None:
-            columns = self._snapshot.columns
-            length, width = columns.length, columns.width
-            self._bodies = FleetArrays(
-                unit=columns.unit,
-                centre=columns.centre,
-                length=length,
-                width=width,
-                reach=0.5 * np.sqrt(length * length + width * width),
-                origin=columns.front,
-                height=columns.height,
-                view=columns.unit,
-                front=columns.front,
-            )
+            self._bodies = fleet_bodies(self._snapshot.columns)
         return self._bodies
 
     def pedestrians(self, pedestrians: tuple[PedestrianState, ...], config: SensorConfig) -> PedArrays:
